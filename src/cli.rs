@@ -1,0 +1,100 @@
+//! The command line: subcommands and their flags, nothing else.
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::path::PathBuf;
+
+/// Simulation campaigns of a disk intruder dragged through a 2D granular layer.
+#[derive(Debug, Parser)]
+#[command(name = "grainsweep", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run one simulation without a database and print its summary.
+    Sim(SimArgs),
+    /// Measure the engine's throughput (particle-steps per second, cost per stage).
+    Bench(BenchArgs),
+}
+
+/// A built-in scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SceneName {
+    /// An 80 mm cell with the study's packing fraction and size ratio (307 grains).
+    Small,
+    /// The study's 400 mm cell with 7924 grains.
+    Paper,
+}
+
+/// Flags of `grainsweep sim`.
+#[derive(Debug, Args)]
+pub struct SimArgs {
+    /// Scene to simulate.
+    #[arg(long, value_enum, default_value = "small")]
+    pub scene: SceneName,
+    /// Intruder speed V0 in mm/s [default: 2.7].
+    #[arg(long = "v0-mm-s", value_name = "MM_PER_S")]
+    pub v0_mm_s: Option<f64>,
+    /// Travel of the intruder in mm [default: small 10, paper 320 (the full travel)].
+    #[arg(long = "travel-mm", value_name = "MM")]
+    pub travel_mm: Option<f64>,
+    /// Time step in s [default: the study's 3.2e-6].
+    #[arg(long, value_name = "SECONDS")]
+    pub dt: Option<f64>,
+    /// Contact law.
+    #[arg(long, value_enum, default_value = "cylinder")]
+    pub law: LawName,
+    /// Seed of the initial packing.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Set a model coefficient, e.g. --set mu_gg=0.9 (repeatable; keys of MODEL.md §3).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Travel between two stored samples, in mm.
+    #[arg(long = "sample-mm", value_name = "MM", default_value_t = 0.1)]
+    pub sample_mm: f64,
+    /// Where initial packings are cached [default: $XDG_CACHE_HOME/grainsweep or ~/.cache/grainsweep].
+    #[arg(long, value_name = "DIR")]
+    pub cache_dir: Option<PathBuf>,
+    /// Print one JSON object with the summary on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A contact law, as named on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum LawName {
+    /// DESIgn cylinder law (default).
+    Cylinder,
+    /// Linear law at the cylinder law's small-overlap stiffness.
+    Hooke,
+    /// Hertz sphere law.
+    Hertz,
+}
+
+/// Flags of `grainsweep bench`.
+#[derive(Debug, Args)]
+pub struct BenchArgs {
+    /// Repeats of each measurement; the median is reported.
+    #[arg(long, default_value_t = 5)]
+    pub repeats: usize,
+    /// Steps per repeat on the paper scene.
+    #[arg(long, default_value_t = 200)]
+    pub paper_steps: u64,
+    /// Steps per repeat on the driven scene.
+    #[arg(long, default_value_t = 5000)]
+    pub driven_steps: u64,
+    /// Skip the paper scene (its packing takes a while the first time).
+    #[arg(long)]
+    pub skip_paper: bool,
+    /// Where initial packings are cached.
+    #[arg(long, value_name = "DIR")]
+    pub cache_dir: Option<PathBuf>,
+    /// Print the figures as one JSON object on stdout.
+    #[arg(long)]
+    pub json: bool,
+}

@@ -1,0 +1,170 @@
+//! Velocity Verlet (kick–drift–kick) and the stability estimates and guards
+//! of MODEL.md §6.
+
+use super::contact_law::{ContactLaw, PairParams};
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Largest stable ω Δt of velocity Verlet for a spring–dashpot with damping
+/// ratio ζ: 2(sqrt(1 + ζ²) − ζ).
+pub fn stable_omega_dt(zeta: f64) -> f64 {
+    2.0 * ((1.0 + zeta * zeta).sqrt() - zeta)
+}
+
+/// One kind of contact for the critical-step estimate.
+#[derive(Debug, Clone, Copy)]
+pub struct ContactMode {
+    /// What the contact is, e.g. "small-large grain pair".
+    pub name: &'static str,
+    /// The contact's constants.
+    pub params: PairParams,
+    /// 1/m_i + 1/m_j [1/kg] (1/m_j = 0 for a wall or the kinematic intruder).
+    pub inverse_mass: f64,
+    /// 1/m_i + 1/m_j + r_i²/I_i + r_j²/I_j [1/kg]: the tangential mode with rotation.
+    pub inverse_tangential_mass: f64,
+    /// m_c as the damping uses it [kg].
+    pub damping_mass: f64,
+    /// Overlap at which κ_n is taken [m].
+    pub reference_overlap: f64,
+}
+
+/// The critical time step and the mode that sets it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CriticalStep {
+    /// Largest stable Δt of the stiffest mode [s].
+    pub dt: f64,
+    /// The contact and mode that limit it.
+    pub limited_by: String,
+    /// Rayleigh time of the smallest grain Δt_R = π r sqrt(ρ/G) / (0.163 ν + 0.8766) [s].
+    pub rayleigh_time: f64,
+}
+
+impl CriticalStep {
+    /// A Δt [s] well inside the stable range: a tenth of the critical step,
+    /// since a grain with several contacts is stiffer than one pair.
+    pub fn safe_dt(&self) -> f64 {
+        0.1 * self.dt
+    }
+}
+
+/// The critical step over all modes: for each contact kind, the normal mode
+/// ω_n² = κ_n (1/m_i + 1/m_j) and the coupled tangential–rotational mode
+/// ω_t² = κ_t (1/m_i + 1/m_j + r_i²/I_i + r_j²/I_j), with κ taken at the
+/// reference overlap (for the cylinder and hertz laws κ grows with overlap).
+pub fn critical_step(modes: &[ContactMode], rayleigh_time: f64) -> CriticalStep {
+    let mut best = (f64::INFINITY, String::new());
+    for m in modes {
+        let kn = m.params.normal_stiffness(m.reference_overlap);
+        let kt = m.params.tangential_ratio * kn;
+        let gn = m.params.normal_damping * kn.sqrt();
+        let gt = m.params.tangential_damping * kn.sqrt();
+        // m_eff = 1/inverse mass; ζ = γ / (2 sqrt(κ m_eff)).
+        let candidates = [
+            (kn, gn, m.inverse_mass, "normal"),
+            (kt, gt, m.inverse_tangential_mass, "tangential-rotational"),
+        ];
+        for (k, g, inv_mass, mode) in candidates {
+            if k <= 0.0 {
+                continue;
+            }
+            let omega = (k * inv_mass).sqrt();
+            let zeta = g / (2.0 * (k / inv_mass).sqrt());
+            let dt = stable_omega_dt(zeta) / omega;
+            if dt < best.0 {
+                best = (dt, format!("{} {} mode", m.name, mode));
+            }
+        }
+    }
+    CriticalStep {
+        dt: best.0,
+        limited_by: best.1,
+        rayleigh_time,
+    }
+}
+
+/// Rayleigh time Δt_R = π r sqrt(ρ/G) / (0.163 ν + 0.8766) [s] of a grain of
+/// radius `r` [m], with G = E / (2(1 + ν)).
+pub fn rayleigh_time(radius: f64, youngs: f64, poisson: f64, density: f64) -> f64 {
+    let g = youngs / (2.0 * (1.0 + poisson));
+    std::f64::consts::PI * radius * (density / g).sqrt() / (0.163 * poisson + 0.8766)
+}
+
+/// What went wrong in an unstable run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum InstabilityKind {
+    /// A position, velocity or force became NaN or infinite.
+    NotFinite,
+    /// A grain centre left the cell (it went through a wall).
+    Escaped,
+    /// The dimensionless overlap x went beyond the fit range of f(x).
+    Overlap {
+        /// The overlap x = δ r_c / (2 h_m²) [-].
+        x: f64,
+    },
+    /// The grains hold more kinetic energy than they were ever given.
+    EnergyGrowth {
+        /// Kinetic energy of the grains [J].
+        kinetic: f64,
+        /// Initial energy plus all work done by the intruder [J].
+        supplied: f64,
+    },
+}
+
+/// Where and when a run became unstable, and what Δt would be safe.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Instability {
+    /// What went wrong.
+    pub kind: InstabilityKind,
+    /// Step at which it was detected.
+    pub step: u64,
+    /// Time [s].
+    pub time: f64,
+    /// The grain concerned (its id), when one is.
+    pub grain: Option<usize>,
+    /// Its position [m], when known.
+    pub position: Option<(f64, f64)>,
+    /// The Δt in use [s].
+    pub dt: f64,
+    /// The law in use.
+    pub law: ContactLaw,
+    /// The critical-step estimate [s].
+    pub dt_critical: f64,
+    /// A Δt that the estimate says is safe [s].
+    pub safe_dt: f64,
+}
+
+impl fmt::Display for Instability {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let what = match &self.kind {
+            InstabilityKind::NotFinite => "a position or velocity became NaN or infinite".to_string(),
+            InstabilityKind::Escaped => "a grain went through a wall of the cell".to_string(),
+            InstabilityKind::Overlap { x } => format!(
+                "an overlap reached x = {x:.3}, beyond the fit range of f(x) (x <= {})",
+                super::contact_law::FIT_X_MAX
+            ),
+            InstabilityKind::EnergyGrowth { kinetic, supplied } => format!(
+                "the grains' kinetic energy {kinetic:.3e} J exceeds all energy ever supplied {supplied:.3e} J"
+            ),
+        };
+        write!(
+            f,
+            "unstable at step {} (t = {:.6e} s): {what}",
+            self.step, self.time
+        )?;
+        if let Some(g) = self.grain {
+            write!(f, "; grain {g}")?;
+            if let Some((x, y)) = self.position {
+                write!(f, " at ({:.3} mm, {:.3} mm)", x * 1e3, y * 1e3)?;
+            }
+        }
+        write!(
+            f,
+            "; dt = {:.3e} s is {:.2} x the critical step {:.3e} s of the {} law; use dt <= {:.3e} s",
+            self.dt,
+            self.dt / self.dt_critical,
+            self.dt_critical,
+            self.law,
+            self.safe_dt
+        )
+    }
+}

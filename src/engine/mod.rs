@@ -1,0 +1,896 @@
+//! The 2D discrete-element engine (MODEL.md). It knows nothing of campaigns
+//! or SQL: a [`World`] is built from a [`SimConfig`] and a [`Packing`], and
+//! [`World::step`] advances it by one time step as a short list of named,
+//! timed stages.
+
+pub mod basal;
+pub mod contact_law;
+pub mod contacts;
+pub mod integrator;
+pub mod neighbors;
+pub mod observe;
+pub mod packing;
+pub mod particles;
+pub mod scene;
+pub mod snapshot;
+
+use basal::{half_kick, BasalFriction};
+use contact_law::{
+    contact_force, effective_shear_modulus, effective_youngs_modulus, Material, PairGeometry,
+    PairParams, FIT_X_MAX,
+};
+use contacts::ContactList;
+use integrator::{critical_step, ContactMode, CriticalStep, Instability, InstabilityKind};
+use neighbors::{wall_distance, BuildReference, Candidates, NeighborGrid, WALL_NORMALS};
+use observe::{network_stats, NetworkStats, Observations, Sample};
+use packing::Packing;
+use particles::{Intruder, Particles};
+pub use scene::{Coefficients, Numerics, Scene, SimConfig};
+use serde::{Deserialize, Serialize};
+use std::time::Instant;
+
+/// Version of the physics and numerics: part of every job's identity, so
+/// that results of an older engine are never mistaken for current ones.
+pub const MODEL_VERSION: &str = "grainsweep-model-1";
+
+/// Smallest energy [J] the energy-balance guard considers, so that round-off
+/// on a system at rest is not taken for growth.
+const ENERGY_FLOOR: f64 = 1e-12;
+
+/// Errors of the engine.
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    /// The settings are inconsistent; every problem is listed.
+    #[error("invalid simulation settings:\n  - {}", .0.join("\n  - "))]
+    InvalidConfig(Vec<String>),
+    /// The run became unstable; see [`Instability`].
+    #[error("{0}")]
+    Unstable(Box<Instability>),
+    /// The packing could not be built, read or written.
+    #[error("packing: {0}")]
+    Packing(String),
+}
+
+/// Wall time spent in each stage of [`World::step`] [s].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct StageTimings {
+    /// First half kick and drift of the grains, move of the intruder.
+    pub predict: f64,
+    /// Checking and rebuilding the neighbor lists.
+    pub neighbors: f64,
+    /// Contact forces.
+    pub forces: f64,
+    /// Plate friction and the second half kick.
+    pub kick: f64,
+    /// Drag statistics, samples and guards.
+    pub observe: f64,
+    /// Number of neighbor-list rebuilds.
+    pub rebuilds: u64,
+}
+
+impl StageTimings {
+    /// Sum of the stage times [s].
+    pub fn total(&self) -> f64 {
+        self.predict + self.neighbors + self.forces + self.kick + self.observe
+    }
+}
+
+/// The contact constants of every kind of contact, by grain species.
+#[derive(Debug, Clone, Copy)]
+struct ContactTables {
+    grain_grain: [[PairParams; 2]; 2],
+    grain_wall: [PairParams; 2],
+    grain_intruder: [PairParams; 2],
+}
+
+/// What one force evaluation found besides the forces.
+#[derive(Debug, Clone, Copy, Default)]
+struct ForceReport {
+    /// x force of the grains on the intruder, positive against +x motion [N].
+    drag: f64,
+    /// y force of the grains on the intruder [N].
+    lift: f64,
+    /// Largest dimensionless overlap x and the grain it belongs to.
+    max_x: f64,
+    max_x_grain: usize,
+}
+
+/// The summary of a run (all SI): what `sim --json` prints and a campaign stores.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Mean drag in the region of interest [N] (null if no step was in it).
+    pub drag_mean: f64,
+    /// Standard deviation in time of the drag [N].
+    pub drag_std: f64,
+    /// Smallest drag [N].
+    pub drag_min: f64,
+    /// Largest drag [N].
+    pub drag_max: f64,
+    /// Mean y force on the intruder [N].
+    pub lift_mean: f64,
+    /// Plate friction on the intruder μ_d,i m_i g [N].
+    pub intruder_basal_friction: f64,
+    /// Mean pulling force: drag + intruder plate friction [N].
+    pub pull_mean: f64,
+    /// Mean contact number of the whole cell over the ROI passage.
+    pub z_mean: f64,
+    /// Mean anisotropy of the whole cell over the ROI passage.
+    pub rho_mean: f64,
+    /// Mean number of non-rattlers of the whole cell.
+    pub nonrattlers_mean: f64,
+    /// Mean number of rattlers of the whole cell.
+    pub rattlers_mean: f64,
+    /// Mean contact number of the grains inside the region of interest.
+    pub roi_z_mean: f64,
+    /// Mean anisotropy inside the region of interest.
+    pub roi_rho_mean: f64,
+    /// Mean number of non-rattlers inside the region of interest.
+    pub roi_nonrattlers_mean: f64,
+    /// Mean number of rattlers inside the region of interest.
+    pub roi_rattlers_mean: f64,
+    /// Mean fraction of grains held at rest by the plate, over all samples.
+    pub held_fraction_mean: f64,
+    /// Number of drag values in the ROI statistics (one per step).
+    pub samples: u64,
+    /// Number of samples of the stored time series.
+    pub series_samples: u64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Number of grains.
+    pub grains: u64,
+    /// Time step [s].
+    pub dt: f64,
+    /// Critical-step estimate [s].
+    pub dt_critical: f64,
+    /// dt / dt_critical.
+    pub dt_over_critical: f64,
+    /// Rayleigh time of the small grains [s].
+    pub dt_rayleigh: f64,
+    /// Contact law.
+    pub law: contact_law::ContactLaw,
+    /// Intruder speed [m/s].
+    pub v0: f64,
+    /// Travel [m].
+    pub travel: f64,
+    /// Neighbor-list rebuilds.
+    pub neighbor_rebuilds: u64,
+    /// Wall time of the stepping [s].
+    pub wall_seconds: f64,
+    /// grains × steps / wall time [1/s].
+    pub particle_steps_per_second: f64,
+    /// Wall time per stage [s].
+    pub stage_seconds: StageTimings,
+}
+
+/// A simulation in progress.
+#[derive(Debug, Clone)]
+pub struct World {
+    config: SimConfig,
+    /// The grains.
+    pub grains: Particles,
+    /// The intruder.
+    pub intruder: Intruder,
+    half: f64,
+    tables: ContactTables,
+    basal: [BasalFriction; 2],
+    intruder_basal_friction: f64,
+    contacts: ContactList,
+    grid: NeighborGrid,
+    candidates: Candidates,
+    reference: BuildReference,
+    held: Vec<bool>,
+    step: u64,
+    total_steps: u64,
+    last_force: ForceReport,
+    work: f64,
+    initial_energy: f64,
+    critical: CriticalStep,
+    observations: Observations,
+    next_sample: u64,
+    timings: StageTimings,
+    forces_ready: bool,
+}
+
+impl World {
+    /// A world on `packing`, which must have been built for `config.scene`.
+    pub fn new(config: SimConfig, packing: &Packing) -> Result<World, EngineError> {
+        config.validate()?;
+        packing.check_scene(&config.scene)?;
+        let s = &config.scene;
+        let radii = [s.small_diameter / 2.0, s.large_diameter / 2.0];
+        let grains = Particles::at_rest(
+            &packing.x,
+            &packing.y,
+            &packing.species,
+            radii,
+            s.grain_thickness,
+            s.grain_material.density,
+        );
+        World::with_grains(config, grains)
+    }
+
+    /// A world with hand-placed grains (velocities included), for tests and
+    /// special scenes; the scene's grain counts are not checked.
+    pub fn with_grains(config: SimConfig, grains: Particles) -> Result<World, EngineError> {
+        config.validate()?;
+        let s = config.scene.clone();
+        let half = s.box_side() / 2.0;
+        let ri = s.intruder_diameter / 2.0;
+        let intruder_mass =
+            s.intruder_material.density * s.intruder_thickness * std::f64::consts::PI * ri * ri;
+        let intruder = Intruder {
+            x: s.intruder_start_x,
+            y: 0.0,
+            start_x: s.intruder_start_x,
+            v0: config.v0,
+            radius: ri,
+            mass: intruder_mass,
+        };
+        let c = &config.coefficients;
+        let basal = [BasalFriction {
+            dynamic_decel: c.mu_base_dyn_g * s.gravity,
+            static_decel: c.mu_base_stat_g * s.gravity,
+            v_threshold: c.v_threshold,
+        }; 2];
+        let (tables, modes) = contact_tables(&config);
+        let small_r = s.small_diameter / 2.0;
+        let rayleigh = integrator::rayleigh_time(
+            small_r,
+            s.grain_material.youngs_modulus,
+            s.grain_material.poisson_ratio,
+            s.grain_material.density,
+        );
+        let critical = critical_step(&modes, rayleigh);
+        let max_r = s.small_diameter.max(s.large_diameter) / 2.0;
+        let grid = NeighborGrid::new(half, 2.0 * max_r + config.numerics.skin);
+        let n = grains.len();
+        let total_steps = config.step_count();
+        let world = World {
+            intruder_basal_friction: c.mu_base_dyn_i * intruder_mass * s.gravity,
+            config,
+            grains,
+            intruder,
+            half,
+            tables,
+            basal,
+            contacts: ContactList::default(),
+            grid,
+            candidates: Candidates::default(),
+            reference: BuildReference::default(),
+            held: vec![false; n],
+            step: 0,
+            total_steps,
+            last_force: ForceReport::default(),
+            work: 0.0,
+            initial_energy: 0.0,
+            critical,
+            observations: Observations::default(),
+            next_sample: 0,
+            timings: StageTimings::default(),
+            forces_ready: false,
+        };
+        world.check_inside()?;
+        Ok(world)
+    }
+
+    /// The settings of this run.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// The critical-step estimate of MODEL.md §6 for this run's law and materials.
+    pub fn critical_step(&self) -> &CriticalStep {
+        &self.critical
+    }
+
+    /// Steps taken so far.
+    pub fn step_index(&self) -> u64 {
+        self.step
+    }
+
+    /// Steps the configured travel takes.
+    pub fn total_steps(&self) -> u64 {
+        self.total_steps
+    }
+
+    /// Whether the configured travel is done.
+    pub fn is_finished(&self) -> bool {
+        self.step >= self.total_steps
+    }
+
+    /// Simulated time [s].
+    pub fn time(&self) -> f64 {
+        self.step as f64 * self.config.numerics.dt
+    }
+
+    /// Travel of the intruder so far [m].
+    pub fn travel(&self) -> f64 {
+        self.intruder.x - self.intruder.start_x
+    }
+
+    /// Drag at the last force evaluation [N].
+    pub fn drag(&self) -> f64 {
+        self.last_force.drag
+    }
+
+    /// Everything observed so far.
+    pub fn observations(&self) -> &Observations {
+        &self.observations
+    }
+
+    /// Time per stage so far.
+    pub fn timings(&self) -> &StageTimings {
+        &self.timings
+    }
+
+    /// Whether the plate held grain `i` at the last kick.
+    pub fn is_held(&self, i: usize) -> bool {
+        self.held[i]
+    }
+
+    /// Work done by the intruder on the grains so far [J].
+    pub fn intruder_work(&self) -> f64 {
+        self.work
+    }
+
+    /// Contact forces, drag and the first sample at the current state, done
+    /// once before the first step (and after a state was edited by hand).
+    fn prepare(&mut self) -> Result<(), EngineError> {
+        self.rebuild_neighbors();
+        self.compute_forces()?;
+        if self.step == 0 {
+            self.initial_energy = self.grains.kinetic_energy() + self.elastic_energy_bound();
+            self.observe();
+        }
+        self.forces_ready = true;
+        Ok(())
+    }
+
+    /// Advance by one time step.
+    pub fn step(&mut self) -> Result<(), EngineError> {
+        if !self.forces_ready {
+            self.prepare()?;
+        }
+        let dt = self.config.numerics.dt;
+
+        let t0 = Instant::now();
+        self.kick(0.5 * dt);
+        let escaped = drift(&mut self.grains, dt, self.half);
+        self.step += 1;
+        self.intruder.x = self.intruder.start_x + self.config.v0 * (self.step as f64 * dt);
+        if let Some(i) = escaped {
+            let kind = if self.grains.x[i].is_finite() && self.grains.y[i].is_finite() {
+                InstabilityKind::Escaped
+            } else {
+                InstabilityKind::NotFinite
+            };
+            return Err(self.instability(kind, Some(i)));
+        }
+        let t1 = Instant::now();
+        if self.reference.needs_rebuild(
+            &self.grains.x,
+            &self.grains.y,
+            self.intruder.x,
+            self.config.numerics.skin,
+        ) {
+            self.rebuild_neighbors();
+        }
+        let t2 = Instant::now();
+        self.compute_forces()?;
+        let t3 = Instant::now();
+        self.kick(0.5 * dt);
+        let t4 = Instant::now();
+        self.work += self.last_force.drag * self.config.v0 * dt;
+        self.observe();
+        self.check_energy()?;
+        let t5 = Instant::now();
+
+        let tm = &mut self.timings;
+        tm.predict += (t1 - t0).as_secs_f64();
+        tm.neighbors += (t2 - t1).as_secs_f64();
+        tm.forces += (t3 - t2).as_secs_f64();
+        tm.kick += (t4 - t3).as_secs_f64();
+        tm.observe += (t5 - t4).as_secs_f64();
+        Ok(())
+    }
+
+    /// Step until the travel is done or `max_steps` more steps were taken.
+    pub fn advance(&mut self, max_steps: u64) -> Result<(), EngineError> {
+        let end = self.total_steps.min(self.step.saturating_add(max_steps));
+        while self.step < end {
+            self.step()?;
+        }
+        Ok(())
+    }
+
+    fn rebuild_neighbors(&mut self) {
+        let g = &self.grains;
+        self.grid.build(
+            &g.x,
+            &g.y,
+            &g.radius,
+            self.config.numerics.skin,
+            (self.intruder.x, self.intruder.y, self.intruder.radius),
+            &mut self.candidates,
+        );
+        self.contacts.rebuild(&self.candidates);
+        self.reference.record(&g.x, &g.y, self.intruder.x);
+        self.timings.rebuilds += 1;
+    }
+
+    /// Velocity half kick of length `h` [s] with plate friction, for every grain.
+    fn kick(&mut self, h: f64) {
+        let g = &mut self.grains;
+        for i in 0..g.len() {
+            let inv_m = 1.0 / g.mass[i];
+            let k = half_kick(
+                &self.basal[g.species[i] as usize],
+                g.vx[i],
+                g.vy[i],
+                g.fx[i] * inv_m,
+                g.fy[i] * inv_m,
+                h,
+            );
+            g.vx[i] = k.vx;
+            g.vy[i] = k.vy;
+            self.held[i] = k.held;
+            g.omega[i] += g.torque[i] / g.inertia[i] * h;
+        }
+    }
+
+    /// Contact forces and torques on every grain, drag on the intruder.
+    fn compute_forces(&mut self) -> Result<(), EngineError> {
+        let report = compute_forces(
+            &mut self.grains,
+            &mut self.contacts,
+            &self.tables,
+            &self.intruder,
+            self.half,
+            self.config.numerics.dt,
+        );
+        self.last_force = report;
+        if !report.drag.is_finite() || !report.max_x.is_finite() {
+            return Err(self.instability(InstabilityKind::NotFinite, Some(report.max_x_grain)));
+        }
+        if report.max_x > FIT_X_MAX {
+            return Err(self.instability(
+                InstabilityKind::Overlap { x: report.max_x },
+                Some(report.max_x_grain),
+            ));
+        }
+        Ok(())
+    }
+
+    /// An upper bound of the elastic energy stored in the contacts [J]:
+    /// ½ κ(δ) δ² per normal spring and ½ κ_t δ_t² per tangential one. For
+    /// the cylinder and hertz laws κ grows with δ, so this bounds ∫ F dδ.
+    fn elastic_energy_bound(&self) -> f64 {
+        let g = &self.grains;
+        let mut e = 0.0;
+        for (p, &(i, j)) in self.contacts.pairs.iter().enumerate() {
+            let (i, j) = (i as usize, j as usize);
+            let d = ((g.x[i] - g.x[j]).powi(2) + (g.y[i] - g.y[j]).powi(2)).sqrt();
+            let overlap = g.radius[i] + g.radius[j] - d;
+            if overlap > 0.0 {
+                let params = &self.tables.grain_grain[g.species[i] as usize][g.species[j] as usize];
+                let kn = params.normal_stiffness(overlap);
+                e += 0.5 * kn * overlap * overlap
+                    + 0.5 * params.tangential_ratio * kn * self.contacts.pair_history[p].powi(2);
+            }
+        }
+        for &(i, w) in &self.contacts.walls {
+            let i = i as usize;
+            let overlap = g.radius[i] - wall_distance(w as usize, self.half, g.x[i], g.y[i]);
+            if overlap > 0.0 {
+                let kn = self.tables.grain_wall[g.species[i] as usize].normal_stiffness(overlap);
+                e += 0.5 * kn * overlap * overlap;
+            }
+        }
+        e
+    }
+
+    /// Energy balance: the grains can never hold more kinetic energy than
+    /// they had at the start plus all the work the intruder did on them.
+    fn check_energy(&mut self) -> Result<(), EngineError> {
+        if !self
+            .step
+            .is_multiple_of(self.config.numerics.energy_check_steps)
+        {
+            return Ok(());
+        }
+        let kinetic = self.grains.kinetic_energy();
+        let supplied = self.initial_energy + self.work.max(0.0);
+        if !kinetic.is_finite() {
+            return Err(self.instability(InstabilityKind::NotFinite, None));
+        }
+        if kinetic > 1.5 * supplied + ENERGY_FLOOR {
+            let g = &self.grains;
+            let fastest = (0..g.len()).max_by(|&a, &b| {
+                let ea = g.mass[a] * (g.vx[a].powi(2) + g.vy[a].powi(2));
+                let eb = g.mass[b] * (g.vx[b].powi(2) + g.vy[b].powi(2));
+                ea.total_cmp(&eb)
+            });
+            return Err(
+                self.instability(InstabilityKind::EnergyGrowth { kinetic, supplied }, fastest)
+            );
+        }
+        Ok(())
+    }
+
+    fn instability(&self, kind: InstabilityKind, grain: Option<usize>) -> EngineError {
+        let position = grain
+            .filter(|&i| i < self.grains.len())
+            .map(|i| (self.grains.x[i], self.grains.y[i]));
+        EngineError::Unstable(Box::new(Instability {
+            kind,
+            step: self.step,
+            time: self.time(),
+            grain,
+            position,
+            dt: self.config.numerics.dt,
+            law: self.config.numerics.law,
+            dt_critical: self.critical.dt,
+            safe_dt: self.critical.safe_dt(),
+        }))
+    }
+
+    fn check_inside(&self) -> Result<(), EngineError> {
+        let g = &self.grains;
+        for i in 0..g.len() {
+            if !(g.x[i].abs() < self.half && g.y[i].abs() < self.half) {
+                return Err(EngineError::InvalidConfig(vec![format!(
+                    "grain {i} at ({}, {}) m is outside the cell of half side {} m",
+                    g.x[i], g.y[i], self.half
+                )]));
+            }
+        }
+        Ok(())
+    }
+
+    /// Drag statistics at every step in the ROI, a stored sample at every
+    /// sampling interval of travel.
+    fn observe(&mut self) {
+        let roi = self.config.scene.roi_half_width;
+        let in_roi = self.intruder.x.abs() <= roi;
+        if in_roi && self.step > 0 {
+            self.observations.drag.push(self.last_force.drag);
+            self.observations.lift.push(self.last_force.lift);
+        }
+        let interval = self.config.numerics.sample_interval;
+        if self.travel() + 1e-12 * interval >= self.next_sample as f64 * interval
+            || self.is_finished()
+        {
+            let sample = self.sample();
+            if in_roi {
+                self.observations.push_roi_sample(&sample);
+            }
+            self.observations.held_fraction.push(sample.held_fraction);
+            self.observations.samples.push(sample);
+            while self.next_sample as f64 * interval <= self.travel() + 1e-12 * interval {
+                self.next_sample += 1;
+            }
+        }
+    }
+
+    /// The grain–grain contacts (δ_n > 0) at the current positions, as
+    /// (i, j, n_x, n_y).
+    pub fn touching_pairs(&self) -> Vec<(u32, u32, f64, f64)> {
+        let g = &self.grains;
+        let mut out = Vec::new();
+        for &(i, j) in &self.contacts.pairs {
+            let (a, b) = (i as usize, j as usize);
+            let (dx, dy) = (g.x[a] - g.x[b], g.y[a] - g.y[b]);
+            let d = (dx * dx + dy * dy).sqrt();
+            if d < g.radius[a] + g.radius[b] && d > 0.0 {
+                out.push((i, j, dx / d, dy / d));
+            }
+        }
+        out
+    }
+
+    /// Network statistics of the whole cell and of the region of interest now.
+    pub fn network(&self) -> (NetworkStats, NetworkStats) {
+        let touching = self.touching_pairs();
+        let n = self.grains.len();
+        let roi = self.config.scene.roi_half_width;
+        let cell = network_stats(n, &touching, |_| true);
+        let g = &self.grains;
+        let inside = network_stats(n, &touching, |i| g.x[i].abs() <= roi && g.y[i].abs() <= roi);
+        (cell, inside)
+    }
+
+    fn sample(&self) -> Sample {
+        let (cell, roi) = self.network();
+        let n = self.grains.len().max(1);
+        Sample {
+            time: self.time(),
+            intruder_x: self.intruder.x,
+            drag: self.last_force.drag,
+            lift: self.last_force.lift,
+            cell,
+            roi,
+            held_fraction: self.held.iter().filter(|&&h| h).count() as f64 / n as f64,
+        }
+    }
+
+    /// The summary of the run so far; `wall_seconds` is the time the caller
+    /// spent stepping.
+    pub fn summary(&self, wall_seconds: f64) -> Summary {
+        let o = &self.observations;
+        let drag_mean = o.drag.mean_or_nan();
+        let dt = self.config.numerics.dt;
+        let per_second = |v: f64| {
+            if wall_seconds > 0.0 {
+                v / wall_seconds
+            } else {
+                f64::NAN
+            }
+        };
+        let (min, max) = if o.drag.count > 0 {
+            (o.drag.min, o.drag.max)
+        } else {
+            (f64::NAN, f64::NAN)
+        };
+        Summary {
+            drag_mean,
+            drag_std: if o.drag.count > 0 {
+                o.drag.std()
+            } else {
+                f64::NAN
+            },
+            drag_min: min,
+            drag_max: max,
+            lift_mean: o.lift.mean_or_nan(),
+            intruder_basal_friction: self.intruder_basal_friction,
+            pull_mean: drag_mean + self.intruder_basal_friction,
+            z_mean: o.cell_z.mean_or_nan(),
+            rho_mean: o.cell_rho.mean_or_nan(),
+            nonrattlers_mean: o.cell_nonrattlers.mean_or_nan(),
+            rattlers_mean: o.cell_rattlers.mean_or_nan(),
+            roi_z_mean: o.roi_z.mean_or_nan(),
+            roi_rho_mean: o.roi_rho.mean_or_nan(),
+            roi_nonrattlers_mean: o.roi_nonrattlers.mean_or_nan(),
+            roi_rattlers_mean: o.roi_rattlers.mean_or_nan(),
+            held_fraction_mean: o.held_fraction.mean_or_nan(),
+            samples: o.drag.count,
+            series_samples: o.samples.len() as u64,
+            steps: self.step,
+            grains: self.grains.len() as u64,
+            dt,
+            dt_critical: self.critical.dt,
+            dt_over_critical: dt / self.critical.dt,
+            dt_rayleigh: self.critical.rayleigh_time,
+            law: self.config.numerics.law,
+            v0: self.config.v0,
+            travel: self.travel(),
+            neighbor_rebuilds: self.timings.rebuilds,
+            wall_seconds,
+            particle_steps_per_second: per_second(self.grains.len() as f64 * self.step as f64),
+            stage_seconds: self.timings,
+        }
+    }
+}
+
+/// Grain mass ρ h π r² [kg] of a species radius `r` [m].
+fn grain_mass(s: &Scene, r: f64) -> f64 {
+    s.grain_material.density * s.grain_thickness * std::f64::consts::PI * r * r
+}
+
+/// The constants of every contact kind, and the modes for the critical step.
+fn contact_tables(config: &SimConfig) -> (ContactTables, Vec<ContactMode>) {
+    let s = &config.scene;
+    let c = &config.coefficients;
+    let law = config.numerics.law;
+    let radii = [s.small_diameter / 2.0, s.large_diameter / 2.0];
+    let masses = [grain_mass(s, radii[0]), grain_mass(s, radii[1])];
+    let names_gg = [
+        ["small-small grain pair", "small-large grain pair"],
+        ["small-large grain pair", "large-large grain pair"],
+    ];
+    let names_w = ["small grain-wall", "large grain-wall"];
+    let names_i = ["small grain-intruder", "large grain-intruder"];
+    let geometry =
+        |r: f64, m: f64, h: f64, a: &Material, b: &Material, mu: f64, e: f64| PairGeometry {
+            radius: r,
+            mass: m,
+            thickness: h,
+            youngs: effective_youngs_modulus(a, b),
+            shear: effective_shear_modulus(a, b),
+            friction: mu,
+            restitution: e,
+        };
+    let gm = &s.grain_material;
+    let mut modes = Vec::new();
+    let mut grain_grain =
+        [[PairParams::new(law, &geometry(1.0, 1.0, 1.0, gm, gm, 0.0, 1.0)); 2]; 2];
+    for a in 0..2 {
+        for b in 0..2 {
+            let rc = radii[a] * radii[b] / (radii[a] + radii[b]);
+            let mc = masses[a] * masses[b] / (masses[a] + masses[b]);
+            let p = PairParams::new(
+                law,
+                &geometry(rc, mc, s.grain_thickness, gm, gm, c.mu_gg, c.e_gg),
+            );
+            grain_grain[a][b] = p;
+            if a <= b {
+                let inv = 1.0 / masses[a] + 1.0 / masses[b];
+                modes.push(ContactMode {
+                    name: names_gg[a][b],
+                    params: p,
+                    inverse_mass: inv,
+                    inverse_tangential_mass: 3.0 * inv,
+                    damping_mass: mc,
+                    reference_overlap: 0.01 * 2.0 * radii[a].min(radii[b]),
+                });
+            }
+        }
+    }
+    let hi = s.grain_thickness.min(s.intruder_thickness);
+    let mut grain_wall = [grain_grain[0][0]; 2];
+    let mut grain_intruder = [grain_grain[0][0]; 2];
+    for a in 0..2 {
+        let w = PairParams::new(
+            law,
+            &geometry(
+                radii[a],
+                masses[a],
+                s.grain_thickness,
+                gm,
+                &s.wall_material,
+                c.mu_gw,
+                c.e_gw,
+            ),
+        );
+        let ri = s.intruder_diameter / 2.0;
+        let rc = radii[a] * ri / (radii[a] + ri);
+        let i = PairParams::new(
+            law,
+            &geometry(rc, masses[a], hi, gm, &s.intruder_material, c.mu_gi, c.e_gi),
+        );
+        grain_wall[a] = w;
+        grain_intruder[a] = i;
+        for (name, p) in [(names_w[a], w), (names_i[a], i)] {
+            modes.push(ContactMode {
+                name,
+                params: p,
+                inverse_mass: 1.0 / masses[a],
+                inverse_tangential_mass: 3.0 / masses[a],
+                damping_mass: masses[a],
+                reference_overlap: 0.01 * 2.0 * radii[a],
+            });
+        }
+    }
+    (
+        ContactTables {
+            grain_grain,
+            grain_wall,
+            grain_intruder,
+        },
+        modes,
+    )
+}
+
+/// Drift every grain by Δt [s]; returns a grain that left the cell (or whose
+/// position is no longer a number), if any.
+fn drift(g: &mut Particles, dt: f64, half: f64) -> Option<usize> {
+    let mut bad = None;
+    for i in 0..g.len() {
+        g.x[i] += g.vx[i] * dt;
+        g.y[i] += g.vy[i] * dt;
+        // Written so that NaN fails the test too.
+        if bad.is_none() && !(g.x[i].abs() < half && g.y[i].abs() < half) {
+            bad = Some(i);
+        }
+    }
+    bad
+}
+
+/// Evaluate every candidate contact (MODEL.md §4): grain pairs, grain–wall,
+/// grain–intruder; accumulate forces and torques per grain in list order.
+fn compute_forces(
+    g: &mut Particles,
+    contacts: &mut ContactList,
+    tables: &ContactTables,
+    intruder: &Intruder,
+    half: f64,
+    dt: f64,
+) -> ForceReport {
+    g.fx.fill(0.0);
+    g.fy.fill(0.0);
+    g.torque.fill(0.0);
+    let mut report = ForceReport::default();
+    let note_overlap = |x: f64, i: usize, r: &mut ForceReport| {
+        // A NaN overlap is reported too.
+        if x.is_nan() || x > r.max_x {
+            r.max_x = x;
+            r.max_x_grain = i;
+        }
+    };
+
+    for (p, &(i, j)) in contacts.pairs.iter().enumerate() {
+        let (i, j) = (i as usize, j as usize);
+        let dx = g.x[i] - g.x[j];
+        let dy = g.y[i] - g.y[j];
+        let reach = g.radius[i] + g.radius[j];
+        let d2 = dx * dx + dy * dy;
+        if d2 >= reach * reach {
+            contacts.pair_history[p] = 0.0;
+            continue;
+        }
+        let d = d2.sqrt();
+        let (nx, ny) = (dx / d, dy / d);
+        let (tx, ty) = (-ny, nx);
+        let overlap = reach - d;
+        let params = &tables.grain_grain[g.species[i] as usize][g.species[j] as usize];
+        note_overlap(overlap * params.x_per_overlap, i, &mut report);
+        let (dvx, dvy) = (g.vx[i] - g.vx[j], g.vy[i] - g.vy[j]);
+        let vn = dvx * nx + dvy * ny;
+        let vt = dvx * tx + dvy * ty - (g.omega[i] * g.radius[i] + g.omega[j] * g.radius[j]);
+        let f = contact_force(params, overlap, vn, vt, &mut contacts.pair_history[p], dt);
+        let fx = f.normal * nx + f.tangential * tx;
+        let fy = f.normal * ny + f.tangential * ty;
+        g.fx[i] += fx;
+        g.fy[i] += fy;
+        g.fx[j] -= fx;
+        g.fy[j] -= fy;
+        g.torque[i] -= (g.radius[i] - 0.5 * overlap) * f.tangential;
+        g.torque[j] -= (g.radius[j] - 0.5 * overlap) * f.tangential;
+    }
+
+    for (p, &(i, w)) in contacts.walls.iter().enumerate() {
+        let i = i as usize;
+        let overlap = g.radius[i] - wall_distance(w as usize, half, g.x[i], g.y[i]);
+        if overlap <= 0.0 {
+            contacts.wall_history[p] = 0.0;
+            continue;
+        }
+        let (nx, ny) = WALL_NORMALS[w as usize];
+        let (tx, ty) = (-ny, nx);
+        let params = &tables.grain_wall[g.species[i] as usize];
+        note_overlap(overlap * params.x_per_overlap, i, &mut report);
+        let vn = g.vx[i] * nx + g.vy[i] * ny;
+        let vt = g.vx[i] * tx + g.vy[i] * ty - g.omega[i] * g.radius[i];
+        let f = contact_force(params, overlap, vn, vt, &mut contacts.wall_history[p], dt);
+        g.fx[i] += f.normal * nx + f.tangential * tx;
+        g.fy[i] += f.normal * ny + f.tangential * ty;
+        g.torque[i] -= (g.radius[i] - 0.5 * overlap) * f.tangential;
+    }
+
+    for (p, &i) in contacts.intruder.iter().enumerate() {
+        let i = i as usize;
+        let dx = g.x[i] - intruder.x;
+        let dy = g.y[i] - intruder.y;
+        let reach = g.radius[i] + intruder.radius;
+        let d2 = dx * dx + dy * dy;
+        if d2 >= reach * reach {
+            contacts.intruder_history[p] = 0.0;
+            continue;
+        }
+        let d = d2.sqrt();
+        let (nx, ny) = (dx / d, dy / d);
+        let (tx, ty) = (-ny, nx);
+        let overlap = reach - d;
+        let params = &tables.grain_intruder[g.species[i] as usize];
+        note_overlap(overlap * params.x_per_overlap, i, &mut report);
+        let (dvx, dvy) = (g.vx[i] - intruder.v0, g.vy[i]);
+        let vn = dvx * nx + dvy * ny;
+        let vt = dvx * tx + dvy * ty - g.omega[i] * g.radius[i];
+        let f = contact_force(
+            params,
+            overlap,
+            vn,
+            vt,
+            &mut contacts.intruder_history[p],
+            dt,
+        );
+        let fx = f.normal * nx + f.tangential * tx;
+        let fy = f.normal * ny + f.tangential * ty;
+        g.fx[i] += fx;
+        g.fy[i] += fy;
+        g.torque[i] -= (g.radius[i] - 0.5 * overlap) * f.tangential;
+        // The intruder feels −(fx, fy); the drag is its x part against +x motion.
+        report.drag += fx;
+        report.lift -= fy;
+    }
+    report
+}

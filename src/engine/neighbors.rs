@@ -1,0 +1,187 @@
+//! Candidate pairs from a cell grid: every pair of grains, every grain and
+//! wall, and every grain and the intruder, closer than contact plus a skin.
+//! The lists stay valid until some body has moved far enough to close the
+//! skin (see [`NeighborGrid::needs_rebuild`]).
+
+/// The four walls of the square cell, with their inward normals.
+pub const WALL_NORMALS: [(f64, f64); 4] = [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)];
+
+/// Distance from (x, y) to wall `w` of a cell of half side `half` [m]
+/// (positive inside the cell).
+#[inline(always)]
+pub fn wall_distance(w: usize, half: f64, x: f64, y: f64) -> f64 {
+    match w {
+        0 => x + half,
+        1 => half - x,
+        2 => y + half,
+        _ => half - y,
+    }
+}
+
+/// A uniform grid of square cells over the cell [−half, half]², reused
+/// between rebuilds to avoid allocation.
+#[derive(Debug, Clone, Default)]
+pub struct NeighborGrid {
+    cells_per_side: usize,
+    cell_size: f64,
+    half: f64,
+    cell_start: Vec<u32>,
+    cell_items: Vec<u32>,
+    cell_of: Vec<u32>,
+}
+
+/// Positions, radii and intruder at the time the candidate lists were made.
+#[derive(Debug, Clone, Default)]
+pub struct BuildReference {
+    /// Grain x at build [m].
+    pub x: Vec<f64>,
+    /// Grain y at build [m].
+    pub y: Vec<f64>,
+    /// Intruder x at build [m].
+    pub intruder_x: f64,
+}
+
+/// Candidate lists produced by one build, each sorted.
+#[derive(Debug, Clone, Default)]
+pub struct Candidates {
+    /// Grain pairs (i < j), sorted by (i, j).
+    pub pairs: Vec<(u32, u32)>,
+    /// (grain, wall) pairs, sorted.
+    pub walls: Vec<(u32, u8)>,
+    /// Grains near the intruder, sorted.
+    pub intruder: Vec<u32>,
+}
+
+impl NeighborGrid {
+    /// A grid for a cell of half side `half` [m] whose cells are at least
+    /// `min_cell` [m] wide (the largest contact distance plus the skin).
+    pub fn new(half: f64, min_cell: f64) -> NeighborGrid {
+        let cells_per_side = ((2.0 * half / min_cell).floor() as usize).max(1);
+        NeighborGrid {
+            cells_per_side,
+            cell_size: 2.0 * half / cells_per_side as f64,
+            half,
+            ..Default::default()
+        }
+    }
+
+    #[inline]
+    fn cell_coord(&self, v: f64) -> usize {
+        let c = ((v + self.half) / self.cell_size).floor();
+        if c.is_nan() || c < 0.0 {
+            0
+        } else {
+            (c as usize).min(self.cells_per_side - 1)
+        }
+    }
+
+    /// Fill `out` with every candidate closer than contact plus `skin` [m].
+    #[allow(clippy::too_many_arguments)]
+    pub fn build(
+        &mut self,
+        x: &[f64],
+        y: &[f64],
+        radius: &[f64],
+        skin: f64,
+        intruder: (f64, f64, f64),
+        out: &mut Candidates,
+    ) {
+        let n = x.len();
+        let side = self.cells_per_side;
+        let ncell = side * side;
+        self.cell_start.clear();
+        self.cell_start.resize(ncell + 1, 0);
+        self.cell_of.clear();
+        for i in 0..n {
+            let c = self.cell_coord(y[i]) * side + self.cell_coord(x[i]);
+            self.cell_of.push(c as u32);
+            self.cell_start[c + 1] += 1;
+        }
+        for c in 0..ncell {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.cell_items.clear();
+        self.cell_items.resize(n, 0);
+        let mut fill: Vec<u32> = self.cell_start[..ncell].to_vec();
+        for i in 0..n {
+            let c = self.cell_of[i] as usize;
+            self.cell_items[fill[c] as usize] = i as u32;
+            fill[c] += 1;
+        }
+
+        out.pairs.clear();
+        for i in 0..n {
+            let c = self.cell_of[i] as usize;
+            let (cx, cy) = (c % side, c / side);
+            for dy in -1i64..=1 {
+                let ny = cy as i64 + dy;
+                if ny < 0 || ny >= side as i64 {
+                    continue;
+                }
+                for dx in -1i64..=1 {
+                    let nx = cx as i64 + dx;
+                    if nx < 0 || nx >= side as i64 {
+                        continue;
+                    }
+                    let nc = ny as usize * side + nx as usize;
+                    for k in self.cell_start[nc]..self.cell_start[nc + 1] {
+                        let j = self.cell_items[k as usize] as usize;
+                        if j <= i {
+                            continue;
+                        }
+                        let (ddx, ddy) = (x[i] - x[j], y[i] - y[j]);
+                        let reach = radius[i] + radius[j] + skin;
+                        if ddx * ddx + ddy * ddy < reach * reach {
+                            out.pairs.push((i as u32, j as u32));
+                        }
+                    }
+                }
+            }
+        }
+        out.pairs.sort_unstable();
+
+        out.walls.clear();
+        out.intruder.clear();
+        let (ix, iy, ir) = intruder;
+        for i in 0..n {
+            for w in 0..4 {
+                if wall_distance(w, self.half, x[i], y[i]) < radius[i] + skin {
+                    out.walls.push((i as u32, w as u8));
+                }
+            }
+            let (ddx, ddy) = (x[i] - ix, y[i] - iy);
+            let reach = radius[i] + ir + skin;
+            if ddx * ddx + ddy * ddy < reach * reach {
+                out.intruder.push(i as u32);
+            }
+        }
+    }
+}
+
+impl BuildReference {
+    /// Record the state at a build.
+    pub fn record(&mut self, x: &[f64], y: &[f64], intruder_x: f64) {
+        self.x.clear();
+        self.x.extend_from_slice(x);
+        self.y.clear();
+        self.y.extend_from_slice(y);
+        self.intruder_x = intruder_x;
+    }
+
+    /// Whether some pair may have closed the skin [m] since the build: a grain
+    /// moved more than skin/2, or a grain and the intruder together more than the skin.
+    pub fn needs_rebuild(&self, x: &[f64], y: &[f64], intruder_x: f64, skin: f64) -> bool {
+        if self.x.len() != x.len() {
+            return true;
+        }
+        let mut max2: f64 = 0.0;
+        for i in 0..x.len() {
+            let (dx, dy) = (x[i] - self.x[i], y[i] - self.y[i]);
+            max2 = max2.max(dx * dx + dy * dy);
+        }
+        let grain = max2.sqrt();
+        let intruder = (intruder_x - self.intruder_x).abs();
+        // NaN compares false: a NaN position forces a rebuild, and the guards report it.
+        !(2.0 * grain <= skin && grain + intruder <= skin)
+    }
+}
