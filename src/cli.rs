@@ -32,6 +32,7 @@ pub enum SceneName {
 
 /// Flags of `grainsweep sim`.
 #[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct SimArgs {
     /// Scene to simulate.
     #[arg(long, value_enum, default_value = "small")]

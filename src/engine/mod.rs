@@ -245,7 +245,7 @@ impl World {
         let grid = NeighborGrid::new(half, 2.0 * max_r + config.numerics.skin);
         let n = grains.len();
         let total_steps = config.step_count();
-        let world = World {
+        let mut world = World {
             intruder_basal_friction: c.mu_base_dyn_i * intruder_mass * s.gravity,
             config,
             grains,
@@ -270,6 +270,7 @@ impl World {
             forces_ready: false,
         };
         world.check_inside()?;
+        world.rebuild_neighbors();
         Ok(world)
     }
 
@@ -464,7 +465,7 @@ impl World {
     /// An upper bound of the elastic energy stored in the contacts [J]:
     /// ½ κ(δ) δ² per normal spring and ½ κ_t δ_t² per tangential one. For
     /// the cylinder and hertz laws κ grows with δ, so this bounds ∫ F dδ.
-    fn elastic_energy_bound(&self) -> f64 {
+    pub fn elastic_energy_bound(&self) -> f64 {
         let g = &self.grains;
         let mut e = 0.0;
         for (p, &(i, j)) in self.contacts.pairs.iter().enumerate() {
@@ -478,12 +479,29 @@ impl World {
                     + 0.5 * params.tangential_ratio * kn * self.contacts.pair_history[p].powi(2);
             }
         }
-        for &(i, w) in &self.contacts.walls {
+        for (p, &(i, w)) in self.contacts.walls.iter().enumerate() {
             let i = i as usize;
             let overlap = g.radius[i] - wall_distance(w as usize, self.half, g.x[i], g.y[i]);
             if overlap > 0.0 {
-                let kn = self.tables.grain_wall[g.species[i] as usize].normal_stiffness(overlap);
-                e += 0.5 * kn * overlap * overlap;
+                let params = &self.tables.grain_wall[g.species[i] as usize];
+                let kn = params.normal_stiffness(overlap);
+                e += 0.5 * kn * overlap * overlap
+                    + 0.5 * params.tangential_ratio * kn * self.contacts.wall_history[p].powi(2);
+            }
+        }
+        for (p, &i) in self.contacts.intruder.iter().enumerate() {
+            let i = i as usize;
+            let d =
+                ((g.x[i] - self.intruder.x).powi(2) + (g.y[i] - self.intruder.y).powi(2)).sqrt();
+            let overlap = g.radius[i] + self.intruder.radius - d;
+            if overlap > 0.0 {
+                let params = &self.tables.grain_intruder[g.species[i] as usize];
+                let kn = params.normal_stiffness(overlap);
+                e += 0.5 * kn * overlap * overlap
+                    + 0.5
+                        * params.tangential_ratio
+                        * kn
+                        * self.contacts.intruder_history[p].powi(2);
             }
         }
         e

@@ -247,6 +247,15 @@ impl Scene {
         Scene::scaled(0.080)
     }
 
+    /// The same scene with the cell side set to `side` [m] by choosing φ0
+    /// to match the grain counts (for hand-built scenes).
+    pub fn with_box_side(mut self, side: f64) -> Scene {
+        self.nominal_box_side = side;
+        self.packing_fraction =
+            self.grain_area() / (side * side - PI / 4.0 * self.intruder_diameter.powi(2));
+        self
+    }
+
     /// Total number of grains.
     pub fn grain_count(&self) -> usize {
         self.n_small + self.n_large

@@ -1,0 +1,9 @@
+//! Integration tests: one binary, one module per area.
+
+mod cli;
+mod common;
+mod contact_law;
+mod network;
+mod packing;
+mod physics;
+mod stability;
