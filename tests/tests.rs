@@ -1,5 +1,6 @@
 //! Integration tests: one binary, one module per area.
 
+mod checkpoint;
 mod cli;
 mod common;
 mod contact_law;

@@ -49,6 +49,9 @@ pub enum EngineError {
     /// The packing could not be built, read or written.
     #[error("packing: {0}")]
     Packing(String),
+    /// A checkpoint could not be restored (damaged, or of another run).
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
 }
 
 /// Wall time spent in each stage of [`World::step`] [s].
@@ -341,6 +344,14 @@ impl World {
         self.compute_forces()?;
         if self.step == 0 {
             self.initial_energy = self.grains.kinetic_energy() + self.elastic_energy_bound();
+            // Whether the plate holds each grain at t = 0: the static rule of a
+            // half kick of zero length.
+            let g = &self.grains;
+            for i in 0..g.len() {
+                let b = &self.basal[g.species[i] as usize];
+                let (ax, ay) = (g.fx[i] / g.mass[i], g.fy[i] / g.mass[i]);
+                self.held[i] = half_kick(b, g.vx[i], g.vy[i], ax, ay, 0.0).held;
+            }
             self.observe();
         }
         self.forces_ready = true;

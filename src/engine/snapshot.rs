@@ -163,3 +163,259 @@ mod tests {
             .contains("version"));
     }
 }
+
+use super::observe::{NetworkStats, Observations, OnlineStats, Sample};
+use super::packing::Packing;
+use super::{EngineError, ForceReport, SimConfig, StageTimings, World};
+
+const WORLD_MAGIC: &[u8; 4] = b"GSWS";
+
+/// Version of the world encoding; a checkpoint of another version is not read.
+pub const WORLD_SNAPSHOT_VERSION: u32 = 1;
+
+/// A key of a configuration, so that a checkpoint is only ever restored
+/// into the run it was taken from.
+pub fn config_key(config: &SimConfig) -> u64 {
+    let json = serde_json::to_string(config).expect("a config serialises");
+    fnv1a64(json.as_bytes()) ^ fnv1a64(super::MODEL_VERSION.as_bytes())
+}
+
+fn put_stats(e: &mut Encoder, s: &OnlineStats) {
+    e.u64(s.count);
+    e.f64(s.mean);
+    e.f64(s.m2);
+    e.f64(s.min);
+    e.f64(s.max);
+}
+
+fn get_stats(d: &mut Decoder) -> Result<OnlineStats, String> {
+    Ok(OnlineStats {
+        count: d.u64()?,
+        mean: d.f64()?,
+        m2: d.f64()?,
+        min: d.f64()?,
+        max: d.f64()?,
+    })
+}
+
+fn put_network(e: &mut Encoder, n: &NetworkStats) {
+    e.f64(n.z);
+    e.f64(n.rho);
+    e.u64(n.nonrattlers as u64);
+    e.u64(n.rattlers as u64);
+}
+
+fn get_network(d: &mut Decoder) -> Result<NetworkStats, String> {
+    Ok(NetworkStats {
+        z: d.f64()?,
+        rho: d.f64()?,
+        nonrattlers: d.u64()? as usize,
+        rattlers: d.u64()? as usize,
+    })
+}
+
+fn observation_stats(o: &mut Observations) -> [&mut OnlineStats; 11] {
+    [
+        &mut o.drag,
+        &mut o.lift,
+        &mut o.cell_z,
+        &mut o.cell_rho,
+        &mut o.cell_nonrattlers,
+        &mut o.cell_rattlers,
+        &mut o.roi_z,
+        &mut o.roi_rho,
+        &mut o.roi_nonrattlers,
+        &mut o.roi_rattlers,
+        &mut o.held_fraction,
+    ]
+}
+
+fn u32_pairs(v: &[(u32, u32)]) -> Vec<u8> {
+    v.iter()
+        .flat_map(|&(a, b)| a.to_le_bytes().into_iter().chain(b.to_le_bytes()))
+        .collect()
+}
+
+fn pairs_from(bytes: &[u8]) -> Result<Vec<(u32, u32)>, String> {
+    if bytes.len() % 8 != 0 {
+        return Err("pair list of odd length".into());
+    }
+    Ok(bytes
+        .chunks_exact(8)
+        .map(|c| {
+            (
+                u32::from_le_bytes(c[..4].try_into().expect("4 bytes")),
+                u32::from_le_bytes(c[4..].try_into().expect("4 bytes")),
+            )
+        })
+        .collect())
+}
+
+impl World {
+    /// The exact state of this run: everything that the following steps
+    /// depend on, so that [`World::restore`] continues bit for bit.
+    pub fn snapshot(&self) -> Vec<u8> {
+        let mut e = Encoder::new(WORLD_MAGIC, WORLD_SNAPSHOT_VERSION);
+        e.u64(config_key(&self.config));
+        e.u64(self.step);
+        let g = &self.grains;
+        for field in [&g.x, &g.y, &g.vx, &g.vy, &g.omega, &g.fx, &g.fy, &g.torque] {
+            e.f64s(field);
+        }
+        e.bytes(&self.held.iter().map(|&h| u8::from(h)).collect::<Vec<_>>());
+        e.f64(self.intruder.x);
+        let c = &self.contacts;
+        e.bytes(&u32_pairs(&c.pairs));
+        e.f64s(&c.pair_history);
+        let walls: Vec<(u32, u32)> = c.walls.iter().map(|&(i, w)| (i, w as u32)).collect();
+        e.bytes(&u32_pairs(&walls));
+        e.f64s(&c.wall_history);
+        let intruder: Vec<(u32, u32)> = c.intruder.iter().map(|&i| (i, 0)).collect();
+        e.bytes(&u32_pairs(&intruder));
+        e.f64s(&c.intruder_history);
+        e.f64s(&self.reference.x);
+        e.f64s(&self.reference.y);
+        e.f64(self.reference.intruder_x);
+        let f = &self.last_force;
+        e.f64(f.drag);
+        e.f64(f.lift);
+        e.f64(f.max_x);
+        e.u64(f.max_x_grain as u64);
+        e.f64(self.work);
+        e.f64(self.initial_energy);
+        e.u64(self.next_sample);
+        e.u64(u64::from(self.forces_ready));
+        let mut obs = self.observations.clone();
+        for s in observation_stats(&mut obs) {
+            put_stats(&mut e, s);
+        }
+        e.u64(obs.samples.len() as u64);
+        for s in &obs.samples {
+            e.f64(s.time);
+            e.f64(s.intruder_x);
+            e.f64(s.drag);
+            e.f64(s.lift);
+            put_network(&mut e, &s.cell);
+            put_network(&mut e, &s.roi);
+            e.f64(s.held_fraction);
+        }
+        let t = &self.timings;
+        e.f64s(&[t.predict, t.neighbors, t.forces, t.kick, t.observe]);
+        e.u64(t.rebuilds);
+        e.finish()
+    }
+
+    /// Continue the run of `config` on `packing` from a [`World::snapshot`].
+    /// A damaged snapshot, or one of another run, is an error.
+    pub fn restore(
+        config: SimConfig,
+        packing: &Packing,
+        bytes: &[u8],
+    ) -> Result<World, EngineError> {
+        let mut w = World::new(config, packing)?;
+        w.read_snapshot(bytes).map_err(EngineError::Checkpoint)?;
+        Ok(w)
+    }
+
+    fn read_snapshot(&mut self, bytes: &[u8]) -> Result<(), String> {
+        let mut d = Decoder::new(bytes, WORLD_MAGIC, WORLD_SNAPSHOT_VERSION)?;
+        if d.u64()? != config_key(&self.config) {
+            return Err("it belongs to another configuration".into());
+        }
+        self.step = d.u64()?;
+        let n = self.grains.len();
+        let g = &mut self.grains;
+        for field in [
+            &mut g.x,
+            &mut g.y,
+            &mut g.vx,
+            &mut g.vy,
+            &mut g.omega,
+            &mut g.fx,
+            &mut g.fy,
+            &mut g.torque,
+        ] {
+            *field = d.f64s()?;
+            if field.len() != n {
+                return Err(format!("{} grain values for {n} grains", field.len()));
+            }
+        }
+        self.held = d.bytes()?.into_iter().map(|b| b != 0).collect();
+        if self.held.len() != n {
+            return Err("held flags of another grain count".into());
+        }
+        self.intruder.x = d.f64()?;
+        let c = &mut self.contacts;
+        c.pairs = pairs_from(&d.bytes()?)?;
+        c.pair_history = d.f64s()?;
+        c.walls = pairs_from(&d.bytes()?)?
+            .into_iter()
+            .map(|(i, w)| (i, w as u8))
+            .collect();
+        c.wall_history = d.f64s()?;
+        c.intruder = pairs_from(&d.bytes()?)?
+            .into_iter()
+            .map(|(i, _)| i)
+            .collect();
+        c.intruder_history = d.f64s()?;
+        let bad_index = c
+            .pairs
+            .iter()
+            .any(|&(i, j)| i as usize >= n || j as usize >= n)
+            || c.walls.iter().any(|&(i, w)| i as usize >= n || w > 3)
+            || c.intruder.iter().any(|&i| i as usize >= n);
+        if c.pairs.len() != c.pair_history.len()
+            || c.walls.len() != c.wall_history.len()
+            || c.intruder.len() != c.intruder_history.len()
+            || bad_index
+        {
+            return Err("inconsistent contact lists".into());
+        }
+        self.reference.x = d.f64s()?;
+        self.reference.y = d.f64s()?;
+        self.reference.intruder_x = d.f64()?;
+        self.last_force = ForceReport {
+            drag: d.f64()?,
+            lift: d.f64()?,
+            max_x: d.f64()?,
+            max_x_grain: d.u64()? as usize,
+        };
+        self.work = d.f64()?;
+        self.initial_energy = d.f64()?;
+        self.next_sample = d.u64()?;
+        self.forces_ready = d.u64()? != 0;
+        let mut obs = Observations::default();
+        for s in observation_stats(&mut obs) {
+            *s = get_stats(&mut d)?;
+        }
+        let count = d.u64()? as usize;
+        if count > bytes.len() {
+            return Err("sample count beyond the record".into());
+        }
+        for _ in 0..count {
+            obs.samples.push(Sample {
+                time: d.f64()?,
+                intruder_x: d.f64()?,
+                drag: d.f64()?,
+                lift: d.f64()?,
+                cell: get_network(&mut d)?,
+                roi: get_network(&mut d)?,
+                held_fraction: d.f64()?,
+            });
+        }
+        self.observations = obs;
+        let t = d.f64s()?;
+        if t.len() != 5 {
+            return Err("stage timings of another layout".into());
+        }
+        self.timings = StageTimings {
+            predict: t[0],
+            neighbors: t[1],
+            forces: t[2],
+            kick: t[3],
+            observe: t[4],
+            rebuilds: d.u64()?,
+        };
+        d.end()
+    }
+}
