@@ -2,6 +2,10 @@
 //! with a format version in front and a checksum at the end, so that a
 //! truncated or damaged record is detected instead of being read as data.
 
+use super::observe::{NetworkStats, Observations, OnlineStats, Sample};
+use super::packing::Packing;
+use super::{EngineError, ForceReport, SimConfig, StageTimings, World};
+
 /// FNV-1a 64-bit hash of `bytes` (fast, stable across platforms and versions).
 pub fn fnv1a64(bytes: &[u8]) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
@@ -138,36 +142,6 @@ impl<'a> Decoder<'a> {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn round_trip_and_damage() {
-        let mut e = Encoder::new(b"TEST", 3);
-        e.u64(7);
-        e.f64s(&[1.5, -0.0, f64::MIN_POSITIVE]);
-        let rec = e.finish();
-        let mut d = Decoder::new(&rec, b"TEST", 3).unwrap();
-        assert_eq!(d.u64().unwrap(), 7);
-        let v = d.f64s().unwrap();
-        assert_eq!(v[1].to_bits(), (-0.0f64).to_bits());
-        d.end().unwrap();
-        let mut bad = rec.clone();
-        bad[13] ^= 0x10;
-        assert!(Decoder::new(&bad, b"TEST", 3)
-            .unwrap_err()
-            .contains("checksum"));
-        assert!(Decoder::new(&rec, b"TEST", 4)
-            .unwrap_err()
-            .contains("version"));
-    }
-}
-
-use super::observe::{NetworkStats, Observations, OnlineStats, Sample};
-use super::packing::Packing;
-use super::{EngineError, ForceReport, SimConfig, StageTimings, World};
-
 const WORLD_MAGIC: &[u8; 4] = b"GSWS";
 
 /// Version of the world encoding; a checkpoint of another version is not read.
@@ -237,7 +211,7 @@ fn u32_pairs(v: &[(u32, u32)]) -> Vec<u8> {
 }
 
 fn pairs_from(bytes: &[u8]) -> Result<Vec<(u32, u32)>, String> {
-    if bytes.len() % 8 != 0 {
+    if !bytes.len().is_multiple_of(8) {
         return Err("pair list of odd length".into());
     }
     Ok(bytes
@@ -417,5 +391,31 @@ impl World {
             rebuilds: d.u64()?,
         };
         d.end()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_and_damage() {
+        let mut e = Encoder::new(b"TEST", 3);
+        e.u64(7);
+        e.f64s(&[1.5, -0.0, f64::MIN_POSITIVE]);
+        let rec = e.finish();
+        let mut d = Decoder::new(&rec, b"TEST", 3).unwrap();
+        assert_eq!(d.u64().unwrap(), 7);
+        let v = d.f64s().unwrap();
+        assert_eq!(v[1].to_bits(), (-0.0f64).to_bits());
+        d.end().unwrap();
+        let mut bad = rec.clone();
+        bad[13] ^= 0x10;
+        assert!(Decoder::new(&bad, b"TEST", 3)
+            .unwrap_err()
+            .contains("checksum"));
+        assert!(Decoder::new(&rec, b"TEST", 4)
+            .unwrap_err()
+            .contains("version"));
     }
 }
