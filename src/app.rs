@@ -1,9 +1,14 @@
 //! Wires the subcommands to the engine; errors get their context here.
 
 use crate::bench;
-use crate::cli::{BenchArgs, Cli, Command, LawName, SceneName, SimArgs};
+use crate::campaign::runner::{self, RunOptions};
+use crate::campaign::spec::{self, SpecError};
+use crate::cli::{
+    BenchArgs, CheckArgs, Cli, Command, LawName, RunArgs, SceneName, SimArgs, StatusArgs,
+};
 use crate::engine::contact_law::ContactLaw;
 use crate::engine::{packing, EngineError, Scene, SimConfig, Summary, World};
+use crate::store::Store;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
@@ -20,15 +25,28 @@ pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Sim(args) => sim(args),
         Command::Bench(args) => bench_command(args),
+        Command::Run(args) => run_command(args),
+        Command::Check(args) => check_command(args),
+        Command::Status(args) => status_command(args),
     }
 }
+
+/// A run stopped by a signal (exit code 130).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Interrupted(pub String);
 
 /// The process exit code for an error: 2 for bad input, 3 for an unstable
 /// simulation, 1 otherwise.
 pub fn exit_code(err: &anyhow::Error) -> i32 {
     for cause in err.chain() {
-        if cause.downcast_ref::<UsageError>().is_some() {
+        if cause.downcast_ref::<UsageError>().is_some()
+            || cause.downcast_ref::<SpecError>().is_some()
+        {
             return 2;
+        }
+        if cause.downcast_ref::<Interrupted>().is_some() {
+            return 130;
         }
         match cause.downcast_ref::<EngineError>() {
             Some(EngineError::InvalidConfig(_)) => return 2,
@@ -276,6 +294,19 @@ fn bench_command(args: BenchArgs) -> Result<()> {
             args.repeats,
         )?);
     }
+    if let Some(driven) = figures
+        .iter()
+        .find(|f| f.scene == "driven" && f.law == ContactLaw::Cylinder)
+    {
+        let record = serde_json::json!({
+            "particle_steps_per_second": driven.particle_steps_per_second,
+            "scene": "driven",
+            "law": "cylinder",
+        });
+        if std::fs::create_dir_all(&cache).is_ok() {
+            let _ = std::fs::write(throughput_file(&cache), record.to_string());
+        }
+    }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&figures)?);
         return Ok(());
@@ -303,5 +334,271 @@ fn bench_command(args: BenchArgs) -> Result<()> {
         );
     }
     println!("(median of {} repeats, one thread)", args.repeats);
+    Ok(())
+}
+
+/// Where `bench` leaves its last throughput figure for `check`.
+fn throughput_file(cache: &std::path::Path) -> PathBuf {
+    cache.join("throughput.json")
+}
+
+fn run_command(args: RunArgs) -> Result<()> {
+    let spec = spec::load(&args.spec)?;
+    if !(args.lease_seconds.is_finite() && args.lease_seconds > 0.0) {
+        return Err(UsageError(format!(
+            "--lease-seconds: {} must be a positive number of seconds",
+            args.lease_seconds
+        ))
+        .into());
+    }
+    let workers = match args.jobs {
+        Some(0) => {
+            return Err(
+                UsageError("--jobs: 0 workers cannot run anything; give 1 or more".into()).into(),
+            )
+        }
+        Some(n) => n,
+        None => std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1),
+    };
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        // A second signal while stopping ends the process at once.
+        signal_hook::flag::register_conditional_shutdown(signal, 130, stop.clone())
+            .context("installing the signal handler")?;
+        signal_hook::flag::register(signal, stop.clone())
+            .context("installing the signal handler")?;
+    }
+    let options = RunOptions {
+        db: args.db.clone(),
+        workers,
+        lease_seconds: args.lease_seconds,
+        retry_failed: args.retry_failed,
+    };
+    let t0 = Instant::now();
+    let outcome = runner::run(&spec, &options, &stop).with_context(|| {
+        format!(
+            "running campaign '{}' into {}",
+            spec.name,
+            args.db.display()
+        )
+    })?;
+    eprintln!(
+        "{} job(s) done, {} failed, {} unstable in {:.1} s",
+        outcome.done,
+        outcome.failed,
+        outcome.unstable,
+        t0.elapsed().as_secs_f64()
+    );
+    if outcome.stopped {
+        return Err(Interrupted(format!(
+            "interrupted: {} running job(s) were checkpointed; run the same command to resume:\n  grainsweep run {} --db {}",
+            outcome.interrupted,
+            args.spec.display(),
+            args.db.display()
+        ))
+        .into());
+    }
+    if outcome.failed + outcome.unstable > 0 {
+        eprintln!(
+            "see `grainsweep status --db {}` for the failures",
+            args.db.display()
+        );
+    }
+    Ok(())
+}
+
+fn check_command(args: CheckArgs) -> Result<()> {
+    let spec = spec::load(&args.spec)?;
+    let jobs = crate::campaign::expand::expand(&spec);
+    let scene = &spec.scene.scene;
+    println!(
+        "campaign '{}': scene {} ({} grains, cell {:.3} mm, phi = {}), travel {} mm",
+        spec.name,
+        spec.scene.label,
+        scene.grain_count(),
+        scene.box_side() * 1e3,
+        scene.packing_fraction,
+        spec.travel * 1e3
+    );
+    println!("{} jobs", jobs.len());
+    let mut by_velocity: Vec<(f64, usize)> = Vec::new();
+    for j in &jobs {
+        match by_velocity.iter_mut().find(|(v, _)| *v == j.config.v0) {
+            Some((_, n)) => *n += 1,
+            None => by_velocity.push((j.config.v0, 1)),
+        }
+    }
+    let list: Vec<String> = by_velocity
+        .iter()
+        .map(|(v, n)| format!("{} mm/s: {n}", v * 1e3))
+        .collect();
+    println!("  by velocity:    {}", list.join(", "));
+    let mut by_role: Vec<(String, usize)> = Vec::new();
+    for j in &jobs {
+        for r in &j.roles {
+            let label = match r.role {
+                "base" => "base".to_string(),
+                "one_at_a_time" => format!("{}={}", r.coefficient, r.level.unwrap_or(f64::NAN)),
+                _ => format!("grid {}", r.grid_point),
+            };
+            match by_role.iter_mut().find(|(l, _)| *l == label) {
+                Some((_, n)) => *n += 1,
+                None => by_role.push((label, 1)),
+            }
+        }
+    }
+    let list: Vec<String> = by_role.iter().map(|(l, n)| format!("{l}: {n}")).collect();
+    println!("  by variation:   {}", list.join(", "));
+    let seeds: Vec<String> = spec.sweep.seeds.iter().map(|s| s.to_string()).collect();
+    println!(
+        "  seeds:          {} ({} per point)",
+        seeds.join(", "),
+        seeds.len()
+    );
+    if spec.sweep.dts.len() > 1 || spec.sweep.laws.len() > 1 {
+        let dts: Vec<String> = spec.sweep.dts.iter().map(|d| format!("{d:e}")).collect();
+        let laws: Vec<&str> = spec.sweep.laws.iter().map(|l| l.name()).collect();
+        println!(
+            "  numerics:       dt {} s; laws {}",
+            dts.join(", "),
+            laws.join(", ")
+        );
+    }
+    let particle_steps: f64 = jobs
+        .iter()
+        .map(|j| j.config.scene.grain_count() as f64 * j.config.step_count() as f64)
+        .sum();
+    println!("cost: {particle_steps:.3e} particle-steps");
+    let from_db = if args.db.exists() {
+        Store::open(&args.db)
+            .ok()
+            .and_then(|s| s.measured_throughput().ok().flatten())
+    } else {
+        None
+    };
+    let cache = args.cache_dir.clone().unwrap_or_else(default_cache_dir);
+    let from_bench = std::fs::read_to_string(throughput_file(&cache))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["particle_steps_per_second"].as_f64());
+    let workers = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    match from_db
+        .map(|t| (t, "median of the finished jobs in the database"))
+        .or(from_bench.map(|t| (t, "last `grainsweep bench`")))
+    {
+        Some((rate, source)) => {
+            let one = particle_steps / rate;
+            println!(
+                "time: about {} on one core, {} with {workers} jobs side by side ({rate:.2e} particle-steps/s, {source})",
+                human_duration(one),
+                human_duration(one / workers.min(jobs.len()).max(1) as f64)
+            );
+        }
+        None => {
+            println!("time: no throughput measured yet; run `grainsweep bench` for an estimate")
+        }
+    }
+    println!("no problems found");
+    Ok(())
+}
+
+/// Seconds as a short human duration.
+pub fn human_duration(seconds: f64) -> String {
+    if seconds < 120.0 {
+        format!("{seconds:.0} s")
+    } else if seconds < 7200.0 {
+        format!("{:.1} min", seconds / 60.0)
+    } else if seconds < 172_800.0 {
+        format!("{:.1} h", seconds / 3600.0)
+    } else {
+        format!("{:.1} days", seconds / 86_400.0)
+    }
+}
+
+fn status_command(args: StatusArgs) -> Result<()> {
+    if !args.db.exists() {
+        return Err(UsageError(format!(
+            "--db: {} does not exist; `grainsweep run SPEC --db {}` creates it",
+            args.db.display(),
+            args.db.display()
+        ))
+        .into());
+    }
+    let store = Store::open(&args.db).with_context(|| format!("opening {}", args.db.display()))?;
+    let campaign = args.campaign.as_deref();
+    if let Some(name) = campaign {
+        if store.campaign_id(name)?.is_none() {
+            let names = store.campaign_names()?;
+            return Err(UsageError(format!(
+                "--campaign: no campaign '{name}' in {} (it has: {})",
+                args.db.display(),
+                if names.is_empty() {
+                    "none".to_string()
+                } else {
+                    names.join(", ")
+                }
+            ))
+            .into());
+        }
+    }
+    let counts = store.state_counts(campaign)?;
+    if counts.is_empty() {
+        println!("{}: no campaigns yet", args.db.display());
+        return Ok(());
+    }
+    for c in &counts {
+        let total: i64 = c.counts.iter().map(|(_, n)| n).sum();
+        let parts: Vec<String> = c.counts.iter().map(|(s, n)| format!("{s} {n}")).collect();
+        println!(
+            "campaign {}: {total} jobs: {}",
+            c.campaign,
+            parts.join(", ")
+        );
+    }
+    let now = crate::store::now_unix();
+    let running = store.jobs_in_states(campaign, &["running", "interrupted"])?;
+    if !running.is_empty() {
+        println!("running or interrupted:");
+        for j in running {
+            let lease = match (j.state.as_str(), j.lease_expires_at) {
+                ("running", Some(t)) if t >= now => format!(
+                    "lease held by {} for {:.0} s more",
+                    j.lease_owner.unwrap_or_default(),
+                    t - now
+                ),
+                ("running", Some(t)) => format!(
+                    "lease expired {:.0} s ago: the next run takes it over",
+                    now - t
+                ),
+                _ => "resumes from its checkpoint on the next run".to_string(),
+            };
+            println!(
+                "  {} V0 = {} mm/s seed {}: {} at {:.1} % ({lease})",
+                j.id,
+                j.v0 * 1e3,
+                j.seed,
+                j.state,
+                100.0 * j.progress_step as f64 / j.total_steps.max(1) as f64
+            );
+        }
+    }
+    let failures = store.jobs_in_states(campaign, &["failed", "unstable"])?;
+    if !failures.is_empty() {
+        println!("failures (`grainsweep run SPEC --retry-failed` runs them again):");
+        for j in failures {
+            println!(
+                "  {} V0 = {} mm/s seed {}: {}: {}",
+                j.id,
+                j.v0 * 1e3,
+                j.seed,
+                j.state,
+                j.error.unwrap_or_default()
+            );
+        }
+    }
     Ok(())
 }

@@ -19,6 +19,56 @@ pub enum Command {
     Sim(SimArgs),
     /// Measure the engine's throughput (particle-steps per second, cost per stage).
     Bench(BenchArgs),
+    /// Run a campaign spec into the database (the same command resumes it).
+    Run(RunArgs),
+    /// Validate a spec and show its jobs and estimated cost, without running anything.
+    Check(CheckArgs),
+    /// Show the jobs of the database by state, the running ones and the failures.
+    Status(StatusArgs),
+}
+
+/// Flags of `grainsweep run`.
+#[derive(Debug, Args)]
+pub struct RunArgs {
+    /// The campaign spec (JSON).
+    pub spec: PathBuf,
+    /// The SQLite database.
+    #[arg(long, default_value = "grainsweep.sqlite")]
+    pub db: PathBuf,
+    /// Jobs run side by side [default: the number of cores].
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Seconds a job's lease lasts without a heartbeat; a job whose lease has
+    /// expired is taken over by the next run.
+    #[arg(long, default_value_t = 30.0)]
+    pub lease_seconds: f64,
+    /// Run failed and unstable jobs again.
+    #[arg(long)]
+    pub retry_failed: bool,
+}
+
+/// Flags of `grainsweep check`.
+#[derive(Debug, Args)]
+pub struct CheckArgs {
+    /// The campaign spec (JSON).
+    pub spec: PathBuf,
+    /// A database whose finished jobs give the throughput for the time estimate.
+    #[arg(long, default_value = "grainsweep.sqlite")]
+    pub db: PathBuf,
+    /// Where `grainsweep bench` leaves its last figures.
+    #[arg(long, value_name = "DIR")]
+    pub cache_dir: Option<PathBuf>,
+}
+
+/// Flags of `grainsweep status`.
+#[derive(Debug, Args)]
+pub struct StatusArgs {
+    /// The SQLite database.
+    #[arg(long, default_value = "grainsweep.sqlite")]
+    pub db: PathBuf,
+    /// Only this campaign.
+    #[arg(long)]
+    pub campaign: Option<String>,
 }
 
 /// A built-in scene.

@@ -1,5 +1,6 @@
 //! Integration tests: one binary, one module per area.
 
+mod campaign;
 mod checkpoint;
 mod cli;
 mod common;

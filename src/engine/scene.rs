@@ -128,7 +128,7 @@ impl Coefficients {
     }
 }
 
-/// Check one coefficient value; the error says what is wrong and what is valid.
+/// Check one coefficient value; the error names the key, what is wrong and what is valid.
 pub fn check_coefficient(key: &str, value: f64) -> Result<(), String> {
     let kind = Coefficients::kind(key).ok_or_else(|| {
         format!(
@@ -136,20 +136,25 @@ pub fn check_coefficient(key: &str, value: f64) -> Result<(), String> {
             Coefficients::KEYS.join(", ")
         )
     })?;
+    coefficient_value_problem(kind, value).map_or(Ok(()), |m| Err(format!("{key}: {m}")))
+}
+
+/// What is wrong with `value` as a coefficient of `kind`, if anything.
+pub fn coefficient_value_problem(kind: CoefficientKind, value: f64) -> Option<String> {
     if !value.is_finite() {
-        return Err(format!("{key}: {value} is not a finite number"));
+        return Some(format!("{value} is not a finite number"));
     }
     match kind {
-        CoefficientKind::Friction if value < 0.0 => Err(format!(
-            "{key}: {value} is not a friction coefficient (mu >= 0)"
+        CoefficientKind::Friction if value < 0.0 => {
+            Some(format!("{value} is not a friction coefficient (mu >= 0)"))
+        }
+        CoefficientKind::Restitution if !(value > 0.0 && value <= 1.0) => Some(format!(
+            "{value} is not a restitution coefficient (0 < e <= 1; e = 0 would need ln 0)"
         )),
-        CoefficientKind::Restitution if !(value > 0.0 && value <= 1.0) => Err(format!(
-            "{key}: {value} is not a restitution coefficient (0 < e <= 1; e = 0 would need ln 0)"
+        CoefficientKind::Speed if value <= 0.0 => Some(format!(
+            "{value} is not a switch speed (v_threshold > 0, in m/s)"
         )),
-        CoefficientKind::Speed if value <= 0.0 => Err(format!(
-            "{key}: {value} is not a switch speed (v_threshold > 0, in m/s)"
-        )),
-        _ => Ok(()),
+        _ => None,
     }
 }
 
@@ -220,19 +225,24 @@ impl Scene {
     /// ±(box_side/2 − 1.25 d_i) (a gap of about three grains to the walls), the
     /// region of interest keeps the paper's 0.4 of the cell side.
     pub fn scaled(box_side: f64) -> Scene {
+        Scene::scaled_with_fraction(box_side, Scene::paper().packing_fraction)
+    }
+
+    /// [`Scene::scaled`] at packing fraction `phi`: the grain count follows φ.
+    pub fn scaled_with_fraction(box_side: f64, phi: f64) -> Scene {
         let paper = Scene::paper();
         let small_fraction = paper.n_small as f64 / (paper.n_small + paper.n_large) as f64;
-        let grain_area = paper.packing_fraction
-            * (box_side * box_side - PI / 4.0 * paper.intruder_diameter.powi(2));
+        let grain_area = phi * (box_side * box_side - PI / 4.0 * paper.intruder_diameter.powi(2));
         let mean_disk_area = PI / 4.0
             * (small_fraction * paper.small_diameter.powi(2)
                 + (1.0 - small_fraction) * paper.large_diameter.powi(2));
-        let n = (grain_area / mean_disk_area).round();
+        let n = (grain_area / mean_disk_area).round().max(0.0);
         let n_small = (n * small_fraction).round() as usize;
         let n_large = n as usize - n_small;
         let end = box_side / 2.0 - 1.25 * paper.intruder_diameter;
         Scene {
             nominal_box_side: box_side,
+            packing_fraction: phi,
             n_small,
             n_large,
             intruder_start_x: -end,

@@ -1,0 +1,234 @@
+//! Expansion of a spec into jobs with stable ids.
+//!
+//! A job's id is a hash of the canonical JSON of its fully resolved
+//! [`SimConfig`] and the engine's model version: the same parameters give the
+//! same id in every spec and every run, and any change of a parameter (or of
+//! the engine's physics) gives a new one, so results are never reused for
+//! parameters they were not computed with.
+
+use super::spec::CampaignSpec;
+use crate::engine::scene::{Coefficients, SimConfig};
+use crate::engine::snapshot::fnv1a64;
+use crate::engine::MODEL_VERSION;
+use crate::store::{Membership, NewJob};
+
+/// One job of a campaign and the roles it plays there.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Job {
+    /// Stable id (16 hex digits).
+    pub id: String,
+    /// The resolved configuration.
+    pub config: SimConfig,
+    /// Its canonical JSON.
+    pub config_json: String,
+    /// Why the campaign holds it (a base point may also be a level of a coefficient).
+    pub roles: Vec<Membership>,
+}
+
+/// The stable id of a configuration.
+pub fn job_id(config_json: &str) -> String {
+    let mut text = String::with_capacity(config_json.len() + MODEL_VERSION.len() + 1);
+    text.push_str(MODEL_VERSION);
+    text.push('\n');
+    text.push_str(config_json);
+    // FNV-1a mixes the last bytes poorly; the SplitMix64 finaliser spreads
+    // them over the whole id, so that neighbouring jobs get unlike ids.
+    let mut z = fnv1a64(text.as_bytes());
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    format!("{:016x}", z ^ (z >> 31))
+}
+
+/// A coefficient variation of the base point: its role and the values changed.
+struct Variation {
+    role: &'static str,
+    coefficient: String,
+    level: Option<f64>,
+    grid_point: String,
+    changes: Vec<(String, f64)>,
+}
+
+fn variations(spec: &CampaignSpec) -> Vec<Variation> {
+    let mut out = vec![Variation {
+        role: "base",
+        coefficient: String::new(),
+        level: None,
+        grid_point: String::new(),
+        changes: Vec::new(),
+    }];
+    for (key, levels) in &spec.sweep.one_at_a_time {
+        for &level in levels {
+            out.push(Variation {
+                role: "one_at_a_time",
+                coefficient: key.clone(),
+                level: Some(level),
+                grid_point: String::new(),
+                changes: vec![(key.clone(), level)],
+            });
+        }
+    }
+    // Cartesian product of the grid axes, the last axis varying fastest.
+    let mut points: Vec<Vec<(String, f64)>> = vec![Vec::new()];
+    for (key, levels) in &spec.sweep.grid {
+        points = points
+            .into_iter()
+            .flat_map(|p| {
+                levels.iter().map(move |&l| {
+                    let mut q = p.clone();
+                    q.push((key.clone(), l));
+                    q
+                })
+            })
+            .collect();
+    }
+    if !spec.sweep.grid.is_empty() {
+        for p in points {
+            let json: serde_json::Map<String, serde_json::Value> = p
+                .iter()
+                .map(|(k, v)| (k.clone(), serde_json::json!(v)))
+                .collect();
+            out.push(Variation {
+                role: "grid",
+                coefficient: String::new(),
+                level: None,
+                grid_point: serde_json::Value::Object(json).to_string(),
+                changes: p,
+            });
+        }
+    }
+    out
+}
+
+/// Every job of the spec, base points first; jobs with equal parameters are merged.
+pub fn expand(spec: &CampaignSpec) -> Vec<Job> {
+    let mut jobs: Vec<Job> = Vec::new();
+    for variation in variations(spec) {
+        let mut coefficients = spec.coefficients;
+        for (k, v) in &variation.changes {
+            *coefficients.get_mut(k).expect("validated key") = *v;
+        }
+        for &law in &spec.sweep.laws {
+            for &dt in &spec.sweep.dts {
+                for &v0 in &spec.sweep.velocities {
+                    for &seed in &spec.sweep.seeds {
+                        let mut numerics = spec.numerics;
+                        numerics.dt = dt;
+                        numerics.law = law;
+                        let config = SimConfig {
+                            scene: spec.scene.scene.clone(),
+                            coefficients,
+                            numerics,
+                            v0,
+                            travel: spec.travel,
+                            seed,
+                        };
+                        let config_json =
+                            serde_json::to_string(&config).expect("a config serialises");
+                        let id = job_id(&config_json);
+                        let role = Membership {
+                            job_id: id.clone(),
+                            role: variation.role,
+                            coefficient: variation.coefficient.clone(),
+                            level: variation.level,
+                            grid_point: variation.grid_point.clone(),
+                        };
+                        match jobs.iter_mut().find(|j| j.id == id) {
+                            Some(j) => {
+                                if !j.roles.contains(&role) {
+                                    j.roles.push(role);
+                                }
+                            }
+                            None => jobs.push(Job {
+                                id,
+                                config,
+                                config_json,
+                                roles: vec![role],
+                            }),
+                        }
+                    }
+                }
+            }
+        }
+    }
+    jobs
+}
+
+impl Job {
+    /// The row the store keeps for this job.
+    pub fn row(&self, scene_label: &str) -> NewJob {
+        let c = &self.config;
+        let mut coefficients = [0.0; 10];
+        for (slot, key) in coefficients.iter_mut().zip(Coefficients::KEYS) {
+            *slot = c.coefficients.get(key).expect("known key");
+        }
+        NewJob {
+            id: self.id.clone(),
+            config_json: self.config_json.clone(),
+            scene: scene_label.to_string(),
+            grains: c.scene.grain_count() as u64,
+            v0: c.v0,
+            travel: c.travel,
+            seed: c.seed,
+            dt: c.numerics.dt,
+            law: c.numerics.law.name().to_string(),
+            coefficients,
+            total_steps: c.step_count(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::campaign::spec::parse;
+
+    fn spec(sweep: &str) -> CampaignSpec {
+        parse(
+            &format!(r#"{{"name": "t", "scene": "small", "travel_mm": 2, "sweep": {sweep}}}"#),
+            "t",
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn counts_and_stable_ids() {
+        let s = spec(
+            r#"{"velocities_mm_s": [1, 2], "seeds": [1, 2, 3], "one_at_a_time": {"mu_gg": [0.6, 1.2, 1.8]}}"#,
+        );
+        let jobs = expand(&s);
+        // base (2 v × 3 seeds) + 3 levels × 6, but mu_gg = 1.2 is the base point.
+        assert_eq!(jobs.len(), 6 + 2 * 6);
+        let base_level = jobs.iter().filter(|j| j.roles.len() == 2).count();
+        assert_eq!(
+            base_level, 6,
+            "the base jobs are also the 1.2 level of mu_gg"
+        );
+        let again = expand(&s);
+        assert_eq!(
+            jobs.iter().map(|j| &j.id).collect::<Vec<_>>(),
+            again.iter().map(|j| &j.id).collect::<Vec<_>>()
+        );
+        let other = spec(r#"{"velocities_mm_s": [1, 2.5], "seeds": [1, 2, 3]}"#);
+        let ids: Vec<_> = expand(&other).into_iter().map(|j| j.id).collect();
+        assert_eq!(
+            ids.iter()
+                .filter(|id| jobs.iter().any(|j| &&j.id == id))
+                .count(),
+            3,
+            "only V0 = 1 mm/s is shared"
+        );
+    }
+
+    #[test]
+    fn a_grid_is_a_cartesian_product() {
+        let s = spec(
+            r#"{"velocities_mm_s": [1], "seeds": [1], "grid": {"mu_gi": [1, 2, 3], "e_gi": [0.5, 0.9]}}"#,
+        );
+        let jobs = expand(&s);
+        assert_eq!(jobs.len(), 1 + 6);
+        assert!(jobs
+            .iter()
+            .skip(1)
+            .all(|j| j.roles[0].role == "grid" && !j.roles[0].grid_point.is_empty()));
+    }
+}

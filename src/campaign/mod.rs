@@ -1,0 +1,6 @@
+//! Campaigns: a JSON spec expanded into jobs that run in parallel, survive
+//! interruptions and write their results to the store.
+
+pub mod expand;
+pub mod runner;
+pub mod spec;

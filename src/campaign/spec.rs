@@ -1,0 +1,623 @@
+//! Campaign specs: JSON in, a validated [`CampaignSpec`] out.
+//!
+//! The JSON is first parsed as a document (a syntax error reports its line
+//! and column), then walked field by field so that every problem, unknown
+//! fields included, is reported together with its JSON path and the fix.
+//!
+//! ```json
+//! {
+//!   "name": "quick",
+//!   "description": "optional text",
+//!   "scene": "small" | "paper" | {"box_side_mm": 120, "packing_fraction": 0.76,
+//!             "intruder_start_mm": -40, "intruder_end_mm": 40, "roi_half_width_mm": 24},
+//!   "travel_mm": 10,
+//!   "coefficients": {"mu_gg": 1.2, ...},
+//!   "numerics": {"dt": 3.2e-6, "law": "cylinder", "sample_interval_mm": 0.1,
+//!                "skin_mm": 0.5, "checkpoint_seconds": 60},
+//!   "sweep": {"velocities_mm_s": [1.0, 2.7], "seeds": [1, 2],
+//!             "one_at_a_time": {"mu_gg": [0.6, 1.8]},
+//!             "grid": {"mu_gi": [1.2, 2.4], "e_gi": [0.5, 0.9]},
+//!             "dt": [3.2e-6, 1e-5], "laws": ["cylinder", "hooke"]}
+//! }
+//! ```
+
+use crate::engine::contact_law::ContactLaw;
+use crate::engine::scene::{coefficient_value_problem, Coefficients, Numerics, Scene, SimConfig};
+use serde::Serialize;
+use serde_json::{Map, Value};
+
+/// Everything wrong with a spec.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{source_name}: {} problem(s):\n  - {}", .problems.len(), .problems.join("\n  - "))]
+pub struct SpecError {
+    /// The file or name the spec came from.
+    pub source_name: String,
+    /// One message per problem, each starting with its JSON path.
+    pub problems: Vec<String>,
+}
+
+/// The scene of a spec.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SceneChoice {
+    /// 'small', 'paper' or 'scaled NNN mm'.
+    pub label: String,
+    /// The resolved scene.
+    pub scene: Scene,
+}
+
+/// A validated campaign spec. Lengths in m, speeds in m/s.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CampaignSpec {
+    /// Campaign name (letters, digits, '-', '_', '.').
+    pub name: String,
+    /// Free text.
+    pub description: String,
+    /// The scene.
+    pub scene: SceneChoice,
+    /// Travel of every job [m].
+    pub travel: f64,
+    /// Base coefficients.
+    pub coefficients: Coefficients,
+    /// Base numerics.
+    pub numerics: Numerics,
+    /// Wall time between two checkpoints of a running job [s].
+    pub checkpoint_seconds: f64,
+    /// The sweep.
+    pub sweep: Sweep,
+}
+
+/// What varies across the jobs of a campaign.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Sweep {
+    /// Intruder speeds [m/s].
+    pub velocities: Vec<f64>,
+    /// Packing seeds.
+    pub seeds: Vec<u64>,
+    /// One-at-a-time levels: (coefficient, values), in key order.
+    pub one_at_a_time: Vec<(String, Vec<f64>)>,
+    /// Grid axes: (coefficient, values), in key order; every combination is a job.
+    pub grid: Vec<(String, Vec<f64>)>,
+    /// Time steps [s] (the base Δt alone when not swept).
+    pub dts: Vec<f64>,
+    /// Contact laws (the base law alone when not swept).
+    pub laws: Vec<ContactLaw>,
+}
+
+/// Default wall time between checkpoints [s].
+pub const DEFAULT_CHECKPOINT_SECONDS: f64 = 60.0;
+
+/// Collects problems while walking the document.
+struct Walk {
+    problems: Vec<String>,
+}
+
+impl Walk {
+    fn problem(&mut self, path: &str, message: impl std::fmt::Display) {
+        self.problems.push(format!("{path}: {message}"));
+    }
+
+    /// `v` as an object whose keys are all in `allowed`.
+    fn object<'a>(
+        &mut self,
+        v: &'a Value,
+        path: &str,
+        allowed: &[&str],
+    ) -> Option<&'a Map<String, Value>> {
+        let Some(map) = v.as_object() else {
+            self.problem(path, format!("expected an object, found {}", kind(v)));
+            return None;
+        };
+        for key in map.keys() {
+            if !allowed.contains(&key.as_str()) {
+                self.problem(
+                    &join(path, key),
+                    format!("unknown field (expected one of: {})", allowed.join(", ")),
+                );
+            }
+        }
+        Some(map)
+    }
+
+    fn number(&mut self, v: &Value, path: &str) -> Option<f64> {
+        match v.as_f64() {
+            Some(x) if x.is_finite() => Some(x),
+            _ => {
+                self.problem(path, format!("expected a number, found {}", kind(v)));
+                None
+            }
+        }
+    }
+
+    fn positive(&mut self, v: &Value, path: &str, unit: &str) -> Option<f64> {
+        let x = self.number(v, path)?;
+        if x > 0.0 {
+            Some(x)
+        } else {
+            self.problem(path, format!("{x} must be positive ({unit})"));
+            None
+        }
+    }
+
+    fn string<'a>(&mut self, v: &'a Value, path: &str) -> Option<&'a str> {
+        let s = v.as_str();
+        if s.is_none() {
+            self.problem(path, format!("expected a string, found {}", kind(v)));
+        }
+        s
+    }
+
+    /// A non-empty array, each element read by `item`; duplicates are problems.
+    fn list<T: PartialEq + std::fmt::Debug>(
+        &mut self,
+        v: &Value,
+        path: &str,
+        what: &str,
+        mut item: impl FnMut(&mut Walk, &Value, &str) -> Option<T>,
+    ) -> Option<Vec<T>> {
+        let Some(arr) = v.as_array() else {
+            self.problem(
+                path,
+                format!("expected a list of {what}, found {}", kind(v)),
+            );
+            return None;
+        };
+        if arr.is_empty() {
+            self.problem(
+                path,
+                format!("the list is empty: give at least one of {what}"),
+            );
+            return None;
+        }
+        let mut out = Vec::new();
+        let mut ok = true;
+        for (k, x) in arr.iter().enumerate() {
+            let p = format!("{path}[{k}]");
+            match item(self, x, &p) {
+                Some(t) => {
+                    if out.contains(&t) {
+                        self.problem(&p, format!("{t:?} appears twice"));
+                        ok = false;
+                    } else {
+                        out.push(t);
+                    }
+                }
+                None => ok = false,
+            }
+        }
+        ok.then_some(out)
+    }
+}
+
+fn join(path: &str, key: &str) -> String {
+    if path.is_empty() {
+        key.to_string()
+    } else {
+        format!("{path}.{key}")
+    }
+}
+
+fn kind(v: &Value) -> &'static str {
+    match v {
+        Value::Null => "null",
+        Value::Bool(_) => "a boolean",
+        Value::Number(_) => "a number",
+        Value::String(_) => "a string",
+        Value::Array(_) => "a list",
+        Value::Object(_) => "an object",
+    }
+}
+
+fn coefficient_level(w: &mut Walk, key: &str, v: &Value, path: &str) -> Option<f64> {
+    let x = w.number(v, path)?;
+    let kind = Coefficients::kind(key)?;
+    if let Some(m) = coefficient_value_problem(kind, x) {
+        w.problem(path, m);
+        return None;
+    }
+    Some(x)
+}
+
+/// Coefficient axes of `one_at_a_time` or `grid`: key → list of levels.
+fn coefficient_axes(w: &mut Walk, v: &Value, path: &str) -> Vec<(String, Vec<f64>)> {
+    let Some(map) = w.object(v, path, &Coefficients::KEYS) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for (key, levels) in map {
+        if Coefficients::kind(key).is_none() {
+            continue; // reported as an unknown field
+        }
+        let p = join(path, key);
+        if let Some(values) = w.list(levels, &p, "coefficient values", |w, x, p| {
+            coefficient_level(w, key, x, p)
+        }) {
+            out.push((key.clone(), values));
+        }
+    }
+    out
+}
+
+fn law(w: &mut Walk, v: &Value, path: &str) -> Option<ContactLaw> {
+    let s = w.string(v, path)?;
+    match s.parse::<ContactLaw>() {
+        Ok(l) => Some(l),
+        Err(m) => {
+            w.problem(path, m);
+            None
+        }
+    }
+}
+
+fn scene(w: &mut Walk, v: &Value) -> Option<SceneChoice> {
+    if let Some(name) = v.as_str() {
+        return match name {
+            "small" => Some(SceneChoice {
+                label: "small".into(),
+                scene: Scene::small(),
+            }),
+            "paper" => Some(SceneChoice {
+                label: "paper".into(),
+                scene: Scene::paper(),
+            }),
+            other => {
+                w.problem(
+                    "scene",
+                    format!("unknown scene '{other}' (expected \"small\", \"paper\" or an object with box_side_mm)"),
+                );
+                None
+            }
+        };
+    }
+    let allowed = [
+        "box_side_mm",
+        "packing_fraction",
+        "intruder_start_mm",
+        "intruder_end_mm",
+        "roi_half_width_mm",
+    ];
+    let map = w.object(v, "scene", &allowed)?;
+    let Some(side) = map.get("box_side_mm") else {
+        w.problem(
+            "scene.box_side_mm",
+            "missing: the side of the square cell in mm",
+        );
+        return None;
+    };
+    let side = w.positive(side, "scene.box_side_mm", "mm")?;
+    let phi = match map.get("packing_fraction") {
+        Some(phi) => w.positive(phi, "scene.packing_fraction", "a fraction")?,
+        None => Scene::paper().packing_fraction,
+    };
+    // The cell and the number ratio are kept; the grain counts follow φ.
+    let mut s = Scene::scaled_with_fraction(side * 1e-3, phi);
+    if let Some(x) = map.get("intruder_start_mm") {
+        s.intruder_start_x = w.number(x, "scene.intruder_start_mm")? * 1e-3;
+    }
+    if let Some(x) = map.get("intruder_end_mm") {
+        s.intruder_end_x = w.number(x, "scene.intruder_end_mm")? * 1e-3;
+    }
+    if let Some(x) = map.get("roi_half_width_mm") {
+        s.roi_half_width = w.positive(x, "scene.roi_half_width_mm", "mm")? * 1e-3;
+    }
+    for p in s.problems() {
+        w.problem("scene", p);
+    }
+    Some(SceneChoice {
+        label: format!("scaled {side} mm"),
+        scene: s,
+    })
+}
+
+/// Parse and validate a spec; `source_name` names it in messages.
+pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
+    let fail = |problems: Vec<String>| SpecError {
+        source_name: source_name.to_string(),
+        problems,
+    };
+    let doc: Value = serde_json::from_str(text).map_err(|e| {
+        fail(vec![format!(
+            "line {}, column {}: invalid JSON: {e}",
+            e.line(),
+            e.column()
+        )])
+    })?;
+    let mut w = Walk {
+        problems: Vec::new(),
+    };
+    let top = [
+        "name",
+        "description",
+        "scene",
+        "travel_mm",
+        "coefficients",
+        "numerics",
+        "sweep",
+    ];
+    let Some(root) = w.object(&doc, "", &top) else {
+        return Err(fail(w.problems));
+    };
+
+    let name = match root.get("name") {
+        None => {
+            w.problem("name", "missing: every campaign needs a name");
+            None
+        }
+        Some(v) => w.string(v, "name").and_then(|s| {
+            let ok = !s.is_empty()
+                && s.chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
+            if !ok {
+                w.problem(
+                    "name",
+                    format!(
+                        "'{s}' must be non-empty and use only letters, digits, '-', '_' and '.'"
+                    ),
+                );
+            }
+            ok.then(|| s.to_string())
+        }),
+    };
+    let description = root
+        .get("description")
+        .and_then(|v| w.string(v, "description"))
+        .unwrap_or("")
+        .to_string();
+    let scene = match root.get("scene") {
+        None => {
+            w.problem(
+                "scene",
+                "missing: \"small\", \"paper\" or {\"box_side_mm\": ...}",
+            );
+            None
+        }
+        Some(v) => scene(&mut w, v),
+    };
+
+    let mut coefficients = Coefficients::default();
+    if let Some(v) = root.get("coefficients") {
+        if let Some(map) = w.object(v, "coefficients", &Coefficients::KEYS) {
+            for (key, x) in map {
+                if Coefficients::kind(key).is_some() {
+                    if let Some(x) = coefficient_level(&mut w, key, x, &join("coefficients", key)) {
+                        *coefficients.get_mut(key).expect("known key") = x;
+                    }
+                }
+            }
+        }
+    }
+
+    let mut numerics = Numerics::default();
+    let mut checkpoint_seconds = DEFAULT_CHECKPOINT_SECONDS;
+    if let Some(v) = root.get("numerics") {
+        let allowed = [
+            "dt",
+            "law",
+            "sample_interval_mm",
+            "skin_mm",
+            "checkpoint_seconds",
+        ];
+        if let Some(map) = w.object(v, "numerics", &allowed) {
+            if let Some(x) = map
+                .get("dt")
+                .and_then(|x| w.positive(x, "numerics.dt", "s"))
+            {
+                numerics.dt = x;
+            }
+            if let Some(l) = map.get("law").and_then(|x| law(&mut w, x, "numerics.law")) {
+                numerics.law = l;
+            }
+            if let Some(x) = map
+                .get("sample_interval_mm")
+                .and_then(|x| w.positive(x, "numerics.sample_interval_mm", "mm"))
+            {
+                numerics.sample_interval = x * 1e-3;
+            }
+            if let Some(x) = map
+                .get("skin_mm")
+                .and_then(|x| w.positive(x, "numerics.skin_mm", "mm"))
+            {
+                numerics.skin = x * 1e-3;
+            }
+            if let Some(x) = map
+                .get("checkpoint_seconds")
+                .and_then(|x| w.positive(x, "numerics.checkpoint_seconds", "s of wall time"))
+            {
+                checkpoint_seconds = x;
+            }
+        }
+    }
+
+    let mut sweep = Sweep {
+        velocities: Vec::new(),
+        seeds: Vec::new(),
+        one_at_a_time: Vec::new(),
+        grid: Vec::new(),
+        dts: vec![numerics.dt],
+        laws: vec![numerics.law],
+    };
+    match root.get("sweep") {
+        None => w.problem("sweep", "missing: at least velocities_mm_s and seeds"),
+        Some(v) => {
+            let allowed = [
+                "velocities_mm_s",
+                "seeds",
+                "one_at_a_time",
+                "grid",
+                "dt",
+                "laws",
+            ];
+            if let Some(map) = w.object(v, "sweep", &allowed) {
+                match map.get("velocities_mm_s") {
+                    None => w.problem(
+                        "sweep.velocities_mm_s",
+                        "missing: the intruder speeds in mm/s",
+                    ),
+                    Some(v) => {
+                        if let Some(vs) =
+                            w.list(v, "sweep.velocities_mm_s", "speeds in mm/s", |w, x, p| {
+                                w.positive(x, p, "mm/s")
+                            })
+                        {
+                            sweep.velocities = vs.into_iter().map(|v| v * 1e-3).collect();
+                        }
+                    }
+                }
+                match map.get("seeds") {
+                    None => w.problem("sweep.seeds", "missing: the packing seeds, e.g. [1, 2, 3]"),
+                    Some(v) => {
+                        if let Some(s) =
+                            w.list(v, "sweep.seeds", "seeds", |w, x, p| match x.as_u64() {
+                                Some(s) => Some(s),
+                                None => {
+                                    w.problem(
+                                        p,
+                                        format!("expected a whole number >= 0, found {x}"),
+                                    );
+                                    None
+                                }
+                            })
+                        {
+                            sweep.seeds = s;
+                        }
+                    }
+                }
+                if let Some(v) = map.get("one_at_a_time") {
+                    sweep.one_at_a_time = coefficient_axes(&mut w, v, "sweep.one_at_a_time");
+                }
+                if let Some(v) = map.get("grid") {
+                    sweep.grid = coefficient_axes(&mut w, v, "sweep.grid");
+                    if sweep.grid.len() == 1 {
+                        w.problem(
+                            "sweep.grid",
+                            "a grid needs two coefficients or more (use one_at_a_time for one)",
+                        );
+                    }
+                }
+                if let Some(v) = map.get("dt") {
+                    if let Some(d) = w.list(v, "sweep.dt", "time steps in s", |w, x, p| {
+                        w.positive(x, p, "s")
+                    }) {
+                        sweep.dts = d;
+                    }
+                }
+                if let Some(v) = map.get("laws") {
+                    if let Some(l) = w.list(v, "sweep.laws", "contact laws", law) {
+                        sweep.laws = l;
+                    }
+                }
+            }
+        }
+    }
+
+    let travel = match (root.get("travel_mm"), &scene) {
+        (Some(v), Some(sc)) => w.positive(v, "travel_mm", "mm").and_then(|t| {
+            let full = sc.scene.full_travel();
+            if t * 1e-3 > full * (1.0 + 1e-12) {
+                w.problem(
+                    "travel_mm",
+                    format!(
+                        "{t} mm is beyond the scene's full travel of {} mm",
+                        full * 1e3
+                    ),
+                );
+                None
+            } else {
+                Some(t * 1e-3)
+            }
+        }),
+        (None, Some(sc)) => Some(sc.scene.full_travel()),
+        (Some(v), None) => {
+            w.positive(v, "travel_mm", "mm");
+            None
+        }
+        (None, None) => None,
+    };
+
+    if !w.problems.is_empty() {
+        return Err(fail(w.problems));
+    }
+    let (Some(name), Some(scene), Some(travel)) = (name, scene, travel) else {
+        return Err(fail(vec!["the spec is incomplete".into()]));
+    };
+    let spec = CampaignSpec {
+        name,
+        description,
+        scene,
+        travel,
+        coefficients,
+        numerics,
+        checkpoint_seconds,
+        sweep,
+    };
+    // The engine's own checks, once more on the base point.
+    let base = SimConfig {
+        scene: spec.scene.scene.clone(),
+        coefficients: spec.coefficients,
+        numerics: spec.numerics,
+        v0: spec.sweep.velocities[0],
+        travel: spec.travel,
+        seed: spec.sweep.seeds[0],
+    };
+    if let Err(crate::engine::EngineError::InvalidConfig(p)) = base.validate() {
+        return Err(fail(p));
+    }
+    Ok(spec)
+}
+
+/// Read and parse the spec file at `path`.
+pub fn load(path: &std::path::Path) -> Result<CampaignSpec, SpecError> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| SpecError {
+        source_name: name.clone(),
+        problems: vec![format!("cannot read the file: {e}")],
+    })?;
+    parse(&text, &name)
+}
+
+impl CampaignSpec {
+    /// The canonical JSON of the validated spec (SI units), as stored.
+    pub fn canonical_json(&self) -> String {
+        serde_json::to_string(self).expect("a spec serialises")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_problem_is_reported_with_its_path() {
+        let text = r#"{
+            "name": "x y",
+            "scene": "small",
+            "colour": "red",
+            "numerics": {"dt": -1, "law": "sphere"},
+            "sweep": {"velocities_mm_s": [], "seeds": [1, 1.5],
+                      "one_at_a_time": {"e_gi": [0.5, 0.9, 1.05], "mu_zz": [1]}}
+        }"#;
+        let e = parse(text, "t.json").unwrap_err();
+        let all = e.problems.join("\n");
+        for needle in [
+            "name: 'x y'",
+            "colour: unknown field",
+            "numerics.dt: -1 must be positive",
+            "numerics.law: unknown contact law 'sphere'",
+            "sweep.velocities_mm_s: the list is empty",
+            "sweep.seeds[1]: expected a whole number",
+            "sweep.one_at_a_time.e_gi[2]: 1.05 is not a restitution coefficient (0 < e <= 1",
+            "sweep.one_at_a_time.mu_zz: unknown field",
+        ] {
+            assert!(all.contains(needle), "missing «{needle}» in:\n{all}");
+        }
+    }
+
+    #[test]
+    fn syntax_errors_give_line_and_column() {
+        let e = parse("{\n  \"name\": \"a\",\n  oops\n}", "t.json").unwrap_err();
+        assert!(
+            e.problems[0].starts_with("line 3, column 3"),
+            "{:?}",
+            e.problems
+        );
+    }
+}

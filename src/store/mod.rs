@@ -1,0 +1,769 @@
+//! The SQLite store: opening (pragmas, migrations) and typed reads and
+//! writes. It knows jobs, results and blobs, never what a contact is.
+//!
+//! Migrations follow cargo's use of SQLite: `schema/NNNN_*.sql` files are
+//! applied in order inside one exclusive transaction and tracked with
+//! `PRAGMA user_version`; pragmas are set outside it. A database written by a
+//! newer grainsweep is refused.
+
+pub mod writer;
+
+use crate::engine::observe::Sample;
+use crate::engine::Summary;
+use rusqlite::{params, Connection, OptionalExtension, TransactionBehavior};
+use std::path::Path;
+use std::time::Duration;
+
+/// The migrations, in order; `user_version` is the number applied.
+pub const MIGRATIONS: &[(&str, &str)] =
+    &[("0001_init", include_str!("../../schema/0001_init.sql"))];
+
+/// How long a connection waits for another process's lock [ms].
+const BUSY_TIMEOUT_MS: u64 = 30_000;
+
+/// Errors of the store.
+#[derive(Debug, thiserror::Error)]
+pub enum StoreError {
+    /// SQLite failed.
+    #[error("database: {0}")]
+    Sqlite(#[from] rusqlite::Error),
+    /// The database was written by a newer grainsweep.
+    #[error("the database has schema version {found}, newer than this grainsweep knows ({known}); use a newer grainsweep or another --db")]
+    TooNew {
+        /// Version in the file.
+        found: i64,
+        /// Latest version this build knows.
+        known: i64,
+    },
+    /// Something in the database is not what this build expects.
+    #[error("database: {0}")]
+    Corrupt(String),
+}
+
+/// An open database.
+#[derive(Debug)]
+pub struct Store {
+    conn: Connection,
+}
+
+/// A place where tests can make the process wait inside an open write
+/// transaction, to kill it there: with `GRAINSWEEP_FAULT_AT=NAME` the process
+/// prints `fault point: NAME` to stderr and sleeps `GRAINSWEEP_FAULT_DELAY_MS`
+/// (default 2000) before committing. Without the variable it does nothing.
+fn fault_point(name: &str) {
+    static AT: std::sync::OnceLock<Option<(String, u64)>> = std::sync::OnceLock::new();
+    let at = AT.get_or_init(|| {
+        let name = std::env::var("GRAINSWEEP_FAULT_AT").ok()?;
+        let delay = std::env::var("GRAINSWEEP_FAULT_DELAY_MS")
+            .ok()
+            .and_then(|d| d.parse().ok())
+            .unwrap_or(2000);
+        Some((name, delay))
+    });
+    if let Some((at, delay)) = at {
+        if at == name {
+            eprintln!("fault point: {name}");
+            std::thread::sleep(Duration::from_millis(*delay));
+        }
+    }
+}
+
+/// Current UTC time as ISO 8601 (second precision).
+pub fn now_iso() -> String {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs() as i64)
+        .unwrap_or(0);
+    let days = secs.div_euclid(86_400);
+    let rem = secs.rem_euclid(86_400);
+    let (y, m, d) = civil_from_days(days);
+    format!(
+        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        (rem / 60) % 60,
+        rem % 60
+    )
+}
+
+/// Current time in unix seconds.
+pub fn now_unix() -> f64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_secs_f64())
+        .unwrap_or(0.0)
+}
+
+/// Days since 1970-01-01 to (year, month, day) (H. Hinnant's algorithm).
+fn civil_from_days(z: i64) -> (i64, u32, u32) {
+    let z = z + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z.rem_euclid(146_097);
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
+    (if m <= 2 { y + 1 } else { y }, m, d)
+}
+
+/// A job as the campaign expands it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NewJob {
+    /// Stable id.
+    pub id: String,
+    /// The resolved configuration, canonical JSON.
+    pub config_json: String,
+    /// Scene label.
+    pub scene: String,
+    /// Grain count.
+    pub grains: u64,
+    /// Intruder speed [m/s].
+    pub v0: f64,
+    /// Travel [m].
+    pub travel: f64,
+    /// Packing seed.
+    pub seed: u64,
+    /// Time step [s].
+    pub dt: f64,
+    /// Contact law name.
+    pub law: String,
+    /// The ten coefficients, in `Coefficients::KEYS` order.
+    pub coefficients: [f64; 10],
+    /// Steps of the travel.
+    pub total_steps: u64,
+}
+
+/// Why a job belongs to a campaign.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Membership {
+    /// The job.
+    pub job_id: String,
+    /// 'base', 'one_at_a_time' or 'grid'.
+    pub role: &'static str,
+    /// The coefficient varied ('' unless one_at_a_time).
+    pub coefficient: String,
+    /// Its level.
+    pub level: Option<f64>,
+    /// JSON of the grid point ('' unless grid).
+    pub grid_point: String,
+}
+
+/// What registering a campaign changed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Registration {
+    /// The campaign's row id.
+    pub campaign_id: i64,
+    /// Jobs new to the database.
+    pub added: usize,
+    /// Jobs of the spec already in the database (from any campaign).
+    pub known: usize,
+    /// Jobs that left the campaign because the spec changed (kept in the database).
+    pub dropped: usize,
+}
+
+/// A job taken by a runner.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ClaimedJob {
+    /// Job id.
+    pub id: String,
+    /// Its configuration JSON.
+    pub config_json: String,
+    /// The state it was taken from.
+    pub previous_state: String,
+    /// Attempts so far, this one included.
+    pub attempts: i64,
+}
+
+/// Job counts of a campaign by state.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct StateCounts {
+    /// Campaign name.
+    pub campaign: String,
+    /// (state, count), every state listed.
+    pub counts: Vec<(String, i64)>,
+}
+
+/// A job as `status` shows it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JobStatus {
+    /// Job id.
+    pub id: String,
+    /// State.
+    pub state: String,
+    /// Steps done (at the last heartbeat or checkpoint).
+    pub progress_step: i64,
+    /// Steps of the travel.
+    pub total_steps: i64,
+    /// Intruder speed [m/s].
+    pub v0: f64,
+    /// Seed.
+    pub seed: i64,
+    /// Owner of the lease.
+    pub lease_owner: Option<String>,
+    /// Lease expiry [unix s].
+    pub lease_expires_at: Option<f64>,
+    /// Error message of a failed or unstable job.
+    pub error: Option<String>,
+}
+
+/// The job states, in display order.
+pub const STATES: [&str; 6] = [
+    "pending",
+    "running",
+    "interrupted",
+    "done",
+    "failed",
+    "unstable",
+];
+
+impl Store {
+    /// Open (creating if needed) the database at `path`, set the pragmas and
+    /// apply pending migrations.
+    pub fn open(path: &Path) -> Result<Store, StoreError> {
+        let conn = Connection::open(path)?;
+        conn.busy_timeout(Duration::from_millis(BUSY_TIMEOUT_MS))?;
+        // WAL lets readers (status, report) work while a run writes; FULL
+        // sync makes every committed result survive a power cut.
+        conn.pragma_update(None, "journal_mode", "WAL")?;
+        conn.pragma_update(None, "synchronous", "FULL")?;
+        conn.pragma_update(None, "foreign_keys", true)?;
+        let mut store = Store { conn };
+        store.migrate()?;
+        Ok(store)
+    }
+
+    /// The schema version of the database.
+    pub fn schema_version(&self) -> Result<i64, StoreError> {
+        Ok(self
+            .conn
+            .query_row("PRAGMA user_version", [], |r| r.get(0))?)
+    }
+
+    fn migrate(&mut self) -> Result<(), StoreError> {
+        let known = MIGRATIONS.len() as i64;
+        let found = self.schema_version()?;
+        if found > known {
+            return Err(StoreError::TooNew { found, known });
+        }
+        if found == known {
+            return Ok(());
+        }
+        let tx = self
+            .conn
+            .transaction_with_behavior(TransactionBehavior::Exclusive)?;
+        // Another process may have migrated while this one waited for the lock.
+        let found: i64 = tx.query_row("PRAGMA user_version", [], |r| r.get(0))?;
+        if found > known {
+            return Err(StoreError::TooNew { found, known });
+        }
+        for (_, sql) in &MIGRATIONS[found as usize..] {
+            tx.execute_batch(sql)?;
+        }
+        tx.pragma_update(None, "user_version", known)?;
+        tx.commit()?;
+        Ok(())
+    }
+
+    /// The raw connection, for read-only queries of the views.
+    pub fn connection(&self) -> &Connection {
+        &self.conn
+    }
+
+    /// Record a campaign's spec and jobs: new jobs are inserted, known ones
+    /// kept as they are, members no longer in the spec dropped from it.
+    pub fn register_campaign(
+        &mut self,
+        name: &str,
+        spec_json: &str,
+        jobs: &[NewJob],
+        members: &[Membership],
+    ) -> Result<Registration, StoreError> {
+        let now = now_iso();
+        let tx = self
+            .conn
+            .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        tx.execute(
+            "INSERT INTO campaigns (name, spec_json, created_at, updated_at) VALUES (?1, ?2, ?3, ?3)
+             ON CONFLICT (name) DO UPDATE SET spec_json = excluded.spec_json, updated_at = excluded.updated_at",
+            params![name, spec_json, now],
+        )?;
+        let campaign_id: i64 =
+            tx.query_row("SELECT id FROM campaigns WHERE name = ?1", [name], |r| {
+                r.get(0)
+            })?;
+        let mut added = 0;
+        {
+            let mut insert = tx.prepare_cached(
+                "INSERT OR IGNORE INTO jobs (id, model_version, config_json, scene, grains, v0, travel, seed, dt, law,
+                     mu_gg, mu_gi, mu_gw, e_gg, e_gi, e_gw, mu_base_dyn_g, mu_base_stat_g, mu_base_dyn_i, v_threshold,
+                     total_steps, created_at)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18, ?19, ?20, ?21, ?22)",
+            )?;
+            for j in jobs {
+                let c = &j.coefficients;
+                added += insert.execute(params![
+                    j.id,
+                    crate::engine::MODEL_VERSION,
+                    j.config_json,
+                    j.scene,
+                    j.grains as i64,
+                    j.v0,
+                    j.travel,
+                    j.seed as i64,
+                    j.dt,
+                    j.law,
+                    c[0],
+                    c[1],
+                    c[2],
+                    c[3],
+                    c[4],
+                    c[5],
+                    c[6],
+                    c[7],
+                    c[8],
+                    c[9],
+                    j.total_steps as i64,
+                    now
+                ])?;
+            }
+        }
+        tx.execute("CREATE TEMP TABLE IF NOT EXISTS spec_members (job_id TEXT, role TEXT, coefficient TEXT, grid_point TEXT)", [])?;
+        tx.execute("DELETE FROM spec_members", [])?;
+        {
+            let mut member = tx.prepare_cached(
+                "INSERT OR IGNORE INTO campaign_jobs (campaign_id, job_id, role, coefficient, level, grid_point)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
+            )?;
+            let mut listed =
+                tx.prepare_cached("INSERT INTO spec_members VALUES (?1, ?2, ?3, ?4)")?;
+            for m in members {
+                member.execute(params![
+                    campaign_id,
+                    m.job_id,
+                    m.role,
+                    m.coefficient,
+                    m.level,
+                    m.grid_point
+                ])?;
+                listed.execute(params![m.job_id, m.role, m.coefficient, m.grid_point])?;
+            }
+        }
+        let dropped = tx.execute(
+            "DELETE FROM campaign_jobs WHERE campaign_id = ?1 AND NOT EXISTS (
+                 SELECT 1 FROM spec_members s WHERE s.job_id = campaign_jobs.job_id AND s.role = campaign_jobs.role
+                   AND s.coefficient = campaign_jobs.coefficient AND s.grid_point = campaign_jobs.grid_point)",
+            [campaign_id],
+        )?;
+        tx.execute("DROP TABLE spec_members", [])?;
+        tx.commit()?;
+        Ok(Registration {
+            campaign_id,
+            added,
+            known: jobs.len() - added,
+            dropped,
+        })
+    }
+
+    /// The id of campaign `name`, if any.
+    pub fn campaign_id(&self, name: &str) -> Result<Option<i64>, StoreError> {
+        Ok(self
+            .conn
+            .query_row("SELECT id FROM campaigns WHERE name = ?1", [name], |r| {
+                r.get(0)
+            })
+            .optional()?)
+    }
+
+    /// Names of all campaigns, oldest first.
+    pub fn campaign_names(&self) -> Result<Vec<String>, StoreError> {
+        let mut st = self
+            .conn
+            .prepare_cached("SELECT name FROM campaigns ORDER BY id")?;
+        let names = st
+            .query_map([], |r| r.get(0))?
+            .collect::<Result<Vec<String>, _>>()?;
+        Ok(names)
+    }
+
+    /// Take the next job of the campaign that nobody runs: pending,
+    /// interrupted, or running under a lease that expired or whose owner
+    /// `is_dead`. The lease lasts `lease_seconds`.
+    pub fn claim_job(
+        &mut self,
+        campaign_id: i64,
+        owner: &str,
+        lease_seconds: f64,
+        is_dead: &dyn Fn(&str) -> bool,
+    ) -> Result<Option<ClaimedJob>, StoreError> {
+        let now = now_unix();
+        let tx = self
+            .conn
+            .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        type Candidate = (String, String, String, Option<String>, Option<f64>, i64);
+        let candidates: Vec<Candidate> = {
+            let mut st = tx.prepare_cached(
+                "SELECT j.id, j.config_json, j.state, j.lease_owner, j.lease_expires_at, j.attempts
+                 FROM jobs j
+                 WHERE j.state IN ('pending', 'interrupted', 'running')
+                   AND j.id IN (SELECT job_id FROM campaign_jobs WHERE campaign_id = ?1)
+                 ORDER BY j.rowid",
+            )?;
+            let rows = st.query_map([campaign_id], |r| {
+                Ok((
+                    r.get(0)?,
+                    r.get(1)?,
+                    r.get(2)?,
+                    r.get(3)?,
+                    r.get(4)?,
+                    r.get(5)?,
+                ))
+            })?;
+            rows.collect::<Result<_, _>>()?
+        };
+        let mut chosen = None;
+        for (id, config_json, state, lease_owner, expires, attempts) in candidates {
+            let free = match state.as_str() {
+                "running" => {
+                    expires.is_none_or(|e| e < now) || lease_owner.as_deref().is_none_or(is_dead)
+                }
+                _ => true,
+            };
+            if free {
+                chosen = Some(ClaimedJob {
+                    id,
+                    config_json,
+                    previous_state: state,
+                    attempts: attempts + 1,
+                });
+                break;
+            }
+        }
+        if let Some(job) = &chosen {
+            tx.execute(
+                "UPDATE jobs SET state = 'running', lease_owner = ?2, lease_expires_at = ?3,
+                     attempts = attempts + 1, started_at = COALESCE(started_at, ?4)
+                 WHERE id = ?1",
+                params![job.id, owner, now + lease_seconds, now_iso()],
+            )?;
+        }
+        tx.commit()?;
+        Ok(chosen)
+    }
+
+    /// Extend the lease and record progress; false if the lease is no longer ours.
+    pub fn heartbeat(
+        &mut self,
+        job: &str,
+        owner: &str,
+        step: u64,
+        lease_seconds: f64,
+    ) -> Result<bool, StoreError> {
+        let n = self.conn.execute(
+            "UPDATE jobs SET lease_expires_at = ?3, progress_step = ?4
+             WHERE id = ?1 AND lease_owner = ?2 AND state = 'running'",
+            params![job, owner, now_unix() + lease_seconds, step as i64],
+        )?;
+        Ok(n == 1)
+    }
+
+    /// Store a checkpoint and keep only the newest `keep`; false (and
+    /// nothing written) if the lease is no longer ours.
+    pub fn write_checkpoint(
+        &mut self,
+        job: &str,
+        owner: &str,
+        step: u64,
+        state: &[u8],
+        keep: usize,
+        lease_seconds: f64,
+    ) -> Result<bool, StoreError> {
+        let tx = self
+            .conn
+            .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        let ours = tx.execute(
+            "UPDATE jobs SET lease_expires_at = ?3, progress_step = ?4
+             WHERE id = ?1 AND lease_owner = ?2 AND state = 'running'",
+            params![job, owner, now_unix() + lease_seconds, step as i64],
+        )? == 1;
+        if !ours {
+            return Ok(false);
+        }
+        tx.execute(
+            "INSERT OR REPLACE INTO checkpoints (job_id, step, created_at, state) VALUES (?1, ?2, ?3, ?4)",
+            params![job, step as i64, now_iso(), state],
+        )?;
+        tx.execute(
+            "DELETE FROM checkpoints WHERE job_id = ?1 AND step NOT IN (
+                 SELECT step FROM checkpoints WHERE job_id = ?1 ORDER BY step DESC LIMIT ?2)",
+            params![job, keep as i64],
+        )?;
+        fault_point("checkpoint");
+        tx.commit()?;
+        Ok(true)
+    }
+
+    /// Checkpoints of a job, newest first: (step, encoded state).
+    pub fn checkpoints(&self, job: &str) -> Result<Vec<(u64, Vec<u8>)>, StoreError> {
+        let mut st = self.conn.prepare_cached(
+            "SELECT step, state FROM checkpoints WHERE job_id = ?1 ORDER BY step DESC",
+        )?;
+        let rows = st.query_map([job], |r| Ok((r.get::<_, i64>(0)? as u64, r.get(1)?)))?;
+        Ok(rows.collect::<Result<_, _>>()?)
+    }
+
+    /// Remove one checkpoint (a damaged one).
+    pub fn delete_checkpoint(&mut self, job: &str, step: u64) -> Result<(), StoreError> {
+        self.conn.execute(
+            "DELETE FROM checkpoints WHERE job_id = ?1 AND step = ?2",
+            params![job, step as i64],
+        )?;
+        Ok(())
+    }
+
+    /// Commit a finished job: results, samples and state in one transaction;
+    /// false (and nothing written) if the lease is no longer ours.
+    pub fn finish_job(
+        &mut self,
+        job: &str,
+        owner: &str,
+        summary: &Summary,
+        samples: &[Sample],
+    ) -> Result<bool, StoreError> {
+        let tx = self
+            .conn
+            .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        let ours = tx.execute(
+            "UPDATE jobs SET state = 'done', lease_owner = NULL, lease_expires_at = NULL, progress_step = ?3,
+                 error = NULL, finished_at = ?4
+             WHERE id = ?1 AND lease_owner = ?2 AND state = 'running'",
+            params![job, owner, summary.steps as i64, now_iso()],
+        )? == 1;
+        if !ours {
+            return Ok(false);
+        }
+        let s = summary;
+        let json = serde_json::to_string(s).map_err(|e| StoreError::Corrupt(e.to_string()))?;
+        tx.execute(
+            "INSERT OR REPLACE INTO results (job_id, drag_mean, drag_std, drag_min, drag_max, lift_mean,
+                 intruder_basal_friction, pull_mean, z_mean, rho_mean, nonrattlers_mean, rattlers_mean,
+                 roi_z_mean, roi_rho_mean, roi_nonrattlers_mean, roi_rattlers_mean, held_fraction_mean,
+                 samples, series_samples, steps, dt_critical, dt_over_critical, dt_rayleigh, neighbor_rebuilds,
+                 wall_seconds, particle_steps_per_second, summary_json)
+             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18, ?19, ?20,
+                 ?21, ?22, ?23, ?24, ?25, ?26, ?27)",
+            params![
+                job,
+                s.drag_mean,
+                s.drag_std,
+                s.drag_min,
+                s.drag_max,
+                s.lift_mean,
+                s.intruder_basal_friction,
+                s.pull_mean,
+                s.z_mean,
+                s.rho_mean,
+                s.nonrattlers_mean,
+                s.rattlers_mean,
+                s.roi_z_mean,
+                s.roi_rho_mean,
+                s.roi_nonrattlers_mean,
+                s.roi_rattlers_mean,
+                s.held_fraction_mean,
+                s.samples as i64,
+                s.series_samples as i64,
+                s.steps as i64,
+                s.dt_critical,
+                s.dt_over_critical,
+                s.dt_rayleigh,
+                s.neighbor_rebuilds as i64,
+                s.wall_seconds,
+                s.particle_steps_per_second,
+                json
+            ],
+        )?;
+        tx.execute("DELETE FROM samples WHERE job_id = ?1", [job])?;
+        {
+            let mut st = tx.prepare_cached(
+                "INSERT INTO samples (job_id, idx, time, intruder_x, drag, lift, z, rho, nonrattlers, rattlers,
+                     roi_z, roi_rho, roi_nonrattlers, roi_rattlers, held_fraction)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15)",
+            )?;
+            for (k, p) in samples.iter().enumerate() {
+                st.execute(params![
+                    job,
+                    k as i64,
+                    p.time,
+                    p.intruder_x,
+                    p.drag,
+                    p.lift,
+                    p.cell.z,
+                    p.cell.rho,
+                    p.cell.nonrattlers as i64,
+                    p.cell.rattlers as i64,
+                    p.roi.z,
+                    p.roi.rho,
+                    p.roi.nonrattlers as i64,
+                    p.roi.rattlers as i64,
+                    p.held_fraction
+                ])?;
+            }
+        }
+        tx.execute("DELETE FROM checkpoints WHERE job_id = ?1", [job])?;
+        fault_point("commit");
+        tx.commit()?;
+        Ok(true)
+    }
+
+    /// Record a job that ended without a result: `state` is 'failed',
+    /// 'unstable' or 'interrupted'; `error` says why (None for interrupted).
+    pub fn end_job(
+        &mut self,
+        job: &str,
+        owner: &str,
+        state: &str,
+        step: u64,
+        error: Option<&str>,
+    ) -> Result<bool, StoreError> {
+        let n = self.conn.execute(
+            "UPDATE jobs SET state = ?3, lease_owner = NULL, lease_expires_at = NULL, progress_step = ?4,
+                 error = ?5, finished_at = CASE WHEN ?3 = 'interrupted' THEN NULL ELSE ?6 END
+             WHERE id = ?1 AND lease_owner = ?2 AND state = 'running'",
+            params![job, owner, state, step as i64, error, now_iso()],
+        )?;
+        Ok(n == 1)
+    }
+
+    /// Put failed and unstable jobs of a campaign back to pending.
+    pub fn retry_failed(&mut self, campaign_id: i64) -> Result<usize, StoreError> {
+        Ok(self.conn.execute(
+            "UPDATE jobs SET state = 'pending', error = NULL
+             WHERE state IN ('failed', 'unstable') AND id IN (SELECT job_id FROM campaign_jobs WHERE campaign_id = ?1)",
+            [campaign_id],
+        )?)
+    }
+
+    /// A stored packing.
+    pub fn packing(&self, scene_key: u64, seed: u64) -> Result<Option<Vec<u8>>, StoreError> {
+        Ok(self
+            .conn
+            .query_row(
+                "SELECT data FROM packings WHERE scene_key = ?1 AND seed = ?2",
+                params![format!("{scene_key:016x}"), seed as i64],
+                |r| r.get(0),
+            )
+            .optional()?)
+    }
+
+    /// Store a packing (a concurrent identical one wins; they are equal).
+    pub fn put_packing(
+        &mut self,
+        scene_key: u64,
+        seed: u64,
+        grains: usize,
+        data: &[u8],
+    ) -> Result<(), StoreError> {
+        self.conn.execute(
+            "INSERT OR IGNORE INTO packings (scene_key, seed, grains, data, created_at) VALUES (?1, ?2, ?3, ?4, ?5)",
+            params![format!("{scene_key:016x}"), seed as i64, grains as i64, data, now_iso()],
+        )?;
+        Ok(())
+    }
+
+    /// Job counts by state for every campaign (or one).
+    pub fn state_counts(&self, campaign: Option<&str>) -> Result<Vec<StateCounts>, StoreError> {
+        let mut out = Vec::new();
+        for name in self.campaign_names()? {
+            if campaign.is_some_and(|c| c != name) {
+                continue;
+            }
+            let mut st = self.conn.prepare_cached(
+                "SELECT j.state, COUNT(DISTINCT j.id) FROM jobs j JOIN campaign_jobs cj ON cj.job_id = j.id
+                 JOIN campaigns c ON c.id = cj.campaign_id WHERE c.name = ?1 GROUP BY j.state",
+            )?;
+            let found: Vec<(String, i64)> = st
+                .query_map([&name], |r| Ok((r.get(0)?, r.get(1)?)))?
+                .collect::<Result<_, _>>()?;
+            let counts = STATES
+                .iter()
+                .map(|s| {
+                    let n = found
+                        .iter()
+                        .find(|(k, _)| k == s)
+                        .map(|(_, n)| *n)
+                        .unwrap_or(0);
+                    (s.to_string(), n)
+                })
+                .collect();
+            out.push(StateCounts {
+                campaign: name,
+                counts,
+            });
+        }
+        Ok(out)
+    }
+
+    /// Jobs of a campaign (or all) in the given states.
+    pub fn jobs_in_states(
+        &self,
+        campaign: Option<&str>,
+        states: &[&str],
+    ) -> Result<Vec<JobStatus>, StoreError> {
+        let mut st = self.conn.prepare_cached(
+            "SELECT DISTINCT j.id, j.state, j.progress_step, j.total_steps, j.v0, j.seed, j.lease_owner,
+                    j.lease_expires_at, j.error
+             FROM jobs j JOIN campaign_jobs cj ON cj.job_id = j.id JOIN campaigns c ON c.id = cj.campaign_id
+             WHERE (?1 IS NULL OR c.name = ?1) ORDER BY j.rowid",
+        )?;
+        let rows = st.query_map([campaign], |r| {
+            Ok(JobStatus {
+                id: r.get(0)?,
+                state: r.get(1)?,
+                progress_step: r.get(2)?,
+                total_steps: r.get(3)?,
+                v0: r.get(4)?,
+                seed: r.get(5)?,
+                lease_owner: r.get(6)?,
+                lease_expires_at: r.get(7)?,
+                error: r.get(8)?,
+            })
+        })?;
+        let all: Vec<JobStatus> = rows.collect::<Result<_, _>>()?;
+        Ok(all
+            .into_iter()
+            .filter(|j| states.contains(&j.state.as_str()))
+            .collect())
+    }
+
+    /// Median particle-steps per second of the finished jobs, if any.
+    pub fn measured_throughput(&self) -> Result<Option<f64>, StoreError> {
+        let mut st = self.conn.prepare_cached(
+            "SELECT particle_steps_per_second FROM results WHERE particle_steps_per_second IS NOT NULL
+             ORDER BY particle_steps_per_second",
+        )?;
+        let v: Vec<f64> = st.query_map([], |r| r.get(0))?.collect::<Result<_, _>>()?;
+        Ok(if v.is_empty() {
+            None
+        } else {
+            Some(v[v.len() / 2])
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn iso_dates() {
+        assert_eq!(civil_from_days(0), (1970, 1, 1));
+        assert_eq!(civil_from_days(20_800), (2026, 12, 13));
+    }
+
+    #[test]
+    fn math_functions_are_compiled_in() {
+        let c = Connection::open_in_memory().unwrap();
+        let v: f64 = c.query_row("SELECT sqrt(16.0)", [], |r| r.get(0)).unwrap();
+        assert_eq!(v, 4.0);
+    }
+}

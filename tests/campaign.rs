@@ -1,0 +1,391 @@
+//! Campaigns through the real binary on real SQLite files: resume after
+//! SIGKILL at any moment, concurrent runs, damaged checkpoints, bad specs,
+//! migrations.
+
+use assert_cmd::cargo::CommandCargoExt;
+use grainsweep::engine::packing::Rng;
+use rusqlite::Connection;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+/// A small campaign: 8 jobs of about a second each, checkpoints every 0.1 s.
+const SPEC: &str = r#"{
+  "name": "kill-test",
+  "scene": "small",
+  "travel_mm": 5,
+  "numerics": {"checkpoint_seconds": 0.1},
+  "sweep": {"velocities_mm_s": [20, 40], "seeds": [1, 2], "one_at_a_time": {"mu_gi": [1.2]}}
+}"#;
+
+fn write_spec(dir: &Path, text: &str) -> PathBuf {
+    let path = dir.join("spec.json");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn run_cmd(dir: &Path, spec: &Path, jobs: usize) -> Command {
+    let mut c = Command::cargo_bin("grainsweep").unwrap();
+    c.current_dir(dir)
+        .args(["run", "--jobs", &jobs.to_string(), "--db"])
+        .arg(dir.join("db.sqlite"))
+        .arg(spec);
+    c
+}
+
+fn run_to_end(dir: &Path, spec: &Path) -> String {
+    let out = run_cmd(dir, spec, 2).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(out.status.success(), "run failed: {stderr}");
+    stderr
+}
+
+/// Every result figure but the wall-clock ones, and every sample, as text
+/// in which equal strings mean equal bits.
+fn fingerprint(db: &Path) -> Vec<String> {
+    let c = Connection::open(db).unwrap();
+    let mut rows = Vec::new();
+    let mut st = c
+        .prepare(
+            "SELECT job_id, drag_mean, drag_std, drag_min, drag_max, lift_mean, pull_mean, z_mean, rho_mean,
+                    nonrattlers_mean, rattlers_mean, roi_z_mean, roi_rho_mean, held_fraction_mean,
+                    samples, series_samples, steps, neighbor_rebuilds FROM results ORDER BY job_id",
+        )
+        .unwrap();
+    let n = st.column_count();
+    let mut q = st.query([]).unwrap();
+    while let Some(r) = q.next().unwrap() {
+        let cols: Vec<String> = (0..n)
+            .map(|k| format!("{:?}", r.get_ref(k).unwrap()))
+            .collect();
+        rows.push(cols.join(" "));
+    }
+    let mut st = c
+        .prepare("SELECT * FROM samples ORDER BY job_id, idx")
+        .unwrap();
+    let n = st.column_count();
+    let mut q = st.query([]).unwrap();
+    while let Some(r) = q.next().unwrap() {
+        let cols: Vec<String> = (0..n)
+            .map(|k| format!("{:?}", r.get_ref(k).unwrap()))
+            .collect();
+        rows.push(cols.join(" "));
+    }
+    rows
+}
+
+fn job_states(db: &Path) -> Vec<(String, String, i64)> {
+    let c = Connection::open(db).unwrap();
+    let mut st = c
+        .prepare("SELECT id, state, attempts FROM jobs ORDER BY id")
+        .unwrap();
+    st.query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
+        .unwrap()
+        .collect::<Result<_, _>>()
+        .unwrap()
+}
+
+fn kill(mut child: Child) {
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+}
+
+/// Start a run that stops at fault point `at` (the `n`-th time it is
+/// reached) and kill it there, inside the open write transaction.
+fn kill_at_fault_point(dir: &Path, spec: &Path, at: &str, n: usize) {
+    let mut child = run_cmd(dir, spec, 2)
+        .env("GRAINSWEEP_FAULT_AT", at)
+        .env("GRAINSWEEP_FAULT_DELAY_MS", "400")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let mut seen = 0;
+    for line in BufReader::new(stderr).lines() {
+        if line.unwrap().contains(&format!("fault point: {at}")) {
+            seen += 1;
+            if seen == n {
+                break;
+            }
+        }
+    }
+    assert_eq!(seen, n, "the run never reached fault point {at} {n} times");
+    kill(child);
+}
+
+fn reference(spec_text: &str) -> (tempfile::TempDir, Vec<String>) {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = write_spec(dir.path(), spec_text);
+    run_to_end(dir.path(), &spec);
+    let fp = fingerprint(&dir.path().join("db.sqlite"));
+    (dir, fp)
+}
+
+#[test]
+fn killed_runs_resume_to_the_uninterrupted_results() {
+    let (_ref_dir, expected) = reference(SPEC);
+    assert!(expected.len() > 8, "results and samples to compare");
+
+    let dir = tempfile::tempdir().unwrap();
+    let spec = write_spec(dir.path(), SPEC);
+    let db = dir.path().join("db.sqlite");
+    // Ctrl-C: checkpoints, jobs marked interrupted, exit 130 with how to resume.
+    let child = run_cmd(dir.path(), &spec, 2)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_millis(700));
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains("run the same command to resume"),
+        "{stderr}"
+    );
+    let states = job_states(&db);
+    assert!(
+        states.iter().all(|(_, s, _)| s != "running"),
+        "no job is left running: {states:?}"
+    );
+    assert!(
+        states.iter().any(|(_, s, _)| s == "interrupted"),
+        "{states:?}"
+    );
+    // Inside a checkpoint transaction, inside a result commit, then at random moments.
+    kill_at_fault_point(dir.path(), &spec, "checkpoint", 3);
+    kill_at_fault_point(dir.path(), &spec, "commit", 1);
+    let mut rng = Rng::new(2024);
+    for _ in 0..4 {
+        let child = run_cmd(dir.path(), &spec, 2)
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(200 + (rng.uniform() * 1200.0) as u64));
+        kill(child);
+    }
+    let states = job_states(&db);
+    assert!(
+        states.iter().any(|(_, s, _)| s != "done"),
+        "the kills left work to resume: {states:?}"
+    );
+    let stderr = run_to_end(dir.path(), &spec);
+    assert!(stderr.contains("resuming from its checkpoint"), "{stderr}");
+    assert_eq!(
+        fingerprint(&db),
+        expected,
+        "resumed results differ from the uninterrupted run"
+    );
+    let states = job_states(&db);
+    assert_eq!(states.len(), 8);
+    assert!(states.iter().all(|(_, s, _)| s == "done"), "{states:?}");
+    // Running the spec again adds nothing and runs nothing.
+    let again = run_to_end(dir.path(), &spec);
+    assert!(
+        again.contains("0 new") && again.contains("0 job(s) done"),
+        "{again}"
+    );
+    assert_eq!(fingerprint(&db), expected);
+}
+
+#[test]
+fn two_concurrent_runs_do_every_job_exactly_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = write_spec(dir.path(), SPEC);
+    let a = run_cmd(dir.path(), &spec, 1)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let b = run_cmd(dir.path(), &spec, 1)
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
+    let (ea, eb) = (
+        String::from_utf8_lossy(&a.stderr),
+        String::from_utf8_lossy(&b.stderr),
+    );
+    assert!(a.status.success() && b.status.success(), "{ea}\n{eb}");
+    let done = |e: &str| -> Vec<String> {
+        e.lines()
+            .filter(|l| l.ends_with(" done") && l.starts_with("job "))
+            .map(|l| l.to_string())
+            .collect()
+    };
+    let (da, db_) = (done(&ea), done(&eb));
+    assert_eq!(da.len() + db_.len(), 8, "{ea}\n{eb}");
+    assert!(
+        da.iter().all(|l| !db_.contains(l)),
+        "a job ran in both processes"
+    );
+    let states = job_states(&dir.path().join("db.sqlite"));
+    assert!(
+        states.iter().all(|(_, s, n)| s == "done" && *n == 1),
+        "{states:?}"
+    );
+}
+
+#[test]
+fn a_damaged_checkpoint_is_reported_and_skipped() {
+    let (_ref_dir, expected) = reference(SPEC);
+    let dir = tempfile::tempdir().unwrap();
+    let spec = write_spec(dir.path(), SPEC);
+    let db = dir.path().join("db.sqlite");
+    kill_at_fault_point(dir.path(), &spec, "checkpoint", 4);
+    let c = Connection::open(&db).unwrap();
+    let newest: Vec<(String, i64, Vec<u8>)> = c
+        .prepare(
+            "SELECT job_id, step, state FROM checkpoints c WHERE step = (SELECT MAX(step) FROM checkpoints WHERE job_id = c.job_id)",
+        )
+        .unwrap()
+        .query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
+        .unwrap()
+        .collect::<Result<_, _>>()
+        .unwrap();
+    assert!(!newest.is_empty(), "the run left checkpoints");
+    for (job, step, mut state) in newest {
+        let k = state.len() / 3;
+        state[k] ^= 0x5a;
+        c.execute(
+            "UPDATE checkpoints SET state = ?3 WHERE job_id = ?1 AND step = ?2",
+            rusqlite::params![job, step, state],
+        )
+        .unwrap();
+    }
+    drop(c);
+    let stderr = run_to_end(dir.path(), &spec);
+    assert!(
+        stderr.contains("is unusable (checkpoint: checksum mismatch"),
+        "{stderr}"
+    );
+    assert_eq!(fingerprint(&db), expected);
+}
+
+#[test]
+fn bad_specs_exit_2_and_leave_the_database_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = write_spec(dir.path(), SPEC);
+    let db = dir.path().join("db.sqlite");
+    run_to_end(dir.path(), &good);
+    let before = std::fs::read(&db).unwrap();
+    let cases = [
+        ("{\"name\": \"x\",", "line 1, column 13"),
+        (
+            r#"{"name": "x", "scene": "small", "sweep": {"velocities_mm_s": [1], "seeds": [1]}, "extra": 1}"#,
+            "extra: unknown field",
+        ),
+        (
+            r#"{"name": "x", "scene": "small", "sweep": {"velocities_mm_s": "fast", "seeds": [1]}}"#,
+            "sweep.velocities_mm_s: expected a list",
+        ),
+        (
+            r#"{"name": "x", "scene": "small", "sweep": {"velocities_mm_s": [1], "seeds": [1], "one_at_a_time": {"e_gi": [0.5, 0.9, 1.05]}}}"#,
+            "sweep.one_at_a_time.e_gi[2]: 1.05 is not a restitution coefficient (0 < e <= 1",
+        ),
+        (
+            r#"{"name": "x", "scene": "small", "sweep": {"velocities_mm_s": [], "seeds": [1]}}"#,
+            "sweep.velocities_mm_s: the list is empty",
+        ),
+        (
+            r#"{"name": "x", "scene": "small", "travel_mm": 500, "sweep": {"velocities_mm_s": [1], "seeds": [1]}}"#,
+            "travel_mm: 500 mm is beyond",
+        ),
+    ];
+    for (text, needle) in cases {
+        let spec = dir.path().join("bad.json");
+        std::fs::write(&spec, text).unwrap();
+        for sub in ["run", "check"] {
+            let mut c = Command::cargo_bin("grainsweep").unwrap();
+            c.args([sub, "--db"]).arg(&db).arg(&spec);
+            let out = c.output().unwrap();
+            let stderr = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(2), "{sub} {text}: {stderr}");
+            assert!(
+                stderr.contains(needle),
+                "{sub}: missing «{needle}» in {stderr}"
+            );
+        }
+    }
+    assert_eq!(
+        std::fs::read(&db).unwrap(),
+        before,
+        "the database is untouched"
+    );
+    // And with no database yet, none is created.
+    let fresh = dir.path().join("fresh.sqlite");
+    let spec = dir.path().join("bad.json");
+    let out = Command::cargo_bin("grainsweep")
+        .unwrap()
+        .args(["run", "--db"])
+        .arg(&fresh)
+        .arg(&spec)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(!fresh.exists());
+}
+
+#[test]
+fn migrations_create_reopen_and_refuse_newer() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("m.sqlite");
+    let store = grainsweep::store::Store::open(&db).unwrap();
+    assert_eq!(
+        store.schema_version().unwrap(),
+        grainsweep::store::MIGRATIONS.len() as i64
+    );
+    for view in ["job_results", "drag_by_level", "oat_effects"] {
+        let n: i64 = store
+            .connection()
+            .query_row(
+                "SELECT COUNT(*) FROM sqlite_master WHERE type = 'view' AND name = ?1",
+                [view],
+                |r| r.get(0),
+            )
+            .unwrap();
+        assert_eq!(n, 1, "{view}");
+    }
+    drop(store);
+    let again = grainsweep::store::Store::open(&db).unwrap();
+    assert_eq!(again.schema_version().unwrap(), 1);
+    again
+        .connection()
+        .pragma_update(None, "user_version", 99)
+        .unwrap();
+    drop(again);
+    let err = grainsweep::store::Store::open(&db).unwrap_err().to_string();
+    assert!(
+        err.contains("schema version 99, newer than this grainsweep"),
+        "{err}"
+    );
+    let spec = write_spec(dir.path(), SPEC);
+    let out = Command::cargo_bin("grainsweep")
+        .unwrap()
+        .args(["run", "--db"])
+        .arg(&db)
+        .arg(&spec)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("newer than this grainsweep"));
+}
+
+#[test]
+fn every_shipped_spec_is_valid() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("campaigns");
+    let mut n = 0;
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "json") {
+            let spec = grainsweep::campaign::spec::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            assert!(!grainsweep::campaign::expand::expand(&spec).is_empty());
+            n += 1;
+        }
+    }
+    assert!(n >= 3, "quick, paper and accuracy");
+}
