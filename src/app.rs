@@ -4,10 +4,13 @@ use crate::bench;
 use crate::campaign::runner::{self, RunOptions};
 use crate::campaign::spec::{self, SpecError};
 use crate::cli::{
-    BenchArgs, CheckArgs, Cli, Command, LawName, RunArgs, SceneName, SimArgs, StatusArgs,
+    BenchArgs, CheckArgs, Cli, Command, LawName, ReportArgs, ReportFormat, RunArgs, SceneName,
+    SimArgs, StatusArgs,
 };
+use crate::engine::active::SleepThresholds;
 use crate::engine::contact_law::ContactLaw;
 use crate::engine::{packing, EngineError, Scene, SimConfig, Summary, World};
+use crate::report::{self, ReportError, SeriesChoice};
 use crate::store::Store;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -28,6 +31,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Run(args) => run_command(args),
         Command::Check(args) => check_command(args),
         Command::Status(args) => status_command(args),
+        Command::Report(args) => report_command(args),
     }
 }
 
@@ -106,6 +110,8 @@ pub fn sim_config(args: &SimArgs) -> Result<SimConfig> {
     }
     config.numerics.law = args.law.into();
     config.numerics.sample_interval = args.sample_mm * 1e-3;
+    config.numerics.sleep.spin = args.sleep_spin;
+    config.numerics.sleep.wake_force = args.wake_force;
     let mut problems = Vec::new();
     for kv in &args.set {
         let Some((key, value)) = kv.split_once('=') else {
@@ -128,8 +134,13 @@ pub fn sim_config(args: &SimArgs) -> Result<SimConfig> {
             Some(("v0", rest)) => format!("--v0-mm-s:{rest}"),
             Some(("travel", rest)) => format!("--travel-mm:{rest}"),
             Some(("dt", rest)) => format!("--dt:{rest}"),
+            Some(("sleep.spin", rest)) => format!("--sleep-spin:{rest}"),
+            Some(("sleep.wake_force", rest)) => format!("--wake-force:{rest}"),
             _ => m,
         }));
+    }
+    if args.threads == 0 {
+        problems.push("--threads: 0 threads cannot run anything; give 1 or more".into());
     }
     if !problems.is_empty() {
         return Err(UsageError(format!("invalid flags:\n  - {}", problems.join("\n  - "))).into());
@@ -161,6 +172,8 @@ fn sim(args: SimArgs) -> Result<()> {
         );
     }
     let mut world = World::new(config, &packing)?;
+    world.set_threads(args.threads)?;
+    world.set_active_set(!args.integrate_all);
     let crit = world.critical_step();
     let cfg = world.config();
     eprintln!(
@@ -262,24 +275,79 @@ pub fn summary_text(s: &Summary) -> String {
             s.steps, s.grains, s.wall_seconds, s.particle_steps_per_second, s.neighbor_rebuilds
         ),
     );
+    line(
+        "active set",
+        format!(
+            "{:.1} % of grain-steps integrated = {:.3e} integrated particle-steps/s",
+            100.0 * s.awake_fraction,
+            s.integrated_particle_steps_per_second
+        ),
+    );
     out
 }
 
 fn bench_command(args: BenchArgs) -> Result<()> {
+    for (name, v) in [
+        ("--compare-mm", args.compare_mm),
+        ("--paper-travel-mm", args.paper_travel_mm),
+        ("--segment-mm", args.segment_mm),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(UsageError(format!("{name}: {v} must be a positive travel in mm")).into());
+        }
+    }
+    if args.threads == 0 {
+        return Err(UsageError("--threads: give 1 or more".into()).into());
+    }
     let cache = args.cache_dir.clone().unwrap_or_else(default_cache_dir);
     let mut figures = Vec::new();
+    let mut active = None;
     if !args.skip_paper {
+        let world = bench::paper_world(ContactLaw::Cylinder, SleepThresholds::default(), &cache)
+            .context("paper scene")?;
+        let thresholds = SleepThresholds {
+            spin: args.sleep_spin,
+            wake_force: args.wake_force,
+        };
+        let problems = thresholds.problems();
+        if !problems.is_empty() {
+            return Err(UsageError(problems.join("; ")).into());
+        }
+        let approximate = if thresholds.is_exact() {
+            None
+        } else {
+            Some(bench::paper_world(
+                ContactLaw::Cylinder,
+                thresholds,
+                &cache,
+            )?)
+        };
+        let dt = world.config().numerics.dt;
+        let v0 = world.config().v0;
+        let compare_steps = (args.compare_mm * 1e-3 / v0 / dt).ceil() as u64;
         eprintln!(
-            "paper scene (7924 grains, V0 = 2.7 mm/s, cylinder law): {} steps x {} repeats",
-            args.paper_steps, args.repeats
+            "paper scene (7924 grains, V0 = 2.7 mm/s, cylinder law): active set against every grain over {} mm ({} steps) x {} repeats, then {} mm of travel",
+            args.compare_mm, compare_steps, args.repeats, args.paper_travel_mm
         );
-        let world = bench::paper_world(ContactLaw::Cylinder, &cache).context("paper scene")?;
-        figures.push(bench::measure(
-            "paper",
+        active = Some(bench::active_set(
             &world,
-            args.paper_steps,
+            approximate.as_ref(),
+            compare_steps,
             args.repeats,
+            args.paper_travel_mm * 1e-3,
+            args.segment_mm * 1e-3,
         )?);
+        for threads in [1, args.threads] {
+            eprintln!(
+                "paper scene, every grain integrated, {threads} thread(s): {} steps x {} repeats",
+                args.paper_steps, args.repeats
+            );
+            let mut w = world.clone();
+            w.set_active_set(false);
+            w.set_threads(threads)?;
+            let f = bench::measure("paper-all", &w, args.paper_steps, args.repeats)?;
+            figures.push(f);
+        }
     }
     for law in ContactLaw::ALL {
         eprintln!(
@@ -308,20 +376,82 @@ fn bench_command(args: BenchArgs) -> Result<()> {
         }
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&figures)?);
+        let all = serde_json::json!({"throughput": figures, "active_set": active});
+        println!("{}", serde_json::to_string_pretty(&all)?);
         return Ok(());
     }
+    if let Some(a) = &active {
+        println!(
+            "active set, paper scene, V0 = {} mm/s, dt = {:.2e} s, first {:.2} mm (median of {}):",
+            a.v0 * 1e3,
+            a.dt,
+            a.compare_travel * 1e3,
+            args.repeats
+        );
+        println!(
+            "  every grain {:.3} s, active set {:.3} s: speed-up {:.1}x, same final state bit for bit: {}",
+            a.all_seconds,
+            a.active_seconds,
+            a.speedup,
+            if a.identical { "yes" } else { "NO" }
+        );
+        println!(
+            "  {:>15} {:>8} {:>9} {:>14} {:>20}",
+            "travel mm", "awake %", "wall s", "p-steps/s", "integrated p-steps/s"
+        );
+        for s in &a.segments {
+            println!(
+                "  {:>6.2} - {:<6.2} {:>8.2} {:>9.2} {:>14.3e} {:>20.3e}",
+                s.travel.0 * 1e3,
+                s.travel.1 * 1e3,
+                100.0 * s.awake_fraction,
+                s.wall_seconds,
+                s.particle_steps_per_second,
+                s.integrated_particle_steps_per_second
+            );
+        }
+        println!(
+            "  full travel: {} steps, about {} at the last stretch's pace",
+            a.full_travel_steps,
+            human_duration(a.full_travel_seconds_estimate)
+        );
+        if let Some(p) = &a.approximate {
+            println!(
+                "  with sleep thresholds spin {} rad/s, wake force {} N: {:.2} s against {:.2} s exact ({:.2}x); drag error over the samples: rms {:.2e} of the rms drag, max {:.2e} N",
+                p.thresholds.spin,
+                p.thresholds.wake_force,
+                p.approximate_seconds,
+                p.exact_seconds,
+                p.exact_seconds / p.approximate_seconds,
+                p.drag_rms_error,
+                p.drag_max_error
+            );
+            for s in &p.segments {
+                println!(
+                    "  {:>6.2} - {:<6.2} {:>8.2} {:>9.2} {:>14.3e} {:>20.3e}",
+                    s.travel.0 * 1e3,
+                    s.travel.1 * 1e3,
+                    100.0 * s.awake_fraction,
+                    s.wall_seconds,
+                    s.particle_steps_per_second,
+                    s.integrated_particle_steps_per_second
+                );
+            }
+        }
+        println!();
+    }
     println!(
-        "{:<8} {:<9} {:>6} {:>7} {:>14} {:>23}  ns per particle-step: predict / neighbors / forces / kick / observe",
-        "scene", "law", "grains", "steps", "p-steps/s", "range"
+        "{:<9} {:<9} {:>6} {:>7} {:>7} {:>14} {:>23}  ns per particle-step: predict / neighbors / forces / kick / observe",
+        "scene", "law", "grains", "threads", "steps", "p-steps/s", "range"
     );
     for f in &figures {
         let c = f.stage_ns_per_particle_step;
         println!(
-            "{:<8} {:<9} {:>6} {:>7} {:>14.3e} {:>11.3e}-{:<11.3e}  {:.1} / {:.1} / {:.1} / {:.1} / {:.1}",
+            "{:<9} {:<9} {:>6} {:>7} {:>7} {:>14.3e} {:>11.3e}-{:<11.3e}  {:.1} / {:.1} / {:.1} / {:.1} / {:.1}",
             f.scene,
             f.law.name(),
             f.grains,
+            f.threads,
             f.steps,
             f.particle_steps_per_second,
             f.particle_steps_per_second_range.0,
@@ -333,7 +463,7 @@ fn bench_command(args: BenchArgs) -> Result<()> {
             c.observe
         );
     }
-    println!("(median of {} repeats, one thread)", args.repeats);
+    println!("(medians of {} repeats)", args.repeats);
     Ok(())
 }
 
@@ -391,6 +521,15 @@ fn run_command(args: RunArgs) -> Result<()> {
         outcome.unstable,
         t0.elapsed().as_secs_f64()
     );
+    // What is done so far, also after an interruption.
+    match report::generate(
+        &args.db,
+        Some(&spec.name),
+        &SeriesChoice::BaseAtEveryVelocity,
+    ) {
+        Ok(data) => println!("{}", report::render(&data, report::Format::Text)),
+        Err(e) => eprintln!("no report: {e}"),
+    }
     if outcome.stopped {
         return Err(Interrupted(format!(
             "interrupted: {} running job(s) were checkpointed; run the same command to resume:\n  grainsweep run {} --db {}",
@@ -517,6 +656,47 @@ pub fn human_duration(seconds: f64) -> String {
     } else {
         format!("{:.1} days", seconds / 86_400.0)
     }
+}
+
+/// A report error as the CLI reports it: usage errors exit with 2.
+fn report_error(e: ReportError) -> anyhow::Error {
+    if e.is_usage() {
+        UsageError(e.to_string()).into()
+    } else {
+        e.into()
+    }
+}
+
+fn report_command(args: ReportArgs) -> Result<()> {
+    let series = match (&args.job, args.v0_mm_s) {
+        (Some(id), _) => SeriesChoice::Job(id.clone()),
+        (None, Some(v)) if v.is_finite() && v > 0.0 => SeriesChoice::BaseAt(v * 1e-3),
+        (None, Some(v)) => {
+            return Err(
+                UsageError(format!("--v0-mm-s: {v} must be a positive speed in mm/s")).into(),
+            )
+        }
+        (None, None) => SeriesChoice::BaseAtEveryVelocity,
+    };
+    let data =
+        report::generate(&args.db, args.campaign.as_deref(), &series).map_err(report_error)?;
+    let format = match args.format {
+        ReportFormat::Text => report::Format::Text,
+        ReportFormat::Markdown => report::Format::Markdown,
+        ReportFormat::Csv => report::Format::Csv,
+        ReportFormat::Json => report::Format::Json,
+    };
+    print!("{}", report::render(&data, format));
+    if let Some(dir) = &args.out {
+        let files = report::write_dir(&data, dir).map_err(report_error)?;
+        eprintln!(
+            "wrote {} files to {}: open {}",
+            files.len(),
+            dir.display(),
+            dir.join("report.md").display()
+        );
+    }
+    Ok(())
 }
 
 fn status_command(args: StatusArgs) -> Result<()> {

@@ -1,6 +1,7 @@
 //! Throughput measurements of the engine (`grainsweep bench`). Timing lives
 //! here and in reports, never in tests.
 
+use crate::engine::active::SleepThresholds;
 use crate::engine::contact_law::ContactLaw;
 use crate::engine::packing::{self, Rng};
 use crate::engine::{EngineError, Scene, SimConfig, StageTimings, World};
@@ -17,6 +18,8 @@ pub struct BenchFigure {
     pub law: ContactLaw,
     /// Number of grains.
     pub grains: usize,
+    /// Threads of the job.
+    pub threads: usize,
     /// Steps per repeat.
     pub steps: u64,
     /// Repeats.
@@ -97,6 +100,7 @@ pub fn measure(
         scene: name.to_string(),
         law: start.config().numerics.law,
         grains,
+        threads: start.thread_count(),
         steps,
         repeats,
         particle_steps_per_second: ps / median_wall,
@@ -107,12 +111,199 @@ pub fn measure(
     })
 }
 
+/// One stretch of the intruder's travel run with the active set.
+#[derive(Debug, Clone, Serialize)]
+pub struct TravelSegment {
+    /// Travel at the start and end of the stretch [m].
+    pub travel: (f64, f64),
+    /// Steps of the stretch.
+    pub steps: u64,
+    /// Wall time [s].
+    pub wall_seconds: f64,
+    /// Integrated grain-steps / (grains × steps) over the stretch.
+    pub awake_fraction: f64,
+    /// Grains × steps / wall time [1/s].
+    pub particle_steps_per_second: f64,
+    /// Integrated grains × steps / wall time [1/s].
+    pub integrated_particle_steps_per_second: f64,
+}
+
+/// The active set against integrating every grain, on the same start.
+#[derive(Debug, Clone, Serialize)]
+pub struct ActiveSetFigures {
+    /// Number of grains.
+    pub grains: usize,
+    /// Intruder speed [m/s].
+    pub v0: f64,
+    /// Time step [s].
+    pub dt: f64,
+    /// Travel of the comparison [m], from the start of the run.
+    pub compare_travel: f64,
+    /// Median wall time of the comparison, every grain integrated [s].
+    pub all_seconds: f64,
+    /// Median wall time of the comparison, active set [s].
+    pub active_seconds: f64,
+    /// all_seconds / active_seconds.
+    pub speedup: f64,
+    /// Whether both runs ended in the same state, bit for bit.
+    pub identical: bool,
+    /// The active set over a longer travel, stretch by stretch.
+    pub segments: Vec<TravelSegment>,
+    /// Steps of the scene's full travel.
+    pub full_travel_steps: u64,
+    /// Wall time of the full travel extrapolated from the last stretch's
+    /// time per step [s].
+    pub full_travel_seconds_estimate: f64,
+    /// The same travel with non-zero sleep thresholds, if asked for.
+    pub approximate: Option<ApproximateFigures>,
+}
+
+/// Cost and error of non-zero sleep thresholds against the exact active set.
+#[derive(Debug, Clone, Serialize)]
+pub struct ApproximateFigures {
+    /// The thresholds.
+    pub thresholds: SleepThresholds,
+    /// The run, stretch by stretch.
+    pub segments: Vec<TravelSegment>,
+    /// Wall time of the exact active set over the travel [s].
+    pub exact_seconds: f64,
+    /// Wall time with the thresholds [s].
+    pub approximate_seconds: f64,
+    /// RMS over the stored samples of the drag difference, relative to the
+    /// RMS drag of the exact run.
+    pub drag_rms_error: f64,
+    /// Largest drag difference over the samples [N].
+    pub drag_max_error: f64,
+}
+
+/// Run `w` with the active set to `travel` [m] in stretches of `segment` [m].
+fn run_segments(
+    w: &mut World,
+    travel: f64,
+    segment: f64,
+) -> Result<Vec<TravelSegment>, EngineError> {
+    let config = w.config().clone();
+    let steps_per_segment = ((segment / config.v0 / config.numerics.dt).ceil() as u64).max(1);
+    let n = w.grains.len() as f64;
+    let mut segments = Vec::new();
+    while w.travel() < travel - 1e-12 && !w.is_finished() {
+        let (x0, i0) = (w.travel(), w.integrated_grain_steps());
+        let s0 = w.step_index();
+        let t0 = Instant::now();
+        w.advance(steps_per_segment)?;
+        let wall = t0.elapsed().as_secs_f64();
+        let steps = w.step_index() - s0;
+        let integrated = (w.integrated_grain_steps() - i0) as f64;
+        segments.push(TravelSegment {
+            travel: (x0, w.travel()),
+            steps,
+            wall_seconds: wall,
+            awake_fraction: integrated / (n * steps as f64),
+            particle_steps_per_second: n * steps as f64 / wall,
+            integrated_particle_steps_per_second: integrated / wall,
+        });
+    }
+    Ok(segments)
+}
+
+/// Bits of every grain's state: equal runs give equal lists.
+fn state_bits(w: &World) -> Vec<u64> {
+    let g = &w.grains;
+    [&g.x, &g.y, &g.vx, &g.vy, &g.omega, &g.fx, &g.fy, &g.torque]
+        .iter()
+        .flat_map(|v| v.iter().map(|x| x.to_bits()))
+        .collect()
+}
+
+/// Time `start` over `steps` steps with and without the active set
+/// (`repeats` times each, alternating), then run the active set on over
+/// `travel` [m] in stretches of `segment` [m]; and the same from
+/// `approximate_start` (non-zero thresholds), compared with the exact run.
+pub fn active_set(
+    start: &World,
+    approximate_start: Option<&World>,
+    compare_steps: u64,
+    repeats: usize,
+    travel: f64,
+    segment: f64,
+) -> Result<ActiveSetFigures, EngineError> {
+    let mut all_walls = Vec::new();
+    let mut active_walls = Vec::new();
+    let mut identical = true;
+    for _ in 0..repeats.max(1) {
+        let mut ends = Vec::new();
+        for (enabled, walls) in [(false, &mut all_walls), (true, &mut active_walls)] {
+            let mut w = start.clone();
+            w.set_active_set(enabled);
+            let t0 = Instant::now();
+            w.advance(compare_steps)?;
+            walls.push(t0.elapsed().as_secs_f64());
+            ends.push(state_bits(&w));
+        }
+        identical &= ends[0] == ends[1];
+    }
+    let all_seconds = median(&mut all_walls);
+    let active_seconds = median(&mut active_walls);
+
+    let mut w = start.clone();
+    w.set_active_set(true);
+    let config = w.config().clone();
+    let segments = run_segments(&mut w, travel, segment)?;
+    let approximate = match approximate_start {
+        None => None,
+        Some(start) => {
+            let mut a = start.clone();
+            let approx_segments = run_segments(&mut a, travel, segment)?;
+            let exact = &w.observations().samples;
+            let approx = &a.observations().samples;
+            let (mut d2, mut f2, mut max) = (0.0, 0.0, 0.0f64);
+            for (e, p) in exact.iter().zip(approx) {
+                d2 += (e.drag - p.drag).powi(2);
+                f2 += e.drag.powi(2);
+                max = max.max((e.drag - p.drag).abs());
+            }
+            let total = |v: &[TravelSegment]| v.iter().map(|s| s.wall_seconds).sum::<f64>();
+            Some(ApproximateFigures {
+                thresholds: a.config().numerics.sleep,
+                exact_seconds: total(&segments),
+                approximate_seconds: total(&approx_segments),
+                segments: approx_segments,
+                drag_rms_error: (d2 / f2).sqrt(),
+                drag_max_error: max,
+            })
+        }
+    };
+    let full_travel_steps = config.step_count();
+    let per_step = segments
+        .last()
+        .map_or(f64::NAN, |s| s.wall_seconds / s.steps as f64);
+    Ok(ActiveSetFigures {
+        grains: start.grains.len(),
+        v0: config.v0,
+        dt: config.numerics.dt,
+        compare_travel: compare_steps as f64 * config.numerics.dt * config.v0,
+        all_seconds,
+        active_seconds,
+        speedup: all_seconds / active_seconds,
+        identical,
+        segments,
+        full_travel_steps,
+        full_travel_seconds_estimate: per_step * full_travel_steps as f64,
+        approximate,
+    })
+}
+
 /// The paper scene, seed 1, the intruder moving at 2.7 mm/s with `law`.
-pub fn paper_world(law: ContactLaw, cache: &Path) -> Result<World, EngineError> {
+pub fn paper_world(
+    law: ContactLaw,
+    sleep: SleepThresholds,
+    cache: &Path,
+) -> Result<World, EngineError> {
     let scene = Scene::paper();
     let packing = packing::load_or_build(&scene, 1, cache)?;
     let mut config = SimConfig::new(scene, 2.7e-3, 1);
     config.numerics.law = law;
+    config.numerics.sleep = sleep;
     World::new(config, &packing)
 }
 

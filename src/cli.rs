@@ -25,6 +25,9 @@ pub enum Command {
     Check(CheckArgs),
     /// Show the jobs of the database by state, the running ones and the failures.
     Status(StatusArgs),
+    /// Report a campaign from the database: the force–velocity table, the
+    /// sensitivity map, time series; --out also writes Markdown, SVG plots, CSV and JSON.
+    Report(ReportArgs),
 }
 
 /// Flags of `grainsweep run`.
@@ -71,6 +74,44 @@ pub struct StatusArgs {
     pub campaign: Option<String>,
 }
 
+/// What `grainsweep report` prints.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ReportFormat {
+    /// Aligned tables and a compact heat map.
+    Text,
+    /// The Markdown report (without figures).
+    Markdown,
+    /// Every table as CSV, one after the other.
+    Csv,
+    /// One JSON document with every table.
+    Json,
+}
+
+/// Flags of `grainsweep report`.
+#[derive(Debug, Args)]
+#[command(allow_negative_numbers = true)]
+pub struct ReportArgs {
+    /// The SQLite database (read only; never created).
+    #[arg(long, default_value = "grainsweep.sqlite")]
+    pub db: PathBuf,
+    /// The campaign [default: the most recently updated one].
+    #[arg(long)]
+    pub campaign: Option<String>,
+    /// What to print on stdout.
+    #[arg(long, value_enum, default_value = "text")]
+    pub format: ReportFormat,
+    /// Also write report.md with SVG plots, and every table as CSV and JSON, to this directory.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Show the time series of this job (an id of the campaign).
+    #[arg(long, value_name = "ID", conflicts_with = "v0_mm_s")]
+    pub job: Option<String>,
+    /// Show the time series of the base job (lowest seed) at this intruder speed [mm/s]
+    /// [default: with --out, the base jobs at every speed are plotted].
+    #[arg(long = "v0-mm-s", value_name = "MM_PER_S")]
+    pub v0_mm_s: Option<f64>,
+}
+
 /// A built-in scene.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum SceneName {
@@ -111,6 +152,19 @@ pub struct SimArgs {
     /// Where initial packings are cached [default: $XDG_CACHE_HOME/grainsweep or ~/.cache/grainsweep].
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,
+    /// Threads for the job's stages (the result does not depend on it).
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    /// Integrate every grain at every step instead of only the awake ones
+    /// (the same result, slower: for comparisons).
+    #[arg(long)]
+    pub integrate_all: bool,
+    /// Let held grains spinning slower than this sleep, in rad/s (0: exact).
+    #[arg(long, value_name = "RAD_PER_S", default_value_t = 0.0)]
+    pub sleep_spin: f64,
+    /// Wake a sleeping grain only when its force changed by more than this, in N (0: exact).
+    #[arg(long, value_name = "N", default_value_t = 0.0)]
+    pub wake_force: f64,
     /// Print one JSON object with the summary on stdout.
     #[arg(long)]
     pub json: bool,
@@ -133,9 +187,28 @@ pub struct BenchArgs {
     /// Repeats of each measurement; the median is reported.
     #[arg(long, default_value_t = 5)]
     pub repeats: usize,
-    /// Steps per repeat on the paper scene.
+    /// Steps per repeat of the paper scene's thread comparison (every grain integrated).
     #[arg(long, default_value_t = 200)]
     pub paper_steps: u64,
+    /// Travel of the active set against integrating every grain, in mm.
+    #[arg(long, value_name = "MM", default_value_t = 0.5)]
+    pub compare_mm: f64,
+    /// Travel of the active-set run on the paper scene, in mm.
+    #[arg(long, value_name = "MM", default_value_t = 4.0)]
+    pub paper_travel_mm: f64,
+    /// Stretch of travel over which the awake fraction is reported, in mm.
+    #[arg(long, value_name = "MM", default_value_t = 1.0)]
+    pub segment_mm: f64,
+    /// Threads of the thread-scaling figure.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Also run the paper travel with this spin threshold, in rad/s, and
+    /// report its cost and drag error against the exact active set.
+    #[arg(long, value_name = "RAD_PER_S", default_value_t = 0.0)]
+    pub sleep_spin: f64,
+    /// Also run the paper travel with this wake-force threshold, in N.
+    #[arg(long, value_name = "N", default_value_t = 0.0)]
+    pub wake_force: f64,
     /// Steps per repeat on the driven scene.
     #[arg(long, default_value_t = 5000)]
     pub driven_steps: u64,

@@ -2,6 +2,7 @@
 //! granular layer.
 //!
 //! - [`engine`]: the discrete-element engine (MODEL.md), one simulation at a time.
+//! - [`report`]: tables, sensitivity maps and plots of a campaign, from the store.
 //! - [`app`]: the command-line subcommands wired to the engine.
 
 pub mod app;
@@ -9,4 +10,5 @@ pub mod bench;
 pub mod campaign;
 pub mod cli;
 pub mod engine;
+pub mod report;
 pub mod store;

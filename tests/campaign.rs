@@ -30,7 +30,9 @@ fn run_cmd(dir: &Path, spec: &Path, jobs: usize) -> Command {
     c.current_dir(dir)
         .args(["run", "--jobs", &jobs.to_string(), "--db"])
         .arg(dir.join("db.sqlite"))
-        .arg(spec);
+        .arg(spec)
+        // The end-of-run report goes to stdout; these tests read stderr.
+        .stdout(Stdio::null());
     c
 }
 

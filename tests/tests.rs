@@ -1,5 +1,6 @@
 //! Integration tests: one binary, one module per area.
 
+mod active;
 mod campaign;
 mod checkpoint;
 mod cli;
@@ -8,4 +9,5 @@ mod contact_law;
 mod network;
 mod packing;
 mod physics;
+mod report;
 mod stability;

@@ -345,6 +345,19 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
         },
     };
 
+    // With fewer jobs left than workers, a job takes the idle cores; the
+    // result does not depend on its thread count.
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let left = shared
+        .campaign_bar
+        .length()
+        .unwrap_or(1)
+        .saturating_sub(shared.campaign_bar.position())
+        .max(1) as usize;
+    let threads = (cores / shared.options.workers.min(left).max(1)).max(1);
+    if let Err(e) = world.set_threads(threads) {
+        shared.say(&format!("job {}: running on one thread ({e})", job.id));
+    }
     let bar = shared.bars.add(ProgressBar::new(world.total_steps()));
     bar.set_style(
         ProgressStyle::with_template("  {prefix} [{bar:25.cyan/blue}] {percent:>3}% {msg}")

@@ -13,7 +13,8 @@
 //!   "travel_mm": 10,
 //!   "coefficients": {"mu_gg": 1.2, ...},
 //!   "numerics": {"dt": 3.2e-6, "law": "cylinder", "sample_interval_mm": 0.1,
-//!                "skin_mm": 0.5, "checkpoint_seconds": 60},
+//!                "skin_mm": 0.5, "checkpoint_seconds": 60,
+//!                "sleep_spin": 0, "wake_force": 0},
 //!   "sweep": {"velocities_mm_s": [1.0, 2.7], "seeds": [1, 2],
 //!             "one_at_a_time": {"mu_gg": [0.6, 1.8]},
 //!             "grid": {"mu_gi": [1.2, 2.4], "e_gi": [0.5, 0.9]},
@@ -134,6 +135,16 @@ impl Walk {
             Some(x)
         } else {
             self.problem(path, format!("{x} must be positive ({unit})"));
+            None
+        }
+    }
+
+    fn non_negative(&mut self, v: &Value, path: &str, unit: &str) -> Option<f64> {
+        let x = self.number(v, path)?;
+        if x >= 0.0 {
+            Some(x)
+        } else {
+            self.problem(path, format!("{x} must be 0 or more ({unit})"));
             None
         }
     }
@@ -395,6 +406,8 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
             "sample_interval_mm",
             "skin_mm",
             "checkpoint_seconds",
+            "sleep_spin",
+            "wake_force",
         ];
         if let Some(map) = w.object(v, "numerics", &allowed) {
             if let Some(x) = map
@@ -417,6 +430,18 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
                 .and_then(|x| w.positive(x, "numerics.skin_mm", "mm"))
             {
                 numerics.skin = x * 1e-3;
+            }
+            if let Some(x) = map
+                .get("sleep_spin")
+                .and_then(|x| w.non_negative(x, "numerics.sleep_spin", "rad/s; 0 is exact"))
+            {
+                numerics.sleep.spin = x;
+            }
+            if let Some(x) = map
+                .get("wake_force")
+                .and_then(|x| w.non_negative(x, "numerics.wake_force", "N; 0 is exact"))
+            {
+                numerics.sleep.wake_force = x;
             }
             if let Some(x) = map
                 .get("checkpoint_seconds")

@@ -3,6 +3,7 @@
 //! grain ids. Lists are kept sorted, so the order of force evaluation, and
 //! with it every result, is fixed.
 
+use super::forces::ContactRecord;
 use super::neighbors::Candidates;
 
 /// Candidate contacts and their tangential displacement δ_t [m] (0 while apart).
@@ -20,6 +21,16 @@ pub struct ContactList {
     pub intruder: Vec<u32>,
     /// δ_t of each grain–intruder pair [m].
     pub intruder_history: Vec<f64>,
+    /// What each grain pair exerted at its last evaluation.
+    pub pair_records: Vec<ContactRecord>,
+    /// Whether δ_t of each grain pair changed at its last evaluation.
+    pub pair_moved: Vec<bool>,
+    /// What each grain–wall contact exerted at its last evaluation.
+    pub wall_records: Vec<ContactRecord>,
+    /// Whether δ_t of each grain–wall contact changed at its last evaluation.
+    pub wall_moved: Vec<bool>,
+    /// What each grain–intruder contact exerted at its last evaluation.
+    pub intruder_records: Vec<ContactRecord>,
 }
 
 /// Carry the history of `old` keys over to `new` keys (both sorted): a key
@@ -50,6 +61,24 @@ impl ContactList {
         self.walls.clone_from(&fresh.walls);
         self.intruder_history = carry_over(&self.intruder, &self.intruder_history, &fresh.intruder);
         self.intruder.clone_from(&fresh.intruder);
+        self.reset_records();
+    }
+
+    /// Forget what the contacts exerted: every record must be evaluated again.
+    pub fn reset_records(&mut self) {
+        self.pair_records.clear();
+        self.pair_records
+            .resize(self.pairs.len(), ContactRecord::default());
+        self.pair_moved.clear();
+        self.pair_moved.resize(self.pairs.len(), true);
+        self.wall_records.clear();
+        self.wall_records
+            .resize(self.walls.len(), ContactRecord::default());
+        self.wall_moved.clear();
+        self.wall_moved.resize(self.walls.len(), true);
+        self.intruder_records.clear();
+        self.intruder_records
+            .resize(self.intruder.len(), ContactRecord::default());
     }
 }
 

@@ -3,35 +3,42 @@
 //! [`World::step`] advances it by one time step as a short list of named,
 //! timed stages.
 
+pub mod active;
 pub mod basal;
 pub mod contact_law;
 pub mod contacts;
+pub mod forces;
 pub mod integrator;
 pub mod neighbors;
 pub mod observe;
 pub mod packing;
+pub mod parallel;
 pub mod particles;
 pub mod scene;
 pub mod snapshot;
 
+use active::{ActiveSet, Adjacency, SLEEP_CHECK_STEPS};
 use basal::{half_kick, BasalFriction};
 use contact_law::{
-    contact_force, effective_shear_modulus, effective_youngs_modulus, Material, PairGeometry,
-    PairParams, FIT_X_MAX,
+    effective_shear_modulus, effective_youngs_modulus, Material, PairGeometry, PairParams,
+    FIT_X_MAX,
 };
 use contacts::ContactList;
+use forces::GrainForce;
 use integrator::{critical_step, ContactMode, CriticalStep, Instability, InstabilityKind};
-use neighbors::{wall_distance, BuildReference, Candidates, NeighborGrid, WALL_NORMALS};
+use neighbors::{wall_distance, BuildReference, Candidates, NeighborGrid};
 use observe::{network_stats, NetworkStats, Observations, Sample};
 use packing::Packing;
+use parallel::{Slots, Threads};
 use particles::{Intruder, Particles};
 pub use scene::{Coefficients, Numerics, Scene, SimConfig};
 use serde::{Deserialize, Serialize};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// Version of the physics and numerics: part of every job's identity, so
 /// that results of an older engine are never mistaken for current ones.
-pub const MODEL_VERSION: &str = "grainsweep-model-1";
+pub const MODEL_VERSION: &str = "grainsweep-model-2";
 
 /// Smallest energy [J] the energy-balance guard considers, so that round-off
 /// on a system at rest is not taken for growth.
@@ -80,7 +87,7 @@ impl StageTimings {
 
 /// The contact constants of every kind of contact, by grain species.
 #[derive(Debug, Clone, Copy)]
-struct ContactTables {
+pub(crate) struct ContactTables {
     grain_grain: [[PairParams; 2]; 2],
     grain_wall: [PairParams; 2],
     grain_intruder: [PairParams; 2],
@@ -161,6 +168,12 @@ pub struct Summary {
     pub wall_seconds: f64,
     /// grains × steps / wall time [1/s].
     pub particle_steps_per_second: f64,
+    /// Fraction of the grain-steps that were integrated (the rest slept).
+    #[serde(default)]
+    pub awake_fraction: f64,
+    /// Integrated grains × steps / wall time [1/s].
+    #[serde(default)]
+    pub integrated_particle_steps_per_second: f64,
     /// Wall time per stage [s].
     pub stage_seconds: StageTimings,
 }
@@ -192,6 +205,14 @@ pub struct World {
     next_sample: u64,
     timings: StageTimings,
     forces_ready: bool,
+    adjacency: Adjacency,
+    active: ActiveSet,
+    /// Largest displacement since the last neighbor build of a grain that
+    /// fell asleep [m]: sleeping grains are not checked again.
+    sleeping_displacement: f64,
+    woken: Vec<bool>,
+    previous_force: Vec<GrainForce>,
+    threads: Threads,
 }
 
 impl World {
@@ -271,6 +292,12 @@ impl World {
             next_sample: 0,
             timings: StageTimings::default(),
             forces_ready: false,
+            adjacency: Adjacency::default(),
+            active: ActiveSet::new(n, true),
+            sleeping_displacement: 0.0,
+            woken: vec![false; n],
+            previous_force: Vec::new(),
+            threads: Threads::default(),
         };
         world.check_inside()?;
         world.rebuild_neighbors();
@@ -332,6 +359,56 @@ impl World {
         self.held[i]
     }
 
+    /// Let grains sleep (the default) or integrate every grain at every step.
+    pub fn set_active_set(&mut self, enabled: bool) {
+        self.active.enabled = enabled;
+        if !enabled {
+            self.active.wake_all(self.grains.len());
+        }
+    }
+
+    /// Run the stages of a step on `n` threads (1: on the calling thread).
+    /// The results do not depend on `n`.
+    pub fn set_threads(&mut self, n: usize) -> Result<(), EngineError> {
+        self.threads = Threads::new(n).map_err(|e| EngineError::InvalidConfig(vec![e]))?;
+        Ok(())
+    }
+
+    /// Threads a step runs on.
+    pub fn thread_count(&self) -> usize {
+        self.threads.count()
+    }
+
+    /// Number of grains integrated at the last step.
+    pub fn awake_count(&self) -> usize {
+        self.active.awake_count()
+    }
+
+    /// Give grain `i` the velocity (vx, vy) [m/s] by hand, e.g. to start an
+    /// avalanche; a sleeping grain wakes.
+    pub fn set_grain_velocity(&mut self, i: usize, vx: f64, vy: f64) {
+        let g = &self.grains;
+        // The energy balance counts the kick as energy supplied.
+        self.initial_energy +=
+            0.5 * g.mass[i] * (vx * vx + vy * vy - g.vx[i].powi(2) - g.vy[i].powi(2));
+        self.grains.vx[i] = vx;
+        self.grains.vy[i] = vy;
+        if !self.active.awake[i] {
+            self.active.refresh(&self.adjacency, &self.contacts);
+            self.active.wake(i, &self.adjacency, &self.contacts);
+        }
+    }
+
+    /// Sleeping grains woken so far by a change of their contact force.
+    pub fn wake_count(&self) -> u64 {
+        self.active.wakes
+    }
+
+    /// Grain-steps integrated so far.
+    pub fn integrated_grain_steps(&self) -> u64 {
+        self.active.integrated
+    }
+
     /// Work done by the intruder on the grains so far [J].
     pub fn intruder_work(&self) -> f64 {
         self.work
@@ -366,8 +443,10 @@ impl World {
         let dt = self.config.numerics.dt;
 
         let t0 = Instant::now();
-        self.kick(0.5 * dt);
-        let escaped = drift(&mut self.grains, dt, self.half);
+        self.active.refresh(&self.adjacency, &self.contacts);
+        self.active.integrated += self.active.awake_list.len() as u64;
+        self.kick(0.5 * dt, true);
+        let escaped = self.drift(dt);
         self.step += 1;
         self.intruder.x = self.intruder.start_x + self.config.v0 * (self.step as f64 * dt);
         if let Some(i) = escaped {
@@ -379,9 +458,11 @@ impl World {
             return Err(self.instability(kind, Some(i)));
         }
         let t1 = Instant::now();
-        if self.reference.needs_rebuild(
+        if self.reference.needs_rebuild_among(
             &self.grains.x,
             &self.grains.y,
+            &self.active.awake_list,
+            self.sleeping_displacement,
             self.intruder.x,
             self.config.numerics.skin,
         ) {
@@ -390,7 +471,10 @@ impl World {
         let t2 = Instant::now();
         self.compute_forces()?;
         let t3 = Instant::now();
-        self.kick(0.5 * dt);
+        self.kick(0.5 * dt, false);
+        if self.step.is_multiple_of(SLEEP_CHECK_STEPS) {
+            self.sleep_quiet_grains();
+        }
         let t4 = Instant::now();
         self.work += self.last_force.drag * self.config.v0 * dt;
         self.observe();
@@ -428,38 +512,138 @@ impl World {
         self.contacts.rebuild(&self.candidates);
         self.reference.record(&g.x, &g.y, self.intruder.x);
         self.timings.rebuilds += 1;
+        // New contact lists, new records: every grain evaluates them once.
+        self.adjacency = Adjacency::build(g.len(), &self.contacts);
+        self.active.wake_all(g.len());
+        self.active.refresh(&self.adjacency, &self.contacts);
+        self.sleeping_displacement = 0.0;
     }
 
-    /// Velocity half kick of length `h` [s] with plate friction, for every grain.
-    fn kick(&mut self, h: f64) {
+    /// Velocity half kick of length `h` [s] with plate friction for the awake
+    /// grains; notes which of them it left exactly as they were.
+    fn kick(&mut self, h: f64, first_half: bool) {
+        let spin = self.config.numerics.sleep.spin;
+        let basal = self.basal;
         let g = &mut self.grains;
-        for i in 0..g.len() {
-            let inv_m = 1.0 / g.mass[i];
-            let k = half_kick(
-                &self.basal[g.species[i] as usize],
-                g.vx[i],
-                g.vy[i],
-                g.fx[i] * inv_m,
-                g.fy[i] * inv_m,
-                h,
-            );
-            g.vx[i] = k.vx;
-            g.vy[i] = k.vy;
-            self.held[i] = k.held;
-            g.omega[i] += g.torque[i] / g.inertia[i] * h;
+        let (fx, fy, torque) = (&g.fx, &g.fy, &g.torque);
+        let (mass, inertia, species) = (&g.mass, &g.inertia, &g.species);
+        let vx = Slots::new(&mut g.vx);
+        let vy = Slots::new(&mut g.vy);
+        let omega = Slots::new(&mut g.omega);
+        let held = Slots::new(&mut self.held);
+        let quiet = Slots::new(&mut self.active.quiet);
+        let list = &self.active.awake_list;
+        self.threads.for_ranges(list.len(), |start, end| {
+            for &i in &list[start..end] {
+                let i = i as usize;
+                // Safety: the awake list holds each grain once.
+                let (vx0, vy0, omega0) = unsafe { (vx.get(i), vy.get(i), omega.get(i)) };
+                let inv_m = 1.0 / mass[i];
+                let k = half_kick(
+                    &basal[species[i] as usize],
+                    vx0,
+                    vy0,
+                    fx[i] * inv_m,
+                    fy[i] * inv_m,
+                    h,
+                );
+                let omega1 = omega0 + torque[i] / inertia[i] * h;
+                let same = k.vx.to_bits() == vx0.to_bits()
+                    && k.vy.to_bits() == vy0.to_bits()
+                    && (omega1.to_bits() == omega0.to_bits()
+                        || (spin > 0.0 && k.held && omega1.abs() <= spin));
+                unsafe {
+                    vx.set(i, k.vx);
+                    vy.set(i, k.vy);
+                    omega.set(i, omega1);
+                    held.set(i, k.held);
+                    quiet.set(i, same && (first_half || quiet.get(i)));
+                }
+            }
+        });
+    }
+
+    /// Drift the awake grains by Δt [s]; returns the lowest grain that left
+    /// the cell (or whose position is no longer a number), if any.
+    fn drift(&mut self, dt: f64) -> Option<usize> {
+        let half = self.half;
+        let g = &mut self.grains;
+        let (vx, vy) = (&g.vx, &g.vy);
+        let x = Slots::new(&mut g.x);
+        let y = Slots::new(&mut g.y);
+        let quiet = Slots::new(&mut self.active.quiet);
+        let list = &self.active.awake_list;
+        let bad = AtomicUsize::new(usize::MAX);
+        self.threads.for_ranges(list.len(), |start, end| {
+            for &i in &list[start..end] {
+                let i = i as usize;
+                // Safety: the awake list holds each grain once.
+                let (x0, y0) = unsafe { (x.get(i), y.get(i)) };
+                let (x1, y1) = (x0 + vx[i] * dt, y0 + vy[i] * dt);
+                unsafe {
+                    x.set(i, x1);
+                    y.set(i, y1);
+                    if x1.to_bits() != x0.to_bits() || y1.to_bits() != y0.to_bits() {
+                        quiet.set(i, false);
+                    }
+                }
+                // Written so that NaN fails the test too.
+                if !(x1.abs() < half && y1.abs() < half) {
+                    bad.fetch_min(i, Ordering::Relaxed);
+                }
+            }
+        });
+        let bad = bad.into_inner();
+        (bad != usize::MAX).then_some(bad)
+    }
+
+    /// Put quiet grains to sleep (see [`ActiveSet::sleep_quiet_grains`]).
+    fn sleep_quiet_grains(&mut self) {
+        let thresholds = self.config.numerics.sleep;
+        let before = self.active.awake_list.clone();
+        let asleep = self
+            .active
+            .sleep_quiet_grains(&self.adjacency, &self.contacts, &thresholds);
+        if asleep == 0 {
+            return;
+        }
+        let g = &mut self.grains;
+        let r = &self.reference;
+        for &b in &before {
+            let b = b as usize;
+            if !self.active.awake[b] {
+                let d = ((g.x[b] - r.x[b]).powi(2) + (g.y[b] - r.y[b]).powi(2)).sqrt();
+                self.sleeping_displacement = self.sleeping_displacement.max(d);
+                if thresholds.spin > 0.0 {
+                    g.omega[b] = 0.0;
+                }
+            }
         }
     }
 
-    /// Contact forces and torques on every grain, drag on the intruder.
+    /// Contact forces: the contacts of awake grains are evaluated, the grains
+    /// that touch them sum their force, and a sleeping grain whose sum
+    /// changed wakes. Drag on the intruder.
     fn compute_forces(&mut self) -> Result<(), EngineError> {
-        let report = compute_forces(
-            &mut self.grains,
-            &mut self.contacts,
-            &self.tables,
-            &self.intruder,
-            self.half,
-            self.config.numerics.dt,
-        );
+        self.active.refresh(&self.adjacency, &self.contacts);
+        let ((drag, lift), (max_x, max_x_grain)) =
+            if self.active.awake_list.len() == self.grains.len() && self.threads.count() == 1 {
+                self.evaluate_everything_in_order()
+            } else {
+                let forces = self.evaluate_awake_contacts();
+                let overlap = forces::largest_overlap(
+                    &self.contacts,
+                    &self.active.pair_list,
+                    &self.active.wall_list,
+                );
+                (forces, overlap)
+            };
+        let report = ForceReport {
+            drag,
+            lift,
+            max_x,
+            max_x_grain,
+        };
         self.last_force = report;
         if !report.drag.is_finite() || !report.max_x.is_finite() {
             return Err(self.instability(InstabilityKind::NotFinite, Some(report.max_x_grain)));
@@ -471,6 +655,122 @@ impl World {
             ));
         }
         Ok(())
+    }
+
+    /// Every grain awake, one thread: contacts evaluated and summed in one
+    /// pass (see [`forces::evaluate_all_in_order`]); a grain whose force
+    /// changed is not quiet.
+    fn evaluate_everything_in_order(&mut self) -> ((f64, f64), (f64, usize)) {
+        let g = &mut self.grains;
+        self.previous_force.clear();
+        self.previous_force.extend((0..g.len()).map(|i| GrainForce {
+            fx: g.fx[i],
+            fy: g.fy[i],
+            torque: g.torque[i],
+        }));
+        let out = forces::evaluate_all_in_order(
+            g,
+            &mut self.contacts,
+            &self.tables,
+            &self.intruder,
+            self.half,
+            self.config.numerics.dt,
+        );
+        let thresholds = self.config.numerics.sleep;
+        for (i, old) in self.previous_force.iter().enumerate() {
+            let new = GrainForce {
+                fx: g.fx[i],
+                fy: g.fy[i],
+                torque: g.torque[i],
+            };
+            if thresholds.force_changed(old, &new, g.radius[i]) {
+                self.active.quiet[i] = false;
+            }
+        }
+        out
+    }
+
+    /// The contacts of awake grains evaluated (on the job's threads), then
+    /// summed by every grain that touches an awake one.
+    fn evaluate_awake_contacts(&mut self) -> (f64, f64) {
+        let dt = self.config.numerics.dt;
+        forces::evaluate_pairs(
+            &self.grains,
+            &mut self.contacts,
+            &self.tables,
+            &self.active.pair_list,
+            dt,
+            &self.threads,
+        );
+        forces::evaluate_walls(
+            &self.grains,
+            &mut self.contacts,
+            &self.tables,
+            self.half,
+            &self.active.wall_list,
+            dt,
+            &self.threads,
+        );
+        let (drag, lift) = forces::evaluate_intruder(
+            &self.grains,
+            &mut self.contacts,
+            &self.tables,
+            &self.intruder,
+            dt,
+        );
+        self.sum_forces();
+        (drag, lift)
+    }
+
+    /// Each grain that touches an awake grain sums its contact records; a
+    /// sleeping one whose sum changed wakes now.
+    fn sum_forces(&mut self) {
+        let thresholds = self.config.numerics.sleep;
+        let g = &mut self.grains;
+        let radius = &g.radius;
+        let fx = Slots::new(&mut g.fx);
+        let fy = Slots::new(&mut g.fy);
+        let torque = Slots::new(&mut g.torque);
+        let woken = Slots::new(&mut self.woken);
+        let quiet = Slots::new(&mut self.active.quiet);
+        let (contacts, adjacency) = (&self.contacts, &self.adjacency);
+        let (list, awake) = (&self.active.summed_list, &self.active.awake);
+        self.threads.for_ranges(list.len(), |start, end| {
+            for &b in &list[start..end] {
+                let b = b as usize;
+                let new = forces::sum_grain(contacts, adjacency, b);
+                // Safety: the summed list holds each grain once.
+                unsafe {
+                    let old = GrainForce {
+                        fx: fx.get(b),
+                        fy: fy.get(b),
+                        torque: torque.get(b),
+                    };
+                    let changed = thresholds.force_changed(&old, &new, radius[b]);
+                    if awake[b] {
+                        if changed {
+                            quiet.set(b, false);
+                        }
+                    } else if changed {
+                        woken.set(b, true);
+                    } else {
+                        continue;
+                    }
+                    fx.set(b, new.fx);
+                    fy.set(b, new.fy);
+                    torque.set(b, new.torque);
+                }
+            }
+        });
+        let summed = self.active.summed_list.len();
+        for k in 0..summed {
+            let b = self.active.summed_list[k] as usize;
+            if self.woken[b] {
+                self.woken[b] = false;
+                self.active.wake(b, &self.adjacency, &self.contacts);
+                self.active.wakes += 1;
+            }
+        }
     }
 
     /// An upper bound of the elastic energy stored in the contacts [J]:
@@ -695,6 +995,12 @@ impl World {
             neighbor_rebuilds: self.timings.rebuilds,
             wall_seconds,
             particle_steps_per_second: per_second(self.grains.len() as f64 * self.step as f64),
+            awake_fraction: if self.step > 0 {
+                self.active.integrated as f64 / (self.grains.len() as f64 * self.step as f64)
+            } else {
+                f64::NAN
+            },
+            integrated_particle_steps_per_second: per_second(self.active.integrated as f64),
             stage_seconds: self.timings,
         }
     }
@@ -797,129 +1103,4 @@ fn contact_tables(config: &SimConfig) -> (ContactTables, Vec<ContactMode>) {
         },
         modes,
     )
-}
-
-/// Drift every grain by Δt [s]; returns a grain that left the cell (or whose
-/// position is no longer a number), if any.
-fn drift(g: &mut Particles, dt: f64, half: f64) -> Option<usize> {
-    let mut bad = None;
-    for i in 0..g.len() {
-        g.x[i] += g.vx[i] * dt;
-        g.y[i] += g.vy[i] * dt;
-        // Written so that NaN fails the test too.
-        if bad.is_none() && !(g.x[i].abs() < half && g.y[i].abs() < half) {
-            bad = Some(i);
-        }
-    }
-    bad
-}
-
-/// Evaluate every candidate contact (MODEL.md §4): grain pairs, grain–wall,
-/// grain–intruder; accumulate forces and torques per grain in list order.
-fn compute_forces(
-    g: &mut Particles,
-    contacts: &mut ContactList,
-    tables: &ContactTables,
-    intruder: &Intruder,
-    half: f64,
-    dt: f64,
-) -> ForceReport {
-    g.fx.fill(0.0);
-    g.fy.fill(0.0);
-    g.torque.fill(0.0);
-    let mut report = ForceReport::default();
-    let note_overlap = |x: f64, i: usize, r: &mut ForceReport| {
-        // A NaN overlap is reported too.
-        if x.is_nan() || x > r.max_x {
-            r.max_x = x;
-            r.max_x_grain = i;
-        }
-    };
-
-    for (p, &(i, j)) in contacts.pairs.iter().enumerate() {
-        let (i, j) = (i as usize, j as usize);
-        let dx = g.x[i] - g.x[j];
-        let dy = g.y[i] - g.y[j];
-        let reach = g.radius[i] + g.radius[j];
-        let d2 = dx * dx + dy * dy;
-        if d2 >= reach * reach {
-            contacts.pair_history[p] = 0.0;
-            continue;
-        }
-        let d = d2.sqrt();
-        let (nx, ny) = (dx / d, dy / d);
-        let (tx, ty) = (-ny, nx);
-        let overlap = reach - d;
-        let params = &tables.grain_grain[g.species[i] as usize][g.species[j] as usize];
-        note_overlap(overlap * params.x_per_overlap, i, &mut report);
-        let (dvx, dvy) = (g.vx[i] - g.vx[j], g.vy[i] - g.vy[j]);
-        let vn = dvx * nx + dvy * ny;
-        let vt = dvx * tx + dvy * ty - (g.omega[i] * g.radius[i] + g.omega[j] * g.radius[j]);
-        let f = contact_force(params, overlap, vn, vt, &mut contacts.pair_history[p], dt);
-        let fx = f.normal * nx + f.tangential * tx;
-        let fy = f.normal * ny + f.tangential * ty;
-        g.fx[i] += fx;
-        g.fy[i] += fy;
-        g.fx[j] -= fx;
-        g.fy[j] -= fy;
-        g.torque[i] -= (g.radius[i] - 0.5 * overlap) * f.tangential;
-        g.torque[j] -= (g.radius[j] - 0.5 * overlap) * f.tangential;
-    }
-
-    for (p, &(i, w)) in contacts.walls.iter().enumerate() {
-        let i = i as usize;
-        let overlap = g.radius[i] - wall_distance(w as usize, half, g.x[i], g.y[i]);
-        if overlap <= 0.0 {
-            contacts.wall_history[p] = 0.0;
-            continue;
-        }
-        let (nx, ny) = WALL_NORMALS[w as usize];
-        let (tx, ty) = (-ny, nx);
-        let params = &tables.grain_wall[g.species[i] as usize];
-        note_overlap(overlap * params.x_per_overlap, i, &mut report);
-        let vn = g.vx[i] * nx + g.vy[i] * ny;
-        let vt = g.vx[i] * tx + g.vy[i] * ty - g.omega[i] * g.radius[i];
-        let f = contact_force(params, overlap, vn, vt, &mut contacts.wall_history[p], dt);
-        g.fx[i] += f.normal * nx + f.tangential * tx;
-        g.fy[i] += f.normal * ny + f.tangential * ty;
-        g.torque[i] -= (g.radius[i] - 0.5 * overlap) * f.tangential;
-    }
-
-    for (p, &i) in contacts.intruder.iter().enumerate() {
-        let i = i as usize;
-        let dx = g.x[i] - intruder.x;
-        let dy = g.y[i] - intruder.y;
-        let reach = g.radius[i] + intruder.radius;
-        let d2 = dx * dx + dy * dy;
-        if d2 >= reach * reach {
-            contacts.intruder_history[p] = 0.0;
-            continue;
-        }
-        let d = d2.sqrt();
-        let (nx, ny) = (dx / d, dy / d);
-        let (tx, ty) = (-ny, nx);
-        let overlap = reach - d;
-        let params = &tables.grain_intruder[g.species[i] as usize];
-        note_overlap(overlap * params.x_per_overlap, i, &mut report);
-        let (dvx, dvy) = (g.vx[i] - intruder.v0, g.vy[i]);
-        let vn = dvx * nx + dvy * ny;
-        let vt = dvx * tx + dvy * ty - g.omega[i] * g.radius[i];
-        let f = contact_force(
-            params,
-            overlap,
-            vn,
-            vt,
-            &mut contacts.intruder_history[p],
-            dt,
-        );
-        let fx = f.normal * nx + f.tangential * tx;
-        let fy = f.normal * ny + f.tangential * ty;
-        g.fx[i] += fx;
-        g.fy[i] += fy;
-        g.torque[i] -= (g.radius[i] - 0.5 * overlap) * f.tangential;
-        // The intruder feels −(fx, fy); the drag is its x part against +x motion.
-        report.drag += fx;
-        report.lift -= fy;
-    }
-    report
 }

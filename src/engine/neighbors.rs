@@ -184,4 +184,30 @@ impl BuildReference {
         // NaN compares false: a NaN position forces a rebuild, and the guards report it.
         !(2.0 * grain <= skin && grain + intruder <= skin)
     }
+
+    /// [`BuildReference::needs_rebuild`] when only the grains of `moving`
+    /// can have moved since the others were last checked, the largest
+    /// displacement of those others being `still` [m].
+    pub fn needs_rebuild_among(
+        &self,
+        x: &[f64],
+        y: &[f64],
+        moving: &[u32],
+        still: f64,
+        intruder_x: f64,
+        skin: f64,
+    ) -> bool {
+        if self.x.len() != x.len() {
+            return true;
+        }
+        let mut max2: f64 = 0.0;
+        for &i in moving {
+            let i = i as usize;
+            let (dx, dy) = (x[i] - self.x[i], y[i] - self.y[i]);
+            max2 = max2.max(dx * dx + dy * dy);
+        }
+        let grain = max2.sqrt().max(still);
+        let intruder = (intruder_x - self.intruder_x).abs();
+        !(2.0 * grain <= skin && grain + intruder <= skin)
+    }
 }

@@ -2,6 +2,7 @@
 //! materials and the ten model coefficients (MODEL.md §1–3), plus the
 //! numerics. Everything is SI (m, kg, s).
 
+use super::active::SleepThresholds;
 use super::contact_law::{ContactLaw, Material};
 use super::EngineError;
 use serde::{Deserialize, Serialize};
@@ -386,6 +387,8 @@ pub struct Numerics {
     pub sample_interval: f64,
     /// Steps between two energy-balance checks (default 1000).
     pub energy_check_steps: u64,
+    /// When grains may sleep (default: zero thresholds, exact).
+    pub sleep: SleepThresholds,
 }
 
 impl Default for Numerics {
@@ -396,6 +399,7 @@ impl Default for Numerics {
             skin: 0.5e-3,
             sample_interval: 0.1e-3,
             energy_check_steps: 1000,
+            sleep: SleepThresholds::default(),
         }
     }
 }
@@ -422,6 +426,7 @@ impl Numerics {
         if self.energy_check_steps == 0 {
             out.push("energy_check_steps: must be at least 1".into());
         }
+        out.extend(self.sleep.problems());
         out
     }
 }

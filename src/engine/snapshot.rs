@@ -2,6 +2,8 @@
 //! with a format version in front and a checksum at the end, so that a
 //! truncated or damaged record is detected instead of being read as data.
 
+use super::active::Adjacency;
+use super::forces::ContactRecord;
 use super::observe::{NetworkStats, Observations, OnlineStats, Sample};
 use super::packing::Packing;
 use super::{EngineError, ForceReport, SimConfig, StageTimings, World};
@@ -145,7 +147,7 @@ impl<'a> Decoder<'a> {
 const WORLD_MAGIC: &[u8; 4] = b"GSWS";
 
 /// Version of the world encoding; a checkpoint of another version is not read.
-pub const WORLD_SNAPSHOT_VERSION: u32 = 1;
+pub const WORLD_SNAPSHOT_VERSION: u32 = 2;
 
 /// A key of a configuration, so that a checkpoint is only ever restored
 /// into the run it was taken from.
@@ -225,6 +227,38 @@ fn pairs_from(bytes: &[u8]) -> Result<Vec<(u32, u32)>, String> {
         .collect())
 }
 
+fn flags(v: &[bool]) -> Vec<u8> {
+    v.iter().map(|&b| u8::from(b)).collect()
+}
+
+fn flags_from(bytes: &[u8], n: usize) -> Result<Vec<bool>, String> {
+    if bytes.len() != n {
+        return Err(format!("{} flags for {n} items", bytes.len()));
+    }
+    Ok(bytes.iter().map(|&b| b != 0).collect())
+}
+
+fn records(v: &[ContactRecord]) -> Vec<f64> {
+    v.iter()
+        .flat_map(|r| [r.fx, r.fy, r.arm_i, r.arm_j, r.x])
+        .collect()
+}
+
+fn records_from(v: &[f64], n: usize) -> Result<Vec<ContactRecord>, String> {
+    if v.len() != 5 * n {
+        return Err(format!("{} record values for {n} contacts", v.len()));
+    }
+    Ok(v.chunks_exact(5)
+        .map(|r| ContactRecord {
+            fx: r[0],
+            fy: r[1],
+            arm_i: r[2],
+            arm_j: r[3],
+            x: r[4],
+        })
+        .collect())
+}
+
 impl World {
     /// The exact state of this run: everything that the following steps
     /// depend on, so that [`World::restore`] continues bit for bit.
@@ -276,6 +310,15 @@ impl World {
         let t = &self.timings;
         e.f64s(&[t.predict, t.neighbors, t.forces, t.kick, t.observe]);
         e.u64(t.rebuilds);
+        // The active set: who sleeps, and the records their sums rest on.
+        e.bytes(&flags(&self.active.awake));
+        e.u64(self.active.integrated);
+        e.f64(self.sleeping_displacement);
+        e.f64s(&records(&c.pair_records));
+        e.bytes(&flags(&c.pair_moved));
+        e.f64s(&records(&c.wall_records));
+        e.bytes(&flags(&c.wall_moved));
+        e.f64s(&records(&c.intruder_records));
         e.finish()
     }
 
@@ -390,6 +433,17 @@ impl World {
             observe: t[4],
             rebuilds: d.u64()?,
         };
+        let awake = flags_from(&d.bytes()?, n)?;
+        self.active.integrated = d.u64()?;
+        self.sleeping_displacement = d.f64()?;
+        let c = &mut self.contacts;
+        c.pair_records = records_from(&d.f64s()?, c.pairs.len())?;
+        c.pair_moved = flags_from(&d.bytes()?, c.pairs.len())?;
+        c.wall_records = records_from(&d.f64s()?, c.walls.len())?;
+        c.wall_moved = flags_from(&d.bytes()?, c.walls.len())?;
+        c.intruder_records = records_from(&d.f64s()?, c.intruder.len())?;
+        self.adjacency = Adjacency::build(n, &self.contacts);
+        self.active.set_awake(awake);
         d.end()
     }
 }

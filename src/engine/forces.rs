@@ -1,0 +1,335 @@
+//! Contact forces in two passes (MODEL.md §4): each candidate contact is
+//! evaluated once into its own record, then each grain sums the records of
+//! its contacts in the fixed order of the contact lists (grain pairs, then
+//! walls, then the intruder). Because no two work items write the same
+//! slot, the sums are the same bits whatever the thread count, and a contact
+//! between two sleeping grains keeps a record that is still exact.
+
+use super::active::{pair_entry, Adjacency};
+use super::contact_law::contact_force;
+use super::contacts::ContactList;
+use super::neighbors::{wall_distance, WALL_NORMALS};
+use super::parallel::{Slots, Threads};
+use super::particles::{Intruder, Particles};
+use super::ContactTables;
+
+/// What one contact exerts, as the grains sum it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ContactRecord {
+    /// Force x on the first body of the contact [N] (the second gets −fx).
+    pub fx: f64,
+    /// Force y on the first body [N].
+    pub fy: f64,
+    /// (r_i − δ/2) F_t: subtracted from the first grain's torque [N m].
+    pub arm_i: f64,
+    /// (r_j − δ/2) F_t: subtracted from the second grain's torque [N m].
+    pub arm_j: f64,
+    /// Dimensionless overlap x = δ / (2 R_c) (0 while apart).
+    pub x: f64,
+}
+
+/// Force sums of one grain [N, N, N m].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GrainForce {
+    /// Net force x [N].
+    pub fx: f64,
+    /// Net force y [N].
+    pub fy: f64,
+    /// Net torque [N m].
+    pub torque: f64,
+}
+
+/// Evaluate the grain pairs `list` (indices into `contacts.pairs`): their
+/// records, their δ_t, and whether δ_t changed.
+pub(crate) fn evaluate_pairs(
+    g: &Particles,
+    contacts: &mut ContactList,
+    tables: &ContactTables,
+    list: &[u32],
+    dt: f64,
+    threads: &Threads,
+) {
+    let pairs = &contacts.pairs;
+    let history = Slots::new(&mut contacts.pair_history);
+    let records = Slots::new(&mut contacts.pair_records);
+    let moved = Slots::new(&mut contacts.pair_moved);
+    threads.for_ranges(list.len(), |start, end| {
+        for &p in &list[start..end] {
+            let p = p as usize;
+            let (i, j) = (pairs[p].0 as usize, pairs[p].1 as usize);
+            // Safety: `list` holds each pair once; only this item touches slot p.
+            let before = unsafe { history.get(p) };
+            let mut h = before;
+            let record = pair_record(g, tables, i, j, &mut h, dt);
+            unsafe {
+                history.set(p, h);
+                records.set(p, record);
+                moved.set(p, h.to_bits() != before.to_bits());
+            }
+        }
+    });
+}
+
+#[inline(always)]
+fn pair_record(
+    g: &Particles,
+    tables: &ContactTables,
+    i: usize,
+    j: usize,
+    history: &mut f64,
+    dt: f64,
+) -> ContactRecord {
+    let dx = g.x[i] - g.x[j];
+    let dy = g.y[i] - g.y[j];
+    let reach = g.radius[i] + g.radius[j];
+    let d2 = dx * dx + dy * dy;
+    if d2 >= reach * reach {
+        *history = 0.0;
+        return ContactRecord::default();
+    }
+    let d = d2.sqrt();
+    let (nx, ny) = (dx / d, dy / d);
+    let (tx, ty) = (-ny, nx);
+    let overlap = reach - d;
+    let params = &tables.grain_grain[g.species[i] as usize][g.species[j] as usize];
+    let (dvx, dvy) = (g.vx[i] - g.vx[j], g.vy[i] - g.vy[j]);
+    let vn = dvx * nx + dvy * ny;
+    let vt = dvx * tx + dvy * ty - (g.omega[i] * g.radius[i] + g.omega[j] * g.radius[j]);
+    let f = contact_force(params, overlap, vn, vt, history, dt);
+    ContactRecord {
+        fx: f.normal * nx + f.tangential * tx,
+        fy: f.normal * ny + f.tangential * ty,
+        arm_i: (g.radius[i] - 0.5 * overlap) * f.tangential,
+        arm_j: (g.radius[j] - 0.5 * overlap) * f.tangential,
+        x: overlap * params.x_per_overlap,
+    }
+}
+
+/// Evaluate the grain–wall contacts `list` (indices into `contacts.walls`).
+pub(crate) fn evaluate_walls(
+    g: &Particles,
+    contacts: &mut ContactList,
+    tables: &ContactTables,
+    half: f64,
+    list: &[u32],
+    dt: f64,
+    threads: &Threads,
+) {
+    let walls = &contacts.walls;
+    let history = Slots::new(&mut contacts.wall_history);
+    let records = Slots::new(&mut contacts.wall_records);
+    let moved = Slots::new(&mut contacts.wall_moved);
+    threads.for_ranges(list.len(), |start, end| {
+        for &k in &list[start..end] {
+            let k = k as usize;
+            let (i, w) = (walls[k].0 as usize, walls[k].1 as usize);
+            // Safety: `list` holds each contact once; only this item touches slot k.
+            let before = unsafe { history.get(k) };
+            let mut h = before;
+            let record = wall_record(g, tables, half, i, w, &mut h, dt);
+            unsafe {
+                history.set(k, h);
+                records.set(k, record);
+                moved.set(k, h.to_bits() != before.to_bits());
+            }
+        }
+    });
+}
+
+#[inline(always)]
+fn wall_record(
+    g: &Particles,
+    tables: &ContactTables,
+    half: f64,
+    i: usize,
+    w: usize,
+    history: &mut f64,
+    dt: f64,
+) -> ContactRecord {
+    let overlap = g.radius[i] - wall_distance(w, half, g.x[i], g.y[i]);
+    if overlap <= 0.0 {
+        *history = 0.0;
+        return ContactRecord::default();
+    }
+    let (nx, ny) = WALL_NORMALS[w];
+    let (tx, ty) = (-ny, nx);
+    let params = &tables.grain_wall[g.species[i] as usize];
+    let vn = g.vx[i] * nx + g.vy[i] * ny;
+    let vt = g.vx[i] * tx + g.vy[i] * ty - g.omega[i] * g.radius[i];
+    let f = contact_force(params, overlap, vn, vt, history, dt);
+    ContactRecord {
+        fx: f.normal * nx + f.tangential * tx,
+        fy: f.normal * ny + f.tangential * ty,
+        arm_i: (g.radius[i] - 0.5 * overlap) * f.tangential,
+        arm_j: 0.0,
+        x: overlap * params.x_per_overlap,
+    }
+}
+
+/// Evaluate every grain–intruder contact; returns (drag, lift) [N]: the x
+/// force of the grains on the intruder against its +x motion, and its y force.
+pub(crate) fn evaluate_intruder(
+    g: &Particles,
+    contacts: &mut ContactList,
+    tables: &ContactTables,
+    intruder: &Intruder,
+    dt: f64,
+) -> (f64, f64) {
+    let (mut drag, mut lift) = (0.0, 0.0);
+    for k in 0..contacts.intruder.len() {
+        let i = contacts.intruder[k] as usize;
+        let history = &mut contacts.intruder_history[k];
+        let dx = g.x[i] - intruder.x;
+        let dy = g.y[i] - intruder.y;
+        let reach = g.radius[i] + intruder.radius;
+        let d2 = dx * dx + dy * dy;
+        if d2 >= reach * reach {
+            *history = 0.0;
+            contacts.intruder_records[k] = ContactRecord::default();
+            continue;
+        }
+        let d = d2.sqrt();
+        let (nx, ny) = (dx / d, dy / d);
+        let (tx, ty) = (-ny, nx);
+        let overlap = reach - d;
+        let params = &tables.grain_intruder[g.species[i] as usize];
+        let (dvx, dvy) = (g.vx[i] - intruder.v0, g.vy[i]);
+        let vn = dvx * nx + dvy * ny;
+        let vt = dvx * tx + dvy * ty - g.omega[i] * g.radius[i];
+        let f = contact_force(params, overlap, vn, vt, history, dt);
+        let record = ContactRecord {
+            fx: f.normal * nx + f.tangential * tx,
+            fy: f.normal * ny + f.tangential * ty,
+            arm_i: (g.radius[i] - 0.5 * overlap) * f.tangential,
+            arm_j: 0.0,
+            x: overlap * params.x_per_overlap,
+        };
+        contacts.intruder_records[k] = record;
+        // The intruder feels −(fx, fy); the drag is its x part against +x motion.
+        drag += record.fx;
+        lift -= record.fy;
+    }
+    (drag, lift)
+}
+
+/// Every contact evaluated and summed in one pass on one thread, for when
+/// every grain is awake: the same additions in the same order as
+/// [`evaluate_pairs`], [`evaluate_walls`], [`evaluate_intruder`] and
+/// [`sum_grain`] for each grain, so the same bits, with less memory traffic.
+/// Returns (drag, lift) [N] and the largest overlap as [`largest_overlap`] does.
+pub(crate) fn evaluate_all_in_order(
+    g: &mut Particles,
+    contacts: &mut ContactList,
+    tables: &ContactTables,
+    intruder: &Intruder,
+    half: f64,
+    dt: f64,
+) -> ((f64, f64), (f64, usize)) {
+    let mut best = (0.0, 0usize);
+    let mut note = |x: f64, i: usize| {
+        if x.is_nan() || x > best.0 {
+            best = (x, i);
+        }
+    };
+    g.fx.fill(0.0);
+    g.fy.fill(0.0);
+    g.torque.fill(0.0);
+    for p in 0..contacts.pairs.len() {
+        let (i, j) = (contacts.pairs[p].0 as usize, contacts.pairs[p].1 as usize);
+        let before = contacts.pair_history[p];
+        let mut h = before;
+        let r = pair_record(g, tables, i, j, &mut h, dt);
+        contacts.pair_history[p] = h;
+        contacts.pair_moved[p] = h.to_bits() != before.to_bits();
+        contacts.pair_records[p] = r;
+        note(r.x, i);
+        g.fx[i] += r.fx;
+        g.fy[i] += r.fy;
+        g.torque[i] -= r.arm_i;
+        g.fx[j] -= r.fx;
+        g.fy[j] -= r.fy;
+        g.torque[j] -= r.arm_j;
+    }
+    for k in 0..contacts.walls.len() {
+        let (i, w) = (contacts.walls[k].0 as usize, contacts.walls[k].1 as usize);
+        let before = contacts.wall_history[k];
+        let mut h = before;
+        let r = wall_record(g, tables, half, i, w, &mut h, dt);
+        contacts.wall_history[k] = h;
+        contacts.wall_moved[k] = h.to_bits() != before.to_bits();
+        contacts.wall_records[k] = r;
+        note(r.x, i);
+        g.fx[i] += r.fx;
+        g.fy[i] += r.fy;
+        g.torque[i] -= r.arm_i;
+    }
+    let (drag, lift) = evaluate_intruder(g, contacts, tables, intruder, dt);
+    for (k, &i) in contacts.intruder.iter().enumerate() {
+        let (i, r) = (i as usize, &contacts.intruder_records[k]);
+        note(r.x, i);
+        g.fx[i] += r.fx;
+        g.fy[i] += r.fy;
+        g.torque[i] -= r.arm_i;
+    }
+    ((drag, lift), best)
+}
+
+/// The force sums of grain `b` from the current records, added in the
+/// order of the contact lists.
+#[inline(always)]
+pub fn sum_grain(contacts: &ContactList, adjacency: &Adjacency, b: usize) -> GrainForce {
+    let (mut fx, mut fy, mut torque) = (0.0, 0.0, 0.0);
+    for &entry in adjacency.pairs_of(b) {
+        let (p, second) = pair_entry(entry);
+        let r = &contacts.pair_records[p];
+        if second {
+            fx -= r.fx;
+            fy -= r.fy;
+            torque -= r.arm_j;
+        } else {
+            fx += r.fx;
+            fy += r.fy;
+            torque -= r.arm_i;
+        }
+    }
+    for &k in adjacency.walls_of(b) {
+        let r = &contacts.wall_records[k as usize];
+        fx += r.fx;
+        fy += r.fy;
+        torque -= r.arm_i;
+    }
+    if let Some(k) = adjacency.intruder_contact_of(b) {
+        let r = &contacts.intruder_records[k];
+        fx += r.fx;
+        fy += r.fy;
+        torque -= r.arm_i;
+    }
+    GrainForce { fx, fy, torque }
+}
+
+/// The largest dimensionless overlap among the records of `pairs`, `walls`
+/// and all intruder contacts, and its grain; a NaN wins.
+pub fn largest_overlap(contacts: &ContactList, pairs: &[u32], walls: &[u32]) -> (f64, usize) {
+    let mut best = (0.0, 0usize);
+    let mut note = |x: f64, i: u32| {
+        if x.is_nan() || x > best.0 {
+            best = (x, i as usize);
+        }
+    };
+    for &p in pairs {
+        note(
+            contacts.pair_records[p as usize].x,
+            contacts.pairs[p as usize].0,
+        );
+    }
+    for &k in walls {
+        note(
+            contacts.wall_records[k as usize].x,
+            contacts.walls[k as usize].0,
+        );
+    }
+    for (k, &i) in contacts.intruder.iter().enumerate() {
+        note(contacts.intruder_records[k].x, i);
+    }
+    best
+}

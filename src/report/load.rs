@@ -1,0 +1,1171 @@
+//! Reading a campaign's results from the store's views (job_results,
+//! drag_by_level, oat_effects) and tables, inside one read transaction so
+//! that a campaign still running gives a consistent picture.
+//!
+//! Nothing here computes a statistic the views already give: means, spreads
+//! and relative changes are copied as SQLite returns them. What is computed
+//! here is only what the views do not hold: the noise verdict of an effect,
+//! the tornado ranking (a choice among the view's rows), and what is missing.
+
+use super::ReportError;
+use crate::engine::scene::{CoefficientKind, Coefficients};
+use crate::store::STATES;
+use rusqlite::{params, Connection, OptionalExtension};
+
+/// An effect is within the seed-to-seed noise when the difference of the
+/// level's and the base's ⟨F⟩ is smaller than this many combined standard
+/// errors √(SEM_level² + SEM_base²) (about a 95 % level).
+pub const NOISE_FACTOR: f64 = 2.0;
+
+/// Which jobs get a time series.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SeriesChoice {
+    /// The base job of the lowest finished seed at every velocity (and numerics).
+    BaseAtEveryVelocity,
+    /// One job, by id.
+    Job(String),
+    /// The base job of the lowest finished seed at this intruder speed [m/s].
+    BaseAt(f64),
+}
+
+/// The time step and contact law a group of jobs shares.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Numerics {
+    /// Contact law name.
+    pub law: String,
+    /// Time step [s].
+    pub dt: f64,
+}
+
+/// The campaign as a whole.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CampaignInfo {
+    /// Campaign name.
+    pub name: String,
+    /// The spec's free text.
+    pub description: String,
+    /// File name of the database.
+    pub db_name: String,
+    /// Scene label, e.g. 'small'.
+    pub scene: String,
+    /// Grains in the scene.
+    pub grains: i64,
+    /// Travel of every job [m].
+    pub travel: f64,
+    /// Intruder speeds of the campaign [m/s], ascending.
+    pub velocities: Vec<f64>,
+    /// Packing seeds, ascending.
+    pub seeds: Vec<i64>,
+    /// Numerics of the campaign, by law then time step.
+    pub numerics: Vec<Numerics>,
+    /// The other campaigns of the database.
+    pub other_campaigns: Vec<String>,
+}
+
+/// One row of drag_by_level: a point of the campaign over its finished seeds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LevelStats {
+    /// Finished seeds with drag statistics.
+    pub seeds: i64,
+    /// Mean over seeds of the mean drag in the ROI ⟨F⟩ [N].
+    pub drag_mean: f64,
+    /// Standard error of ⟨F⟩ over seeds [N] (None with one seed).
+    pub drag_sem: Option<f64>,
+    /// Mean pulling force (drag + intruder plate friction) [N].
+    pub pull_mean: Option<f64>,
+    /// Standard error of the pull over seeds [N].
+    pub pull_sem: Option<f64>,
+    /// Standard deviation in time of the drag, mean over seeds [N].
+    pub drag_fluctuation: Option<f64>,
+    /// Mean contact number of the cell over the ROI passage [-].
+    pub z_mean: Option<f64>,
+    /// Mean fabric anisotropy of the cell over the ROI passage [-].
+    pub rho_mean: Option<f64>,
+    /// Mean number of non-rattlers of the cell [-].
+    pub nonrattlers_mean: Option<f64>,
+}
+
+/// A row of the force–velocity table: the base point at one speed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForceVelocityRow {
+    /// Numerics of the row.
+    pub numerics: Numerics,
+    /// Intruder speed [m/s].
+    pub v0: f64,
+    /// Intruder speed [mm/s] (the view's v0_mm_s).
+    pub v0_mm_s: f64,
+    /// Seeds the campaign plans at this point.
+    pub planned_seeds: i64,
+    /// The finished seeds' statistics, None if none has finished.
+    pub stats: Option<LevelStats>,
+}
+
+/// The mean of ⟨F⟩ over the velocities of one numerics group.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForceVelocityMean {
+    /// Numerics of the group.
+    pub numerics: Numerics,
+    /// Velocities with a result.
+    pub velocities: i64,
+    /// Mean over velocities of ⟨F⟩ [N].
+    pub drag_mean: f64,
+    /// Mean over velocities of the pull [N].
+    pub pull_mean: Option<f64>,
+}
+
+/// Whether an effect stands out of the seed-to-seed noise.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// |Δ⟨F⟩| is at least the noise.
+    Effect,
+    /// |Δ⟨F⟩| is smaller than the noise.
+    WithinNoise,
+    /// A standard error is missing (one seed): the noise is unknown.
+    NoiseUnknown,
+}
+
+impl Verdict {
+    /// The word used in tables.
+    pub fn label(self) -> &'static str {
+        match self {
+            Verdict::Effect => "effect",
+            Verdict::WithinNoise => "within noise",
+            Verdict::NoiseUnknown => "noise unknown",
+        }
+    }
+}
+
+/// A row of oat_effects: one level of one coefficient at one speed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Effect {
+    /// The coefficient varied (a key of MODEL.md §3).
+    pub coefficient: String,
+    /// Its base value (m/s for v_threshold, else dimensionless).
+    pub base_value: Option<f64>,
+    /// Its level.
+    pub level: f64,
+    /// Numerics.
+    pub numerics: Numerics,
+    /// Intruder speed [m/s].
+    pub v0: f64,
+    /// Intruder speed [mm/s].
+    pub v0_mm_s: f64,
+    /// Seeds of the level.
+    pub seeds: i64,
+    /// ⟨F⟩ of the level [N].
+    pub drag_mean: f64,
+    /// Its standard error [N].
+    pub drag_sem: Option<f64>,
+    /// Seeds of the base.
+    pub base_seeds: i64,
+    /// ⟨F⟩ of the base run [N].
+    pub base_drag_mean: f64,
+    /// Its standard error [N].
+    pub base_drag_sem: Option<f64>,
+    /// ⟨F⟩_level / ⟨F⟩_base − 1 [-], as the view gives it.
+    pub relative_change: f64,
+    /// The noise relative to the base ⟨F⟩, NOISE_FACTOR √(SEM_l² + SEM_b²) / |⟨F⟩_base| [-].
+    pub relative_noise: Option<f64>,
+    /// Whether the change stands out of the noise.
+    pub verdict: Verdict,
+}
+
+/// A coefficient's place in the tornado ranking.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TornadoRow {
+    /// 1 for the coefficient with the largest effect.
+    pub rank: usize,
+    /// The coefficient.
+    pub coefficient: String,
+    /// Its base value.
+    pub base_value: Option<f64>,
+    /// Its levels, ascending.
+    pub levels: Vec<f64>,
+    /// The most negative relative change over its levels and velocities [-].
+    pub lowest: f64,
+    /// The most positive relative change over its levels and velocities [-].
+    pub highest: f64,
+    /// The effect of largest magnitude, the one that ranks the coefficient.
+    pub largest: Effect,
+}
+
+/// A row of drag_by_level for a grid point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridRow {
+    /// Numerics.
+    pub numerics: Numerics,
+    /// Intruder speed [m/s].
+    pub v0: f64,
+    /// Intruder speed [mm/s].
+    pub v0_mm_s: f64,
+    /// The coefficient values of the point, in the order of the grid axes.
+    pub point: Vec<(String, f64)>,
+    /// Its statistics.
+    pub stats: LevelStats,
+}
+
+/// A point of the campaign with seeds not (yet) finished.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MissingPoint {
+    /// 'base', 'mu_gi = 1.2' or 'grid mu_gg = 0.8, e_gi = 0.5'.
+    pub point: String,
+    /// Numerics.
+    pub numerics: Numerics,
+    /// Intruder speed [m/s].
+    pub v0: f64,
+    /// Jobs (seeds) planned.
+    pub planned: i64,
+    /// Jobs done.
+    pub done: i64,
+    /// The others by state, e.g. '1 running, 1 pending'.
+    pub not_done: String,
+}
+
+/// A job that ended without a result.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FailedJob {
+    /// Job id.
+    pub id: String,
+    /// The points it belongs to.
+    pub point: String,
+    /// Intruder speed [m/s].
+    pub v0: f64,
+    /// Seed.
+    pub seed: i64,
+    /// 'failed' or 'unstable'.
+    pub state: String,
+    /// Why.
+    pub error: String,
+}
+
+/// A finished job whose intruder never entered the region of interest.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JobWithoutRoi {
+    /// Job id.
+    pub id: String,
+    /// Intruder speed [m/s].
+    pub v0: f64,
+    /// Seed.
+    pub seed: i64,
+}
+
+/// One stored sample of a time series.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeriesSample {
+    /// Time [s].
+    pub time: f64,
+    /// Intruder centre x [m].
+    pub intruder_x: f64,
+    /// Drag from the grains [N].
+    pub drag: f64,
+    /// Contact number Z of the cell [-].
+    pub z: f64,
+    /// Fabric anisotropy ρ of the cell [-].
+    pub rho: f64,
+    /// Non-rattlers N of the cell [-].
+    pub nonrattlers: i64,
+    /// Rattlers of the cell [-].
+    pub rattlers: i64,
+}
+
+/// The stored time series of one finished job.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// Job id.
+    pub job_id: String,
+    /// Its points in the campaign.
+    pub point: String,
+    /// Numerics.
+    pub numerics: Numerics,
+    /// Intruder speed [m/s].
+    pub v0: f64,
+    /// Seed.
+    pub seed: i64,
+    /// Half side of the region of interest [m], from the job's configuration.
+    pub roi_half_width: Option<f64>,
+    /// The samples in time order.
+    pub samples: Vec<SeriesSample>,
+}
+
+impl Series {
+    /// Whether the intruder centre is inside the region of interest at `x` [m]
+    /// (the engine's rule |x| ≤ half width); None if the ROI is unknown.
+    pub fn in_roi(&self, x: f64) -> Option<bool> {
+        self.roi_half_width.map(|h| x.abs() <= h)
+    }
+
+    /// The time interval [s] of the ROI passage within the stored series:
+    /// the intruder moves as x(t) = x(0) + V0 t.
+    pub fn roi_passage(&self) -> Option<(f64, f64)> {
+        let h = self.roi_half_width?;
+        let (first, last) = (self.samples.first()?, self.samples.last()?);
+        if self.v0 <= 0.0 {
+            return None;
+        }
+        let x0 = first.intruder_x - self.v0 * first.time;
+        let enter = ((-h - x0) / self.v0).max(first.time);
+        let exit = ((h - x0) / self.v0).min(last.time);
+        (enter < exit).then_some((enter, exit))
+    }
+}
+
+/// Job counts by state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StateCount {
+    /// State.
+    pub state: String,
+    /// Jobs in it.
+    pub jobs: i64,
+}
+
+/// Everything a report shows, read from the database.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReportData {
+    /// The campaign.
+    pub campaign: CampaignInfo,
+    /// Job counts by state, every state listed.
+    pub states: Vec<StateCount>,
+    /// The force–velocity table, by numerics then speed.
+    pub force_velocity: Vec<ForceVelocityRow>,
+    /// Its last line(s): the mean over velocities, per numerics.
+    pub force_velocity_means: Vec<ForceVelocityMean>,
+    /// One-at-a-time effects, by coefficient (MODEL.md order), level, numerics, speed.
+    pub effects: Vec<Effect>,
+    /// The coefficients by the size of their largest effect.
+    pub tornado: Vec<TornadoRow>,
+    /// The coefficients of the grid, in grid_point order.
+    pub grid_axes: Vec<String>,
+    /// The grid points with results.
+    pub grid: Vec<GridRow>,
+    /// Points with unfinished seeds.
+    pub missing: Vec<MissingPoint>,
+    /// Failed and unstable jobs.
+    pub failures: Vec<FailedJob>,
+    /// Finished jobs without ROI statistics.
+    pub without_roi: Vec<JobWithoutRoi>,
+    /// The chosen time series.
+    pub series: Vec<Series>,
+    /// Whether the series were asked for (--job or --v0-mm-s).
+    pub series_asked: bool,
+}
+
+/// The unit of a coefficient's values.
+pub fn coefficient_unit(key: &str) -> &'static str {
+    match Coefficients::kind(key) {
+        Some(CoefficientKind::Speed) => "m/s",
+        _ => "-",
+    }
+}
+
+/// The place of a coefficient in MODEL.md order (unknown keys last).
+fn key_order(key: &str) -> usize {
+    Coefficients::KEYS
+        .iter()
+        .position(|k| *k == key)
+        .unwrap_or(Coefficients::KEYS.len())
+}
+
+/// The label of a campaign point: 'base', 'mu_gi = 1.2' or 'grid mu_gg = 0.8, e_gi = 0.5'.
+pub fn point_label(role: &str, coefficient: &str, level: Option<f64>, grid_point: &str) -> String {
+    match role {
+        "base" => "base".to_string(),
+        "one_at_a_time" => match level {
+            Some(l) => format!("{coefficient} = {l}"),
+            None => coefficient.to_string(),
+        },
+        _ => {
+            let parts: Vec<String> = parse_grid_point(grid_point)
+                .iter()
+                .map(|(k, v)| format!("{k} = {v}"))
+                .collect();
+            format!("grid {}", parts.join(", "))
+        }
+    }
+}
+
+/// The (coefficient, value) pairs of a grid point's JSON, in its key order.
+fn parse_grid_point(json: &str) -> Vec<(String, f64)> {
+    match serde_json::from_str::<serde_json::Value>(json) {
+        Ok(serde_json::Value::Object(map)) => map
+            .iter()
+            .filter_map(|(k, v)| v.as_f64().map(|x| (k.clone(), x)))
+            .collect(),
+        _ => Vec::new(),
+    }
+}
+
+fn cmp_f64(a: f64, b: f64) -> std::cmp::Ordering {
+    a.total_cmp(&b)
+}
+
+fn cmp_numerics(a: &Numerics, b: &Numerics) -> std::cmp::Ordering {
+    a.law.cmp(&b.law).then(cmp_f64(a.dt, b.dt))
+}
+
+/// The campaign to report on: the one named, or the most recently updated.
+pub fn choose_campaign(
+    conn: &Connection,
+    db_label: &str,
+    name: Option<&str>,
+) -> Result<(i64, String), ReportError> {
+    let mut st = conn.prepare("SELECT id, name FROM campaigns ORDER BY updated_at, id")?;
+    let all: Vec<(i64, String)> = st
+        .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?
+        .collect::<Result<_, _>>()?;
+    if all.is_empty() {
+        return Err(ReportError::NoCampaigns(db_label.to_string()));
+    }
+    match name {
+        Some(n) => {
+            all.iter()
+                .find(|(_, c)| c == n)
+                .cloned()
+                .ok_or_else(|| ReportError::UnknownCampaign {
+                    name: n.to_string(),
+                    db: db_label.to_string(),
+                    available: all.iter().map(|(_, c)| c.clone()).collect(),
+                })
+        }
+        None => Ok(all.last().cloned().expect("not empty")),
+    }
+}
+
+/// Read everything a report on campaign `name` shows.
+pub fn load(
+    conn: &Connection,
+    db_name: &str,
+    campaign_id: i64,
+    name: &str,
+    series: &SeriesChoice,
+) -> Result<ReportData, ReportError> {
+    let campaign = campaign_info(conn, db_name, campaign_id, name)?;
+    let base_values = base_values(conn, campaign_id)?;
+    let states = state_counts(conn, campaign_id)?;
+    let (force_velocity, force_velocity_means) = force_velocity(conn, campaign_id, name)?;
+    let effects = effects(conn, name, &base_values)?;
+    let tornado = tornado(&effects);
+    let (grid_axes, grid) = grid(conn, name)?;
+    let missing = missing(conn, campaign_id)?;
+    let failures = failures(conn, campaign_id)?;
+    let without_roi = without_roi(conn, name)?;
+    let series_asked = !matches!(series, SeriesChoice::BaseAtEveryVelocity);
+    let series = load_series(conn, campaign_id, series)?;
+    Ok(ReportData {
+        campaign,
+        states,
+        force_velocity,
+        force_velocity_means,
+        effects,
+        tornado,
+        grid_axes,
+        grid,
+        missing,
+        failures,
+        without_roi,
+        series,
+        series_asked,
+    })
+}
+
+fn campaign_info(
+    conn: &Connection,
+    db_name: &str,
+    campaign_id: i64,
+    name: &str,
+) -> Result<CampaignInfo, ReportError> {
+    let spec_json: String = conn.query_row(
+        "SELECT spec_json FROM campaigns WHERE id = ?1",
+        [campaign_id],
+        |r| r.get(0),
+    )?;
+    let description = serde_json::from_str::<serde_json::Value>(&spec_json)
+        .ok()
+        .and_then(|v| v["description"].as_str().map(str::to_string))
+        .unwrap_or_default();
+    let (scene, grains, travel): (String, i64, f64) = conn
+        .query_row(
+            "SELECT j.scene, j.grains, j.travel FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
+             WHERE cj.campaign_id = ?1 ORDER BY j.rowid LIMIT 1",
+            [campaign_id],
+            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+        )
+        .optional()?
+        .unwrap_or_default();
+    let velocities = conn
+        .prepare(
+            "SELECT DISTINCT j.v0 FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
+             WHERE cj.campaign_id = ?1 ORDER BY j.v0",
+        )?
+        .query_map([campaign_id], |r| r.get(0))?
+        .collect::<Result<Vec<f64>, _>>()?;
+    let seeds = conn
+        .prepare(
+            "SELECT DISTINCT j.seed FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
+             WHERE cj.campaign_id = ?1 ORDER BY j.seed",
+        )?
+        .query_map([campaign_id], |r| r.get(0))?
+        .collect::<Result<Vec<i64>, _>>()?;
+    let numerics = conn
+        .prepare(
+            "SELECT DISTINCT j.law, j.dt FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
+             WHERE cj.campaign_id = ?1 ORDER BY j.law, j.dt",
+        )?
+        .query_map([campaign_id], |r| {
+            Ok(Numerics {
+                law: r.get(0)?,
+                dt: r.get(1)?,
+            })
+        })?
+        .collect::<Result<Vec<_>, _>>()?;
+    let other_campaigns = conn
+        .prepare("SELECT name FROM campaigns WHERE id != ?1 ORDER BY id")?
+        .query_map([campaign_id], |r| r.get(0))?
+        .collect::<Result<Vec<String>, _>>()?;
+    Ok(CampaignInfo {
+        name: name.to_string(),
+        description,
+        db_name: db_name.to_string(),
+        scene,
+        grains,
+        travel,
+        velocities,
+        seeds,
+        numerics,
+        other_campaigns,
+    })
+}
+
+/// The base value of every coefficient, from a base job's row.
+fn base_values(conn: &Connection, campaign_id: i64) -> Result<Vec<(String, f64)>, ReportError> {
+    let columns = Coefficients::KEYS.join(", j.");
+    let sql = format!(
+        "SELECT j.{columns} FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
+         WHERE cj.campaign_id = ?1 AND cj.role = 'base' ORDER BY j.rowid LIMIT 1"
+    );
+    let row = conn
+        .query_row(&sql, [campaign_id], |r| {
+            (0..Coefficients::KEYS.len())
+                .map(|k| r.get::<_, f64>(k))
+                .collect::<Result<Vec<f64>, _>>()
+        })
+        .optional()?;
+    Ok(match row {
+        Some(values) => Coefficients::KEYS
+            .iter()
+            .map(|k| k.to_string())
+            .zip(values)
+            .collect(),
+        None => Vec::new(),
+    })
+}
+
+fn state_counts(conn: &Connection, campaign_id: i64) -> Result<Vec<StateCount>, ReportError> {
+    let mut st = conn.prepare(
+        "SELECT j.state, COUNT(DISTINCT j.id) FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
+         WHERE cj.campaign_id = ?1 GROUP BY j.state",
+    )?;
+    let found: Vec<(String, i64)> = st
+        .query_map([campaign_id], |r| Ok((r.get(0)?, r.get(1)?)))?
+        .collect::<Result<_, _>>()?;
+    let order = [
+        "done",
+        "running",
+        "interrupted",
+        "pending",
+        "failed",
+        "unstable",
+    ];
+    debug_assert!(order.iter().all(|s| STATES.contains(s)));
+    Ok(order
+        .iter()
+        .map(|s| StateCount {
+            state: s.to_string(),
+            jobs: found
+                .iter()
+                .find(|(k, _)| k == s)
+                .map(|(_, n)| *n)
+                .unwrap_or(0),
+        })
+        .collect())
+}
+
+/// The statistics columns of drag_by_level, in the order `level_stats` reads them.
+const STATS_COLUMNS: &str = "seeds, drag_mean, drag_sem, pull_mean, pull_sem, drag_fluctuation, \
+                             z_mean, rho_mean, nonrattlers_mean";
+
+fn level_stats(r: &rusqlite::Row, at: usize) -> rusqlite::Result<LevelStats> {
+    Ok(LevelStats {
+        seeds: r.get(at)?,
+        drag_mean: r.get(at + 1)?,
+        drag_sem: r.get(at + 2)?,
+        pull_mean: r.get(at + 3)?,
+        pull_sem: r.get(at + 4)?,
+        drag_fluctuation: r.get(at + 5)?,
+        z_mean: r.get(at + 6)?,
+        rho_mean: r.get(at + 7)?,
+        nonrattlers_mean: r.get(at + 8)?,
+    })
+}
+
+type ForceVelocity = (Vec<ForceVelocityRow>, Vec<ForceVelocityMean>);
+
+fn force_velocity(
+    conn: &Connection,
+    campaign_id: i64,
+    name: &str,
+) -> Result<ForceVelocity, ReportError> {
+    // The base points the campaign plans, with their seed counts.
+    let mut planned = conn.prepare(
+        "SELECT j.law, j.dt, j.v0, COUNT(*) FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
+         WHERE cj.campaign_id = ?1 AND cj.role = 'base' GROUP BY j.law, j.dt, j.v0
+         ORDER BY j.law, j.dt, j.v0",
+    )?;
+    let planned: Vec<(Numerics, f64, i64)> = planned
+        .query_map([campaign_id], |r| {
+            Ok((
+                Numerics {
+                    law: r.get(0)?,
+                    dt: r.get(1)?,
+                },
+                r.get(2)?,
+                r.get(3)?,
+            ))
+        })?
+        .collect::<Result<_, _>>()?;
+    let mut done = conn.prepare(&format!(
+        "SELECT law, dt, v0, v0_mm_s, {STATS_COLUMNS} FROM drag_by_level
+         WHERE campaign = ?1 AND role = 'base'"
+    ))?;
+    let done: Vec<(Numerics, f64, f64, LevelStats)> = done
+        .query_map([name], |r| {
+            Ok((
+                Numerics {
+                    law: r.get(0)?,
+                    dt: r.get(1)?,
+                },
+                r.get(2)?,
+                r.get(3)?,
+                level_stats(r, 4)?,
+            ))
+        })?
+        .collect::<Result<_, _>>()?;
+    let rows = planned
+        .into_iter()
+        .map(|(numerics, v0, planned_seeds)| {
+            let found = done.iter().find(|(n, v, _, _)| *n == numerics && *v == v0);
+            ForceVelocityRow {
+                v0_mm_s: found.map(|f| f.2).unwrap_or(v0 * 1000.0),
+                stats: found.map(|f| f.3.clone()),
+                numerics,
+                v0,
+                planned_seeds,
+            }
+        })
+        .collect();
+    let mut means = conn.prepare(
+        "SELECT law, dt, COUNT(*), AVG(drag_mean), AVG(pull_mean) FROM drag_by_level
+         WHERE campaign = ?1 AND role = 'base' GROUP BY law, dt ORDER BY law, dt",
+    )?;
+    let means = means
+        .query_map([name], |r| {
+            Ok(ForceVelocityMean {
+                numerics: Numerics {
+                    law: r.get(0)?,
+                    dt: r.get(1)?,
+                },
+                velocities: r.get(2)?,
+                drag_mean: r.get(3)?,
+                pull_mean: r.get(4)?,
+            })
+        })?
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((rows, means))
+}
+
+/// The noise of an effect relative to the base ⟨F⟩ and its verdict.
+pub fn noise_verdict(
+    drag_mean: f64,
+    drag_sem: Option<f64>,
+    base_drag_mean: f64,
+    base_drag_sem: Option<f64>,
+) -> (Option<f64>, Verdict) {
+    match (drag_sem, base_drag_sem) {
+        (Some(l), Some(b)) => {
+            let noise = NOISE_FACTOR * (l * l + b * b).sqrt();
+            let verdict = if (drag_mean - base_drag_mean).abs() < noise {
+                Verdict::WithinNoise
+            } else {
+                Verdict::Effect
+            };
+            (Some(noise / base_drag_mean.abs()), verdict)
+        }
+        _ => (None, Verdict::NoiseUnknown),
+    }
+}
+
+fn effects(
+    conn: &Connection,
+    name: &str,
+    base_values: &[(String, f64)],
+) -> Result<Vec<Effect>, ReportError> {
+    let mut st = conn.prepare(
+        "SELECT coefficient, level, law, dt, v0, v0_mm_s, seeds, drag_mean, drag_sem,
+                base_seeds, base_drag_mean, base_drag_sem, relative_change
+         FROM oat_effects WHERE campaign = ?1",
+    )?;
+    let mut out: Vec<Effect> = st
+        .query_map([name], |r| {
+            let coefficient: String = r.get(0)?;
+            let drag_mean: f64 = r.get(7)?;
+            let drag_sem: Option<f64> = r.get(8)?;
+            let base_drag_mean: f64 = r.get(10)?;
+            let base_drag_sem: Option<f64> = r.get(11)?;
+            let (relative_noise, verdict) =
+                noise_verdict(drag_mean, drag_sem, base_drag_mean, base_drag_sem);
+            Ok(Effect {
+                base_value: base_values
+                    .iter()
+                    .find(|(k, _)| *k == coefficient)
+                    .map(|(_, v)| *v),
+                coefficient,
+                level: r.get(1)?,
+                numerics: Numerics {
+                    law: r.get(2)?,
+                    dt: r.get(3)?,
+                },
+                v0: r.get(4)?,
+                v0_mm_s: r.get(5)?,
+                seeds: r.get(6)?,
+                drag_mean,
+                drag_sem,
+                base_seeds: r.get(9)?,
+                base_drag_mean,
+                base_drag_sem,
+                // NULL when the base ⟨F⟩ is exactly 0 (SQLite's x / 0).
+                relative_change: r.get::<_, Option<f64>>(12)?.unwrap_or(f64::NAN),
+                relative_noise,
+                verdict,
+            })
+        })?
+        .collect::<Result<_, _>>()?;
+    out.sort_by(|a, b| {
+        key_order(&a.coefficient)
+            .cmp(&key_order(&b.coefficient))
+            .then(a.coefficient.cmp(&b.coefficient))
+            .then(cmp_f64(a.level, b.level))
+            .then(cmp_numerics(&a.numerics, &b.numerics))
+            .then(cmp_f64(a.v0, b.v0))
+    });
+    Ok(out)
+}
+
+/// Rank the coefficients by the largest |relative change| of any of their
+/// levels at any speed (ties keep MODEL.md order).
+pub fn tornado(effects: &[Effect]) -> Vec<TornadoRow> {
+    let mut rows: Vec<TornadoRow> = Vec::new();
+    for e in effects {
+        match rows.iter_mut().find(|r| r.coefficient == e.coefficient) {
+            Some(r) => {
+                if !r.levels.contains(&e.level) {
+                    r.levels.push(e.level);
+                }
+                r.lowest = r.lowest.min(e.relative_change);
+                r.highest = r.highest.max(e.relative_change);
+                if e.relative_change.abs() > r.largest.relative_change.abs() {
+                    r.largest = e.clone();
+                }
+            }
+            None => rows.push(TornadoRow {
+                rank: 0,
+                coefficient: e.coefficient.clone(),
+                base_value: e.base_value,
+                levels: vec![e.level],
+                lowest: e.relative_change,
+                highest: e.relative_change,
+                largest: e.clone(),
+            }),
+        }
+    }
+    for r in &mut rows {
+        r.levels.sort_by(|a, b| cmp_f64(*a, *b));
+    }
+    rows.sort_by(|a, b| {
+        cmp_f64(
+            b.largest.relative_change.abs(),
+            a.largest.relative_change.abs(),
+        )
+    });
+    for (k, r) in rows.iter_mut().enumerate() {
+        r.rank = k + 1;
+    }
+    rows
+}
+
+fn grid(conn: &Connection, name: &str) -> Result<(Vec<String>, Vec<GridRow>), ReportError> {
+    let mut st = conn.prepare(&format!(
+        "SELECT law, dt, v0, v0_mm_s, grid_point, {STATS_COLUMNS} FROM drag_by_level
+         WHERE campaign = ?1 AND role = 'grid'"
+    ))?;
+    let mut rows: Vec<GridRow> = st
+        .query_map([name], |r| {
+            let point: String = r.get(4)?;
+            Ok(GridRow {
+                numerics: Numerics {
+                    law: r.get(0)?,
+                    dt: r.get(1)?,
+                },
+                v0: r.get(2)?,
+                v0_mm_s: r.get(3)?,
+                point: parse_grid_point(&point),
+                stats: level_stats(r, 5)?,
+            })
+        })?
+        .collect::<Result<_, _>>()?;
+    let axes: Vec<String> = rows
+        .first()
+        .map(|r| r.point.iter().map(|(k, _)| k.clone()).collect())
+        .unwrap_or_default();
+    rows.sort_by(|a, b| {
+        cmp_numerics(&a.numerics, &b.numerics)
+            .then(cmp_f64(a.v0, b.v0))
+            .then_with(|| {
+                a.point
+                    .iter()
+                    .zip(&b.point)
+                    .map(|((_, x), (_, y))| cmp_f64(*x, *y))
+                    .find(|o| o.is_ne())
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            })
+    });
+    Ok((axes, rows))
+}
+
+fn missing(conn: &Connection, campaign_id: i64) -> Result<Vec<MissingPoint>, ReportError> {
+    let mut st = conn.prepare(
+        "SELECT cj.role, cj.coefficient, cj.level, cj.grid_point, j.law, j.dt, j.v0, j.state, COUNT(*)
+         FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id WHERE cj.campaign_id = ?1
+         GROUP BY cj.role, cj.coefficient, cj.level, cj.grid_point, j.law, j.dt, j.v0, j.state",
+    )?;
+    type Key = (String, String, Option<f64>, String, Numerics, f64);
+    let rows: Vec<(Key, String, i64)> = st
+        .query_map([campaign_id], |r| {
+            Ok((
+                (
+                    r.get(0)?,
+                    r.get(1)?,
+                    r.get(2)?,
+                    r.get(3)?,
+                    Numerics {
+                        law: r.get(4)?,
+                        dt: r.get(5)?,
+                    },
+                    r.get(6)?,
+                ),
+                r.get(7)?,
+                r.get(8)?,
+            ))
+        })?
+        .collect::<Result<_, _>>()?;
+    let mut points: Vec<(Key, Vec<(String, i64)>)> = Vec::new();
+    for (key, state, n) in rows {
+        match points.iter_mut().find(|(k, _)| *k == key) {
+            Some((_, s)) => s.push((state, n)),
+            None => points.push((key, vec![(state, n)])),
+        }
+    }
+    let role_order = |r: &str| match r {
+        "base" => 0,
+        "one_at_a_time" => 1,
+        _ => 2,
+    };
+    points.sort_by(|(a, _), (b, _)| {
+        role_order(&a.0)
+            .cmp(&role_order(&b.0))
+            .then(key_order(&a.1).cmp(&key_order(&b.1)))
+            .then(cmp_f64(a.2.unwrap_or(0.0), b.2.unwrap_or(0.0)))
+            .then(a.3.cmp(&b.3))
+            .then(cmp_numerics(&a.4, &b.4))
+            .then(cmp_f64(a.5, b.5))
+    });
+    let mut out = Vec::new();
+    for ((role, coefficient, level, grid_point, numerics, v0), states) in points {
+        let planned: i64 = states.iter().map(|(_, n)| n).sum();
+        let done: i64 = states
+            .iter()
+            .filter(|(s, _)| s == "done")
+            .map(|(_, n)| n)
+            .sum();
+        if done == planned {
+            continue;
+        }
+        let not_done: Vec<String> = ["running", "interrupted", "pending", "failed", "unstable"]
+            .iter()
+            .filter_map(|s| {
+                states
+                    .iter()
+                    .find(|(k, _)| k == s)
+                    .map(|(_, n)| format!("{n} {s}"))
+            })
+            .collect();
+        out.push(MissingPoint {
+            point: point_label(&role, &coefficient, level, &grid_point),
+            numerics,
+            v0,
+            planned,
+            done,
+            not_done: not_done.join(", "),
+        });
+    }
+    Ok(out)
+}
+
+/// The labels of a job's points in the campaign, joined with '; '.
+fn job_points(conn: &Connection, campaign_id: i64, job: &str) -> Result<String, ReportError> {
+    let mut st = conn.prepare(
+        "SELECT role, coefficient, level, grid_point FROM campaign_jobs
+         WHERE campaign_id = ?1 AND job_id = ?2 ORDER BY role, coefficient, level",
+    )?;
+    let labels: Vec<String> = st
+        .query_map(params![campaign_id, job], |r| {
+            Ok(point_label(
+                &r.get::<_, String>(0)?,
+                &r.get::<_, String>(1)?,
+                r.get(2)?,
+                &r.get::<_, String>(3)?,
+            ))
+        })?
+        .collect::<Result<_, _>>()?;
+    Ok(labels.join("; "))
+}
+
+fn failures(conn: &Connection, campaign_id: i64) -> Result<Vec<FailedJob>, ReportError> {
+    let mut st = conn.prepare(
+        "SELECT DISTINCT j.id, j.v0, j.seed, j.state, COALESCE(j.error, ''), j.rowid
+         FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
+         WHERE cj.campaign_id = ?1 AND j.state IN ('failed', 'unstable') ORDER BY j.rowid",
+    )?;
+    let rows: Vec<(String, f64, i64, String, String)> = st
+        .query_map([campaign_id], |r| {
+            Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?))
+        })?
+        .collect::<Result<_, _>>()?;
+    rows.into_iter()
+        .map(|(id, v0, seed, state, error)| {
+            Ok(FailedJob {
+                point: job_points(conn, campaign_id, &id)?,
+                id,
+                v0,
+                seed,
+                state,
+                error,
+            })
+        })
+        .collect()
+}
+
+fn without_roi(conn: &Connection, name: &str) -> Result<Vec<JobWithoutRoi>, ReportError> {
+    let mut st = conn.prepare(
+        "SELECT DISTINCT job_id, v0, seed FROM job_results
+         WHERE campaign = ?1 AND drag_mean IS NULL ORDER BY v0, seed, job_id",
+    )?;
+    let rows = st
+        .query_map([name], |r| {
+            Ok(JobWithoutRoi {
+                id: r.get(0)?,
+                v0: r.get(1)?,
+                seed: r.get(2)?,
+            })
+        })?
+        .collect::<Result<_, _>>()?;
+    Ok(rows)
+}
+
+/// The job ids whose series to show, checked against the campaign.
+fn series_jobs(
+    conn: &Connection,
+    campaign_id: i64,
+    choice: &SeriesChoice,
+) -> Result<Vec<String>, ReportError> {
+    let campaign: String = conn.query_row(
+        "SELECT name FROM campaigns WHERE id = ?1",
+        [campaign_id],
+        |r| r.get(0),
+    )?;
+    // Base jobs done, lowest seed first within each (numerics, speed).
+    let base_done = |conn: &Connection| -> Result<Vec<(String, f64)>, ReportError> {
+        let mut st = conn.prepare(
+            "SELECT j.id, j.v0, j.law, j.dt FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
+             WHERE cj.campaign_id = ?1 AND cj.role = 'base' AND j.state = 'done'
+             ORDER BY j.law, j.dt, j.v0, j.seed",
+        )?;
+        let rows: Vec<(String, f64, String, f64)> = st
+            .query_map([campaign_id], |r| {
+                Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?))
+            })?
+            .collect::<Result<_, _>>()?;
+        let mut out: Vec<(String, f64)> = Vec::new();
+        let mut seen: Vec<(String, f64, f64)> = Vec::new();
+        for (id, v0, law, dt) in rows {
+            if !seen.contains(&(law.clone(), dt, v0)) {
+                seen.push((law, dt, v0));
+                out.push((id, v0));
+            }
+        }
+        Ok(out)
+    };
+    match choice {
+        SeriesChoice::BaseAtEveryVelocity => {
+            Ok(base_done(conn)?.into_iter().map(|(id, _)| id).collect())
+        }
+        SeriesChoice::BaseAt(v) => {
+            let all = base_done(conn)?;
+            let chosen: Vec<String> = all
+                .iter()
+                .filter(|(_, v0)| (v0 - v).abs() <= 1e-9 * v.abs().max(1e-12))
+                .map(|(id, _)| id.clone())
+                .collect();
+            if chosen.is_empty() {
+                let mut speeds: Vec<String> = all
+                    .iter()
+                    .map(|(_, v0)| super::tables::short(v0 * 1e3, 6))
+                    .collect();
+                speeds.dedup();
+                return Err(ReportError::NoBaseJobAt {
+                    v0_mm_s: super::tables::short(v * 1e3, 6),
+                    campaign,
+                    available: speeds,
+                });
+            }
+            Ok(chosen)
+        }
+        SeriesChoice::Job(id) => {
+            let state: Option<String> = conn
+                .query_row(
+                    "SELECT j.state FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
+                     WHERE cj.campaign_id = ?1 AND j.id = ?2 LIMIT 1",
+                    params![campaign_id, id],
+                    |r| r.get(0),
+                )
+                .optional()?;
+            match state.as_deref() {
+                None => Err(ReportError::UnknownJob {
+                    id: id.clone(),
+                    campaign,
+                }),
+                Some("done") => Ok(vec![id.clone()]),
+                Some(s) => Err(ReportError::JobNotDone {
+                    id: id.clone(),
+                    state: s.to_string(),
+                }),
+            }
+        }
+    }
+}
+
+fn load_series(
+    conn: &Connection,
+    campaign_id: i64,
+    choice: &SeriesChoice,
+) -> Result<Vec<Series>, ReportError> {
+    let mut out = Vec::new();
+    for id in series_jobs(conn, campaign_id, choice)? {
+        let (v0, seed, law, dt, config_json): (f64, i64, String, f64, String) = conn.query_row(
+            "SELECT v0, seed, law, dt, config_json FROM jobs WHERE id = ?1",
+            [&id],
+            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?)),
+        )?;
+        let roi_half_width = serde_json::from_str::<serde_json::Value>(&config_json)
+            .ok()
+            .and_then(|c| c["scene"]["roi_half_width"].as_f64());
+        let mut st = conn.prepare(
+            "SELECT time, intruder_x, drag, z, rho, nonrattlers, rattlers FROM samples
+             WHERE job_id = ?1 ORDER BY idx",
+        )?;
+        let samples = st
+            .query_map([&id], |r| {
+                Ok(SeriesSample {
+                    time: r.get(0)?,
+                    intruder_x: r.get(1)?,
+                    drag: r.get(2)?,
+                    z: r.get(3)?,
+                    rho: r.get(4)?,
+                    nonrattlers: r.get(5)?,
+                    rattlers: r.get(6)?,
+                })
+            })?
+            .collect::<Result<Vec<_>, _>>()?;
+        out.push(Series {
+            point: job_points(conn, campaign_id, &id)?,
+            job_id: id,
+            numerics: Numerics { law, dt },
+            v0,
+            seed,
+            roi_half_width,
+            samples,
+        });
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_noise_rule() {
+        // |0.108 − 0.105| = 0.003 < 2 √(0.004² + 0.005²) = 0.0128.
+        let (noise, v) = noise_verdict(0.108, Some(0.004), 0.105, Some(0.005));
+        assert_eq!(v, Verdict::WithinNoise);
+        assert!(
+            (noise.unwrap() - 2.0 * (0.004f64.powi(2) + 0.005f64.powi(2)).sqrt() / 0.105).abs()
+                < 1e-15
+        );
+        assert_eq!(
+            noise_verdict(0.092, Some(0.002), 0.105, Some(0.005)).1,
+            Verdict::Effect
+        );
+        assert_eq!(
+            noise_verdict(0.101, None, 0.105, Some(0.005)),
+            (None, Verdict::NoiseUnknown)
+        );
+    }
+
+    fn sample(time: f64, intruder_x: f64) -> SeriesSample {
+        SeriesSample {
+            time,
+            intruder_x,
+            drag: 0.0,
+            z: 0.0,
+            rho: 0.0,
+            nonrattlers: 0,
+            rattlers: 0,
+        }
+    }
+
+    #[test]
+    fn the_roi_passage_follows_the_intruder() {
+        // x(t) = −20 mm + V0 t with V0 = 2 mm/s, ROI |x| ≤ 16 mm: from t = 2 s.
+        let mut s = Series {
+            job_id: "j".into(),
+            point: "base".into(),
+            numerics: Numerics {
+                law: "cylinder".into(),
+                dt: 1e-6,
+            },
+            v0: 0.002,
+            seed: 1,
+            roi_half_width: Some(0.016),
+            samples: (0..=10)
+                .map(|k| sample(k as f64, -0.020 + 0.002 * k as f64))
+                .collect(),
+        };
+        let (a, b) = s.roi_passage().unwrap();
+        assert!((a - 2.0).abs() < 1e-9 && b == 10.0, "{a} {b}");
+        assert_eq!(s.in_roi(-0.0161), Some(false));
+        assert_eq!(s.in_roi(0.016), Some(true));
+        s.samples.truncate(2);
+        assert_eq!(s.roi_passage(), None, "the series ends before the ROI");
+        s.roi_half_width = None;
+        assert_eq!(s.in_roi(0.0), None);
+    }
+}

@@ -1,0 +1,894 @@
+//! SVG plots with plotters: ⟨F⟩ and the pull against V0 with error bars,
+//! the sensitivity heat map, the tornado chart, the grid maps and the time
+//! series F(t), ρ(t), Z(t), N(t) with the ROI passage shaded.
+
+use super::load::{Numerics, ReportData, Series, Verdict};
+use super::tables::{self, exact, short};
+use super::text::{column_label, effect_columns, effect_rows};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+/// A plot ready to be written.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plot {
+    /// File name, e.g. 'force_velocity.svg'.
+    pub file: String,
+    /// What it shows (the Markdown's alt text).
+    pub title: String,
+    /// The SVG document.
+    pub svg: String,
+}
+
+/// A drawing failed.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("plot: {0}")]
+pub struct PlotError(String);
+
+impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for PlotError {
+    fn from(e: DrawingAreaErrorKind<E>) -> PlotError {
+        PlotError(e.to_string())
+    }
+}
+
+type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+
+const FONT: &str = "sans-serif";
+const GREY: RGBColor = RGBColor(120, 120, 120);
+const LIGHT: RGBColor = RGBColor(225, 225, 225);
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(230, 120, 20),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// Draw on a white SVG canvas of `size` pixels.
+fn svg(
+    size: (u32, u32),
+    draw: impl FnOnce(&Area) -> Result<(), PlotError>,
+) -> Result<String, PlotError> {
+    let mut buf = String::new();
+    {
+        let root = SVGBackend::with_string(&mut buf, size).into_drawing_area();
+        root.fill(&WHITE)?;
+        draw(&root)?;
+        root.present()?;
+    }
+    Ok(buf)
+}
+
+fn text_style(size: u32, h: HPos, v: VPos) -> TextStyle<'static> {
+    TextStyle::from((FONT, size).into_font()).pos(Pos::new(h, v))
+}
+
+/// The unit that prints a force of magnitude `max` [N] with small numbers.
+fn force_unit(max: f64) -> (f64, &'static str) {
+    if max >= 1.0 {
+        (1.0, "N")
+    } else if max >= 1e-3 {
+        (1e3, "mN")
+    } else {
+        (1e6, "µN")
+    }
+}
+
+/// A range that holds `values` with a margin; never empty.
+fn span(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.into_iter().filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    let pad = ((hi - lo) * 0.08)
+        .max(hi.abs().max(lo.abs()) * 0.02)
+        .max(1e-12);
+    (lo - pad, hi + pad)
+}
+
+/// Blue for negative, white at 0, red for positive; `t` in [-1, 1].
+fn diverging(t: f64) -> RGBColor {
+    let t = if t.is_finite() {
+        t.clamp(-1.0, 1.0)
+    } else {
+        0.0
+    };
+    let (end, s) = if t < 0.0 {
+        ((33.0, 102.0, 172.0), -t)
+    } else {
+        ((178.0, 24.0, 43.0), t)
+    };
+    let mix = |a: f64| (255.0 + (a - 255.0) * s).round() as u8;
+    RGBColor(mix(end.0), mix(end.1), mix(end.2))
+}
+
+/// White at 0 to dark blue at 1.
+fn sequential(t: f64) -> RGBColor {
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let mix = |a: f64, b: f64| (a + (b - a) * t).round() as u8;
+    RGBColor(mix(247.0, 8.0), mix(251.0, 48.0), mix(255.0, 107.0))
+}
+
+/// Black or white text, whichever reads on `c`.
+fn ink(c: RGBColor) -> RGBColor {
+    let luminance = 0.299 * c.0 as f64 + 0.587 * c.1 as f64 + 0.114 * c.2 as f64;
+    if luminance < 140.0 {
+        WHITE
+    } else {
+        BLACK
+    }
+}
+
+fn numerics_label(n: &Numerics) -> String {
+    format!("{}, dt = {} s", n.law, exact(n.dt))
+}
+
+/// A vertical error bar from `lo` to `hi` at `x`, with caps of half width `cap`.
+fn error_bar(x: f64, lo: f64, hi: f64, cap: f64, color: RGBColor) -> Vec<PathElement<(f64, f64)>> {
+    let style = color.stroke_width(2);
+    vec![
+        PathElement::new(vec![(x, lo), (x, hi)], style),
+        PathElement::new(vec![(x - cap, lo), (x + cap, lo)], style),
+        PathElement::new(vec![(x - cap, hi), (x + cap, hi)], style),
+    ]
+}
+
+/// ⟨F⟩ and the pull against V0, ± standard error over seeds.
+pub fn force_velocity(data: &ReportData) -> Result<Option<Plot>, PlotError> {
+    let rows: Vec<_> = data
+        .force_velocity
+        .iter()
+        .filter_map(|r| r.stats.as_ref().map(|s| (r, s)))
+        .collect();
+    if rows.is_empty() {
+        return Ok(None);
+    }
+    let mut groups: Vec<Numerics> = Vec::new();
+    for (r, _) in &rows {
+        if !groups.contains(&r.numerics) {
+            groups.push(r.numerics.clone());
+        }
+    }
+    let bounds = |m: f64, e: Option<f64>| [m - e.unwrap_or(0.0), m + e.unwrap_or(0.0)];
+    let all: Vec<f64> = rows
+        .iter()
+        .flat_map(|(_, s)| {
+            let mut v = bounds(s.drag_mean, s.drag_sem).to_vec();
+            if let Some(p) = s.pull_mean {
+                v.extend(bounds(p, s.pull_sem));
+            }
+            v
+        })
+        .collect();
+    let (scale, unit) = force_unit(all.iter().fold(0.0, |m, v| m.max(v.abs())));
+    let (lo, hi) = span(all.iter().map(|v| v * scale).chain([0.0]));
+    let vmax = rows.iter().fold(0.0_f64, |m, (r, _)| m.max(r.v0_mm_s));
+    let (_, xhi) = span(rows.iter().map(|(r, _)| r.v0_mm_s).chain([0.0]));
+    let xhi = xhi.max(vmax * 1.05);
+    // Half width of an error bar's caps [mm/s].
+    let cap = 0.012 * xhi;
+    let seeds_text = {
+        let mut s: Vec<i64> = rows.iter().map(|(_, s)| s.seeds).collect();
+        s.sort();
+        s.dedup();
+        s.iter()
+            .map(|n| n.to_string())
+            .collect::<Vec<_>>()
+            .join(" or ")
+    };
+    let title = format!(
+        "Force–velocity: <F> and pull against V0, campaign {}",
+        data.campaign.name
+    );
+    let svg = svg((900, 600), |root| {
+        let (main, foot) = root.split_vertically(565);
+        let mut chart = ChartBuilder::on(&main)
+            .caption(&title, (FONT, 24))
+            .margin(18)
+            .x_label_area_size(55)
+            .y_label_area_size(90)
+            .build_cartesian_2d(0.0..xhi, lo..hi)?;
+        chart
+            .configure_mesh()
+            .x_desc("intruder speed V0 [mm/s]")
+            .y_desc(format!("force [{unit}]"))
+            .label_style((FONT, 17))
+            .axis_desc_style((FONT, 19))
+            .light_line_style(WHITE)
+            .bold_line_style(LIGHT)
+            .x_label_formatter(&|v| short(*v, 4))
+            .y_label_formatter(&|v| short(*v, 4))
+            .draw()?;
+        for (g, numerics) in groups.iter().enumerate() {
+            let suffix = if groups.len() > 1 {
+                format!(" ({})", numerics_label(numerics))
+            } else {
+                String::new()
+            };
+            let mine: Vec<_> = rows
+                .iter()
+                .filter(|(r, _)| r.numerics == *numerics)
+                .collect();
+            let drag_color = PALETTE[(2 * g) % PALETTE.len()];
+            let pull_color = PALETTE[(2 * g + 1) % PALETTE.len()];
+            let drag: Vec<(f64, f64)> = mine
+                .iter()
+                .map(|(r, s)| (r.v0_mm_s, s.drag_mean * scale))
+                .collect();
+            chart
+                .draw_series(LineSeries::new(drag.clone(), drag_color.stroke_width(2)))?
+                .label(format!("drag <F> from the grains{suffix}"))
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new(vec![(0, 0), (24, 0)], drag_color.stroke_width(2))
+                        + Circle::new((12, 0), 5, drag_color.filled())
+                });
+            chart.draw_series(drag.iter().map(|&p| Circle::new(p, 5, drag_color.filled())))?;
+            for (r, s) in &mine {
+                if let Some(e) = s.drag_sem {
+                    let (lo, hi) = ((s.drag_mean - e) * scale, (s.drag_mean + e) * scale);
+                    chart.draw_series(error_bar(r.v0_mm_s, lo, hi, cap, drag_color))?;
+                }
+            }
+            let pull: Vec<(f64, f64)> = mine
+                .iter()
+                .filter_map(|(r, s)| s.pull_mean.map(|p| (r.v0_mm_s, p * scale)))
+                .collect();
+            chart
+                .draw_series(DashedLineSeries::new(
+                    pull.clone(),
+                    8,
+                    5,
+                    pull_color.stroke_width(2),
+                ))?
+                .label(format!("pull = drag + intruder plate friction{suffix}"))
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x, y))
+                        + PathElement::new(vec![(0, 0), (24, 0)], pull_color.stroke_width(2))
+                        + TriangleMarker::new((12, 0), 6, pull_color.filled())
+                });
+            chart.draw_series(
+                pull.iter()
+                    .map(|&p| TriangleMarker::new(p, 6, pull_color.filled())),
+            )?;
+            for (r, s) in &mine {
+                if let (Some(p), Some(e)) = (s.pull_mean, s.pull_sem) {
+                    let (lo, hi) = ((p - e) * scale, (p + e) * scale);
+                    chart.draw_series(error_bar(r.v0_mm_s, lo, hi, cap, pull_color))?;
+                }
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
+            .label_font((FONT, 16))
+            .background_style(WHITE.mix(0.9))
+            .border_style(GREY)
+            .draw()?;
+        let bars = if seeds_text == "1" {
+            "no error bars: one seed per point".to_string()
+        } else {
+            format!("error bars: ± standard error over {seeds_text} seeds (none where one seed)")
+        };
+        foot.draw_text(
+            &format!("mean drag in the ROI; {bars}"),
+            &text_style(15, HPos::Left, VPos::Center).color(&GREY),
+            (110, 15),
+        )?;
+        Ok(())
+    })?;
+    Ok(Some(Plot {
+        file: "force_velocity.svg".into(),
+        title,
+        svg,
+    }))
+}
+
+/// Width in pixels of `s` at font size `size`, roughly (for layout).
+fn text_width(s: &str, size: u32) -> i32 {
+    (s.chars().count() as f64 * size as f64 * 0.56).ceil() as i32
+}
+
+/// A labelled grid of coloured cells: `cells[row][col]` = (fill, text, dim).
+struct CellMap<'a> {
+    title: &'a str,
+    x_desc: &'a str,
+    col_labels: Vec<String>,
+    row_labels: Vec<String>,
+    cells: Vec<Vec<Option<(RGBColor, String, bool)>>>,
+    /// A first row of plain text (e.g. the base ⟨F⟩), not coloured.
+    header_row: Option<(String, Vec<String>)>,
+    /// The colour bar: (colour at t, label at t) for t from 0 to 1.
+    bar: Vec<(RGBColor, Option<String>)>,
+    bar_desc: String,
+    foot: Vec<String>,
+}
+
+fn cell_map(m: &CellMap) -> Result<String, PlotError> {
+    let cell_w = m
+        .col_labels
+        .iter()
+        .map(|l| text_width(l, 15) + 24)
+        .chain([118])
+        .max()
+        .unwrap_or(118);
+    let cell_h = 34;
+    let label_w = m
+        .row_labels
+        .iter()
+        .chain(m.header_row.iter().map(|(l, _)| l))
+        .map(|l| text_width(l, 15))
+        .max()
+        .unwrap_or(80)
+        + 24;
+    let left = label_w + 10;
+    let top = 100;
+    let extra = i32::from(m.header_row.is_some());
+    let rows = m.row_labels.len() as i32 + extra;
+    let cols = m.col_labels.len() as i32;
+    let bar_x = left + cols * cell_w + 40;
+    let bar_h = (rows * cell_h).max(160);
+    let foot_top = top + bar_h + 30;
+    let width = (bar_x + 110).max(text_width(m.title, 22) + 40).max(
+        m.foot
+            .iter()
+            .map(|l| text_width(l, 14) + 24)
+            .max()
+            .unwrap_or(0),
+    );
+    let height = foot_top + 22 * m.foot.len() as i32 + 6;
+    svg((width as u32, height as u32), |root| {
+        root.draw_text(
+            m.title,
+            &text_style(22, HPos::Center, VPos::Center),
+            (width / 2, 24),
+        )?;
+        root.draw_text(
+            m.x_desc,
+            &text_style(17, HPos::Center, VPos::Center),
+            (left + cols * cell_w / 2, 56),
+        )?;
+        for (i, l) in m.col_labels.iter().enumerate() {
+            root.draw_text(
+                l,
+                &text_style(16, HPos::Center, VPos::Center),
+                (left + i as i32 * cell_w + cell_w / 2, top - 16),
+            )?;
+        }
+        let mut y = top;
+        if let Some((label, values)) = &m.header_row {
+            root.draw_text(
+                label,
+                &text_style(15, HPos::Right, VPos::Center).color(&GREY),
+                (left - 10, y + cell_h / 2),
+            )?;
+            for (i, v) in values.iter().enumerate() {
+                root.draw_text(
+                    v,
+                    &text_style(15, HPos::Center, VPos::Center).color(&GREY),
+                    (left + i as i32 * cell_w + cell_w / 2, y + cell_h / 2),
+                )?;
+            }
+            y += cell_h;
+        }
+        for (j, label) in m.row_labels.iter().enumerate() {
+            let y0 = y + j as i32 * cell_h;
+            root.draw_text(
+                label,
+                &text_style(15, HPos::Right, VPos::Center),
+                (left - 10, y0 + cell_h / 2),
+            )?;
+            for i in 0..cols {
+                let x0 = left + i * cell_w;
+                let rect = [(x0, y0), (x0 + cell_w, y0 + cell_h)];
+                match &m.cells[j][i as usize] {
+                    Some((fill, text, dim)) => {
+                        root.draw(&Rectangle::new(rect, fill.filled()))?;
+                        let color = if *dim { GREY } else { ink(*fill) };
+                        let style = if *dim {
+                            TextStyle::from((FONT, 15).into_font().style(FontStyle::Italic))
+                                .pos(Pos::new(HPos::Center, VPos::Center))
+                        } else {
+                            text_style(15, HPos::Center, VPos::Center)
+                        };
+                        root.draw_text(
+                            text,
+                            &style.color(&color),
+                            (x0 + cell_w / 2, y0 + cell_h / 2),
+                        )?;
+                    }
+                    None => {
+                        root.draw_text(
+                            "—",
+                            &text_style(15, HPos::Center, VPos::Center).color(&GREY),
+                            (x0 + cell_w / 2, y0 + cell_h / 2),
+                        )?;
+                    }
+                }
+                root.draw(&Rectangle::new(rect, WHITE.stroke_width(2)))?;
+            }
+        }
+        // The colour bar, top = the last entry.
+        let bar_top = top;
+        let n = m.bar.len().max(1) as i32;
+        for (k, (c, label)) in m.bar.iter().enumerate() {
+            let k = k as i32;
+            let y1 = bar_top + bar_h - k * bar_h / n;
+            let y0 = bar_top + bar_h - (k + 1) * bar_h / n;
+            root.draw(&Rectangle::new([(bar_x, y0), (bar_x + 18, y1)], c.filled()))?;
+            if let Some(l) = label {
+                root.draw_text(
+                    l,
+                    &text_style(14, HPos::Left, VPos::Center),
+                    (bar_x + 24, (y0 + y1) / 2),
+                )?;
+            }
+        }
+        root.draw(&Rectangle::new(
+            [(bar_x, bar_top), (bar_x + 18, bar_top + bar_h)],
+            GREY.stroke_width(1),
+        ))?;
+        root.draw_text(
+            &m.bar_desc,
+            &text_style(15, HPos::Center, VPos::Center),
+            (bar_x + 9, bar_top - 16),
+        )?;
+        for (k, line) in m.foot.iter().enumerate() {
+            root.draw_text(
+                line,
+                &text_style(14, HPos::Left, VPos::Center).color(&GREY),
+                (12, foot_top + 22 * k as i32),
+            )?;
+        }
+        Ok(())
+    })
+}
+
+/// A colour bar of `steps` entries from `lo` to `hi`, labelled at the ends and the middle.
+fn colour_bar(
+    steps: usize,
+    lo: f64,
+    hi: f64,
+    color: impl Fn(f64) -> RGBColor,
+    label: impl Fn(f64) -> String,
+) -> Vec<(RGBColor, Option<String>)> {
+    (0..steps)
+        .map(|k| {
+            let t = k as f64 / (steps - 1) as f64;
+            let v = lo + (hi - lo) * t;
+            let labelled = k == 0 || k == steps - 1 || 2 * k == steps - 1;
+            (color(t), labelled.then(|| label(v)))
+        })
+        .collect()
+}
+
+/// The sensitivity heat map: ΔF/F per coefficient level (rows) and V0 (columns).
+pub fn sensitivity(data: &ReportData) -> Result<Option<Plot>, PlotError> {
+    let effects = &data.effects;
+    if effects.is_empty() {
+        return Ok(None);
+    }
+    let cols = effect_columns(effects);
+    let rows = effect_rows(effects);
+    let several = data.campaign.numerics.len() > 1;
+    let vmax = effects
+        .iter()
+        .map(|e| e.relative_change.abs())
+        .filter(|v| v.is_finite())
+        .fold(0.0, f64::max)
+        .max(1e-6);
+    let (scale, unit) = force_unit(
+        effects
+            .iter()
+            .map(|e| e.base_drag_mean.abs())
+            .fold(0.0, f64::max),
+    );
+    let cells = rows
+        .iter()
+        .map(|(c, l, _)| {
+            cols.iter()
+                .map(|(n, v0, _)| {
+                    effects
+                        .iter()
+                        .find(|e| {
+                            e.coefficient == *c && e.level == *l && e.numerics == *n && e.v0 == *v0
+                        })
+                        .map(|e| {
+                            let pct = format!("{:+.1} %", e.relative_change * 100.0);
+                            let (text, dim) = match e.verdict {
+                                Verdict::Effect => (pct, false),
+                                Verdict::WithinNoise => (format!("≈ {pct}"), true),
+                                Verdict::NoiseUnknown => (format!("{pct} ?"), false),
+                            };
+                            let mut fill = diverging(e.relative_change / vmax);
+                            if dim {
+                                let m = |a: u8| ((a as u16 + 2 * 240) / 3) as u8;
+                                fill = RGBColor(m(fill.0), m(fill.1), m(fill.2));
+                            }
+                            (fill, text, dim)
+                        })
+                })
+                .collect()
+        })
+        .collect();
+    let base_values = cols
+        .iter()
+        .map(|(n, v0, _)| {
+            effects
+                .iter()
+                .find(|e| e.numerics == *n && e.v0 == *v0)
+                .map(|e| short(e.base_drag_mean * scale, 4))
+                .unwrap_or_else(|| "—".into())
+        })
+        .collect();
+    let title = format!(
+        "Sensitivity map: change of <F> from the base run, campaign {}",
+        data.campaign.name
+    );
+    let svg = cell_map(&CellMap {
+        title: &title,
+        x_desc: "intruder speed V0 [mm/s]",
+        col_labels: cols
+            .iter()
+            .map(|(n, _, v)| column_label(n, *v, several))
+            .collect(),
+        row_labels: rows
+            .iter()
+            .map(|(c, l, b)| super::text::row_label(c, *l, *b))
+            .collect(),
+        cells,
+        header_row: Some((format!("base <F> [{unit}]"), base_values)),
+        bar: colour_bar(21, -vmax * 100.0, vmax * 100.0, |t| diverging(2.0 * t - 1.0), |v| {
+            format!("{v:+.1}")
+        }),
+        bar_desc: "ΔF/F [%]".into(),
+        foot: vec![
+            "ΔF/F = <F>_level / <F>_base − 1 [%]; ≈ (pale, italic): within noise, ? : noise unknown (one seed)".into(),
+            tables::noise_rule(),
+        ],
+    })?;
+    Ok(Some(Plot {
+        file: "sensitivity.svg".into(),
+        title,
+        svg,
+    }))
+}
+
+/// The tornado chart: the coefficients by the size of their effect.
+pub fn tornado(data: &ReportData) -> Result<Option<Plot>, PlotError> {
+    let rows = &data.tornado;
+    if rows.is_empty() {
+        return Ok(None);
+    }
+    let n = rows.len();
+    let (lo, hi) = span(
+        rows.iter()
+            .flat_map(|r| [r.lowest * 100.0, r.highest * 100.0])
+            .chain([0.0]),
+    );
+    let label_w = rows
+        .iter()
+        .map(|r| text_width(&r.coefficient, 16))
+        .max()
+        .unwrap_or(60)
+        + 30;
+    let title = format!(
+        "Tornado: coefficients ranked by their effect on <F>, campaign {}",
+        data.campaign.name
+    );
+    let height = 150 + 46 * n as u32;
+    let svg = svg((900, height), |root| {
+        let (main, foot) = root.split_vertically(height as i32 - 34);
+        let mut chart = ChartBuilder::on(&main)
+            .caption(&title, (FONT, 22))
+            .margin(18)
+            .x_label_area_size(55)
+            .y_label_area_size(label_w as u32)
+            .build_cartesian_2d(lo..hi, -0.5..(n as f64 - 0.5))?;
+        chart
+            .configure_mesh()
+            .disable_y_mesh()
+            .y_labels(0)
+            .x_desc("change of <F> from the base run, ΔF/F [%]")
+            .label_style((FONT, 16))
+            .axis_desc_style((FONT, 18))
+            .light_line_style(WHITE)
+            .bold_line_style(LIGHT)
+            .x_label_formatter(&|v| short(*v, 4))
+            .draw()?;
+        let y_of = |rank: usize| (n - rank) as f64;
+        for r in rows {
+            let y = y_of(r.rank);
+            if r.lowest < 0.0 {
+                chart.draw_series(std::iter::once(Rectangle::new(
+                    [(r.lowest * 100.0, y - 0.32), (0.0, y + 0.32)],
+                    diverging(-0.75).filled(),
+                )))?;
+            }
+            if r.highest > 0.0 {
+                chart.draw_series(std::iter::once(Rectangle::new(
+                    [(0.0, y - 0.32), (r.highest * 100.0, y + 0.32)],
+                    diverging(0.75).filled(),
+                )))?;
+            }
+            let (px, py) = chart.backend_coord(&(lo, y));
+            root.draw_text(
+                &r.coefficient,
+                &text_style(16, HPos::Right, VPos::Center),
+                (px - 10, py),
+            )?;
+        }
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(0.0, -0.5), (0.0, n as f64 - 0.5)],
+            BLACK.stroke_width(1),
+        )))?;
+        for e in &data.effects {
+            let Some(r) = rows.iter().find(|r| r.coefficient == e.coefficient) else {
+                continue;
+            };
+            let p = (e.relative_change * 100.0, y_of(r.rank));
+            match e.verdict {
+                Verdict::Effect => {
+                    chart.draw_series(std::iter::once(Circle::new(p, 5, BLACK.filled())))?
+                }
+                Verdict::WithinNoise => {
+                    chart.draw_series(std::iter::once(Circle::new(p, 5, BLACK.stroke_width(1))))?
+                }
+                Verdict::NoiseUnknown => {
+                    chart.draw_series(std::iter::once(Circle::new(p, 5, GREY.filled())))?
+                }
+            };
+        }
+        foot.draw_text(
+            "bars: lowest and highest ΔF/F over levels and velocities; dots: each level at each V0 \
+             (hollow: within noise, grey: noise unknown)",
+            &text_style(14, HPos::Left, VPos::Center).color(&GREY),
+            (12, 14),
+        )?;
+        Ok(())
+    })?;
+    Ok(Some(Plot {
+        file: "tornado.svg".into(),
+        title,
+        svg,
+    }))
+}
+
+/// The grid maps of ⟨F⟩, one per numerics and V0 (two grid axes only).
+pub fn grid(data: &ReportData) -> Result<Vec<Plot>, PlotError> {
+    let [row_axis, col_axis] = data.grid_axes.as_slice() else {
+        return Ok(Vec::new());
+    };
+    let value_of = |p: &[(String, f64)], k: &str| p.iter().find(|(a, _)| a == k).map(|(_, v)| *v);
+    let mut groups: Vec<(Numerics, f64, f64)> = Vec::new();
+    for g in &data.grid {
+        if !groups
+            .iter()
+            .any(|(n, v, _)| *n == g.numerics && *v == g.v0)
+        {
+            groups.push((g.numerics.clone(), g.v0, g.v0_mm_s));
+        }
+    }
+    let several = groups.len() > 1;
+    let mut out = Vec::new();
+    for (k, (n, v0, v0_mm_s)) in groups.iter().enumerate() {
+        let cells: Vec<_> = data
+            .grid
+            .iter()
+            .filter(|g| g.numerics == *n && g.v0 == *v0)
+            .collect();
+        let mut rows: Vec<f64> = cells
+            .iter()
+            .filter_map(|g| value_of(&g.point, row_axis))
+            .collect();
+        let mut cols: Vec<f64> = cells
+            .iter()
+            .filter_map(|g| value_of(&g.point, col_axis))
+            .collect();
+        for v in [&mut rows, &mut cols] {
+            v.sort_by(|a, b| a.total_cmp(b));
+            v.dedup();
+        }
+        let (fmin, fmax) = cells
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), g| {
+                (a.min(g.stats.drag_mean), b.max(g.stats.drag_mean))
+            });
+        let (scale, unit) = force_unit(fmax.abs().max(fmin.abs()));
+        let t_of = |f: f64| {
+            if fmax > fmin {
+                (f - fmin) / (fmax - fmin)
+            } else {
+                0.5
+            }
+        };
+        // Rows top to bottom from the largest value, like a y axis.
+        rows.reverse();
+        let grid_cells = rows
+            .iter()
+            .map(|r| {
+                cols.iter()
+                    .map(|c| {
+                        cells
+                            .iter()
+                            .find(|g| {
+                                value_of(&g.point, row_axis) == Some(*r)
+                                    && value_of(&g.point, col_axis) == Some(*c)
+                            })
+                            .map(|g| {
+                                let fill = sequential(0.1 + 0.85 * t_of(g.stats.drag_mean));
+                                (fill, short(g.stats.drag_mean * scale, 4), false)
+                            })
+                    })
+                    .collect()
+            })
+            .collect();
+        let title = format!(
+            "<F> [{unit}] over {row_axis} × {col_axis} at V0 = {} mm/s{}",
+            short(*v0_mm_s, 6),
+            if several {
+                format!(" ({})", numerics_label(n))
+            } else {
+                String::new()
+            }
+        );
+        let svg = cell_map(&CellMap {
+            title: &title,
+            x_desc: &format!("{col_axis} [{}]", super::load::coefficient_unit(col_axis)),
+            col_labels: cols.iter().map(|c| exact(*c)).collect(),
+            row_labels: rows
+                .iter()
+                .map(|r| format!("{row_axis} = {}", exact(*r)))
+                .collect(),
+            cells: grid_cells,
+            header_row: None,
+            bar: colour_bar(
+                21,
+                fmin * scale,
+                fmax * scale,
+                |t| sequential(0.1 + 0.85 * t),
+                |v| short(v, 4),
+            ),
+            bar_desc: format!("<F> [{unit}]"),
+            foot: vec![format!(
+                "mean drag in the ROI over the seeds; {} contact law, dt = {} s",
+                n.law,
+                exact(n.dt)
+            )],
+        })?;
+        out.push(Plot {
+            file: format!("grid_{}.svg", k + 1),
+            title,
+            svg,
+        });
+    }
+    Ok(out)
+}
+
+/// F(t), ρ(t), Z(t), N(t) of one job, the ROI passage shaded.
+pub fn series(s: &Series) -> Result<Option<Plot>, PlotError> {
+    if s.samples.is_empty() {
+        return Ok(None);
+    }
+    let t0 = s.samples.first().map(|p| p.time).unwrap_or(0.0);
+    let t1 = s.samples.last().map(|p| p.time).unwrap_or(1.0);
+    let t1 = if t1 > t0 { t1 } else { t0 + 1.0 };
+    let (scale, unit) = force_unit(s.samples.iter().fold(0.0, |m, p| m.max(p.drag.abs())));
+    let force_desc = format!("drag F [{unit}]");
+    type Pick = fn(&super::load::SeriesSample) -> f64;
+    let panels: [(&str, Pick, f64); 4] = [
+        (&force_desc, |p| p.drag, scale),
+        ("anisotropy ρ [-]", |p| p.rho, 1.0),
+        ("contact number Z [-]", |p| p.z, 1.0),
+        ("non-rattlers N [-]", |p| p.nonrattlers as f64, 1.0),
+    ];
+    let roi = s.roi_passage();
+    let x_first = s.samples[0].intruder_x * 1000.0;
+    let x_last = s.samples[s.samples.len() - 1].intruder_x * 1000.0;
+    let title = tables::series_title(s);
+    let svg = svg((900, 980), |root| {
+        let (head, body) = root.split_vertically(70);
+        head.draw_text(
+            &title,
+            &text_style(21, HPos::Center, VPos::Center),
+            (450, 22),
+        )?;
+        let mut sub = format!(
+            "intruder x from {} to {} mm; {} contact law, dt = {} s",
+            short(x_first, 4),
+            short(x_last, 4),
+            s.numerics.law,
+            exact(s.numerics.dt)
+        );
+        if let Some(h) = s.roi_half_width {
+            sub.push_str(&format!(
+                "; shaded: ROI passage, |x| ≤ {} mm",
+                short(h * 1000.0, 4)
+            ));
+        }
+        head.draw_text(
+            &sub,
+            &text_style(15, HPos::Center, VPos::Center).color(&GREY),
+            (450, 50),
+        )?;
+        let areas = body.split_evenly((4, 1));
+        for (k, (area, (desc, pick, factor))) in areas.iter().zip(panels.iter()).enumerate() {
+            let last = k + 1 == panels.len();
+            let values: Vec<(f64, f64)> = s
+                .samples
+                .iter()
+                .map(|p| (p.time, pick(p) * factor))
+                .collect();
+            let (lo, hi) = span(values.iter().map(|v| v.1));
+            let mut chart = ChartBuilder::on(area)
+                .margin_left(12)
+                .margin_right(24)
+                .margin_top(8)
+                .margin_bottom(4)
+                .x_label_area_size(if last { 50 } else { 22 })
+                .y_label_area_size(95)
+                .build_cartesian_2d(t0..t1, lo..hi)?;
+            if let Some((a, b)) = roi {
+                chart.draw_series(std::iter::once(Rectangle::new(
+                    [(a, lo), (b, hi)],
+                    RGBColor(255, 226, 160).mix(0.55).filled(),
+                )))?;
+            }
+            let mut mesh = chart.configure_mesh();
+            mesh.y_desc(*desc)
+                .y_labels(5)
+                .label_style((FONT, 15))
+                .axis_desc_style((FONT, 16))
+                .light_line_style(TRANSPARENT)
+                .bold_line_style(LIGHT)
+                .x_label_formatter(&|v| short(*v, 4))
+                .y_label_formatter(&|v| short(*v, 4));
+            if last {
+                mesh.x_desc("time t [s]");
+            }
+            mesh.draw()?;
+            chart.draw_series(LineSeries::new(
+                values,
+                PALETTE[k % PALETTE.len()].stroke_width(2),
+            ))?;
+            if k == 0 {
+                if let Some((a, b)) = roi {
+                    let (px, py) = chart.backend_coord(&(0.5 * (a + b), hi));
+                    root.draw_text(
+                        "ROI",
+                        &text_style(15, HPos::Center, VPos::Top).color(&GREY),
+                        (px, py + 4),
+                    )?;
+                }
+            }
+        }
+        Ok(())
+    })?;
+    Ok(Some(Plot {
+        file: format!("{}.svg", tables::series_name(s)),
+        title,
+        svg,
+    }))
+}
+
+/// Every plot the data allows, in report order.
+pub fn all(data: &ReportData) -> Result<Vec<Plot>, PlotError> {
+    let mut out = Vec::new();
+    out.extend(force_velocity(data)?);
+    out.extend(sensitivity(data)?);
+    out.extend(tornado(data)?);
+    out.extend(grid(data)?);
+    for s in &data.series {
+        out.extend(series(s)?);
+    }
+    Ok(out)
+}

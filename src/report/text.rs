@@ -1,0 +1,401 @@
+//! The report for the terminal: aligned tables, a compact heat map of the
+//! sensitivity map, the grid as a 2D map.
+
+use super::load::{Effect, Numerics, ReportData};
+use super::tables::{self, display, exact, short, Kind, Table, Value};
+
+/// At most this many rows of a time series are printed (evenly spaced).
+const SERIES_ROWS: usize = 25;
+
+fn is_numeric(kind: Kind, v: &Value) -> bool {
+    matches!(v, Value::Int(_) | Value::Real(_) | Value::Missing) && kind != Kind::Text
+}
+
+fn width(s: &str) -> usize {
+    s.chars().count()
+}
+
+fn pad(s: &str, w: usize, right: bool) -> String {
+    let fill = " ".repeat(w.saturating_sub(width(s)));
+    if right {
+        format!("{fill}{s}")
+    } else {
+        format!("{s}{fill}")
+    }
+}
+
+/// Lay out `cells` (first row the header) in aligned columns; `right[c]`
+/// right-aligns column c; a `None` row is a rule.
+fn grid_lines(rows: &[Option<Vec<String>>], right: &[bool]) -> String {
+    let n = right.len();
+    let mut widths = vec![0; n];
+    for r in rows.iter().flatten() {
+        for (c, s) in r.iter().enumerate() {
+            widths[c] = widths[c].max(width(s));
+        }
+    }
+    let total = widths.iter().sum::<usize>() + 2 * n.saturating_sub(1);
+    let mut out = String::new();
+    for r in rows {
+        match r {
+            None => out.push_str(&"-".repeat(total)),
+            Some(cells) => {
+                let line: Vec<String> = cells
+                    .iter()
+                    .enumerate()
+                    .map(|(c, s)| pad(s, widths[c], right[c]))
+                    .collect();
+                out.push_str(line.join("  ").trim_end());
+            }
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// A table as aligned text: title, notes, header, rows, and the footer under a rule.
+pub fn table(t: &Table) -> String {
+    table_rows(t, &(0..t.rows.len()).collect::<Vec<_>>())
+}
+
+/// [`table`] with only the rows `keep`.
+fn table_rows(t: &Table, keep: &[usize]) -> String {
+    let shown = t.shown_columns();
+    let mut out = format!("{}\n", t.title);
+    for n in &t.notes {
+        out.push_str(&format!("  {n}\n"));
+    }
+    if t.rows.is_empty() {
+        out.push_str("  (no rows)\n");
+        return out;
+    }
+    let right: Vec<bool> = shown
+        .iter()
+        .map(|&c| is_numeric(t.columns[c].kind, &t.rows[0][c]))
+        .collect();
+    let mut rows = vec![Some(
+        shown
+            .iter()
+            .map(|&c| t.columns[c].header.clone())
+            .collect::<Vec<_>>(),
+    )];
+    rows.push(None);
+    let cells = |r: &Vec<Value>| -> Vec<String> {
+        shown
+            .iter()
+            .map(|&c| display(t.columns[c].kind, &r[c]))
+            .collect()
+    };
+    rows.extend(keep.iter().map(|&k| Some(cells(&t.rows[k]))));
+    if !t.footer.is_empty() {
+        rows.push(None);
+        rows.extend(t.footer.iter().map(|r| Some(cells(r))));
+    }
+    out.push_str(&grid_lines(&rows, &right));
+    out
+}
+
+/// The columns of the heat map: every (numerics, V0) of the effects, in order.
+pub fn effect_columns(effects: &[Effect]) -> Vec<(Numerics, f64, f64)> {
+    let mut cols: Vec<(Numerics, f64, f64)> = Vec::new();
+    for e in effects {
+        if !cols.iter().any(|(n, v, _)| *n == e.numerics && *v == e.v0) {
+            cols.push((e.numerics.clone(), e.v0, e.v0_mm_s));
+        }
+    }
+    cols.sort_by(|a, b| {
+        a.0.law
+            .cmp(&b.0.law)
+            .then(a.0.dt.total_cmp(&b.0.dt))
+            .then(a.1.total_cmp(&b.1))
+    });
+    cols
+}
+
+/// The rows of the heat map: every (coefficient, level), in the effects' order.
+pub fn effect_rows(effects: &[Effect]) -> Vec<(String, f64, Option<f64>)> {
+    let mut rows: Vec<(String, f64, Option<f64>)> = Vec::new();
+    for e in effects {
+        if !rows
+            .iter()
+            .any(|(c, l, _)| *c == e.coefficient && *l == e.level)
+        {
+            rows.push((e.coefficient.clone(), e.level, e.base_value));
+        }
+    }
+    rows
+}
+
+/// The label of a heat map column: V0, and the numerics when they vary.
+pub fn column_label(n: &Numerics, v0_mm_s: f64, several_numerics: bool) -> String {
+    if several_numerics {
+        format!("{} {} {}", short(v0_mm_s, 6), n.law, exact(n.dt))
+    } else {
+        short(v0_mm_s, 6)
+    }
+}
+
+/// The label of a heat map row.
+pub fn row_label(coefficient: &str, level: f64, base: Option<f64>) -> String {
+    match base {
+        Some(b) => format!("{coefficient} = {} (base {})", exact(level), exact(b)),
+        None => format!("{coefficient} = {}", exact(level)),
+    }
+}
+
+/// The compact heat map of the one-at-a-time effects.
+pub fn heat_map(data: &ReportData) -> String {
+    let effects = &data.effects;
+    let cols = effect_columns(effects);
+    let several = data.campaign.numerics.len() > 1;
+    let mut out = String::from(
+        "Sensitivity map: ΔF/F [%] of <F> from the base run, coefficient levels × V0 [mm/s]\n",
+    );
+    out.push_str(&format!("  {}\n", tables::heat_legend()));
+    out.push_str(&format!("  {}\n", tables::noise_rule()));
+    let mut header = vec!["V0 [mm/s]".to_string()];
+    header.extend(cols.iter().map(|(n, _, v)| column_label(n, *v, several)));
+    let mut base = vec!["base <F> [N]".to_string()];
+    base.extend(cols.iter().map(|(n, v0, _)| {
+        effects
+            .iter()
+            .find(|e| e.numerics == *n && e.v0 == *v0)
+            .map(|e| display(Kind::Force, &Value::Real(e.base_drag_mean)))
+            .unwrap_or_else(|| "—".into())
+    }));
+    let mut rows = vec![Some(header), Some(base), None];
+    for (coefficient, level, base_value) in effect_rows(effects) {
+        let mut cells = vec![row_label(&coefficient, level, base_value)];
+        for (n, v0, _) in &cols {
+            let cell = effects
+                .iter()
+                .find(|e| {
+                    e.coefficient == coefficient
+                        && e.level == level
+                        && e.numerics == *n
+                        && e.v0 == *v0
+                })
+                .map(|e| {
+                    format!(
+                        "{:<4}{:>6}",
+                        tables::heat_mark(e.relative_change, e.verdict),
+                        display(Kind::Percent, &Value::Real(e.relative_change))
+                    )
+                })
+                .unwrap_or_else(|| "—".into());
+            cells.push(cell);
+        }
+        rows.push(Some(cells));
+    }
+    let mut right = vec![true; cols.len() + 1];
+    right[0] = false;
+    out.push_str(&grid_lines(&rows, &right));
+    out
+}
+
+/// The grid of ⟨F⟩ as 2D maps, one per numerics and V0 (two grid axes only).
+pub fn grid_maps(data: &ReportData) -> String {
+    let [row_axis, col_axis] = data.grid_axes.as_slice() else {
+        return String::new();
+    };
+    let mut out = String::new();
+    let mut groups: Vec<(Numerics, f64, f64)> = Vec::new();
+    for g in &data.grid {
+        if !groups
+            .iter()
+            .any(|(n, v, _)| *n == g.numerics && *v == g.v0)
+        {
+            groups.push((g.numerics.clone(), g.v0, g.v0_mm_s));
+        }
+    }
+    let value_of = |p: &[(String, f64)], k: &str| p.iter().find(|(a, _)| a == k).map(|(_, v)| *v);
+    for (n, v0, v0_mm_s) in groups {
+        let cells: Vec<_> = data
+            .grid
+            .iter()
+            .filter(|g| g.numerics == n && g.v0 == v0)
+            .collect();
+        let mut row_values: Vec<f64> = cells
+            .iter()
+            .filter_map(|g| value_of(&g.point, row_axis))
+            .collect();
+        let mut col_values: Vec<f64> = cells
+            .iter()
+            .filter_map(|g| value_of(&g.point, col_axis))
+            .collect();
+        for v in [&mut row_values, &mut col_values] {
+            v.sort_by(|a, b| a.total_cmp(b));
+            v.dedup();
+        }
+        out.push_str(&format!(
+            "Grid map of <F> [N] at V0 = {} mm/s ({} contact law, dt = {} s): rows {row_axis}, columns {col_axis}\n",
+            short(v0_mm_s, 6),
+            n.law,
+            exact(n.dt)
+        ));
+        let mut header = vec![format!("{row_axis} \\ {col_axis}")];
+        header.extend(col_values.iter().map(|v| exact(*v)));
+        let mut rows = vec![Some(header), None];
+        for r in &row_values {
+            let mut line = vec![exact(*r)];
+            for c in &col_values {
+                let v = cells
+                    .iter()
+                    .find(|g| {
+                        value_of(&g.point, row_axis) == Some(*r)
+                            && value_of(&g.point, col_axis) == Some(*c)
+                    })
+                    .map(|g| display(Kind::Force, &Value::Real(g.stats.drag_mean)))
+                    .unwrap_or_else(|| "—".into());
+                line.push(v);
+            }
+            rows.push(Some(line));
+        }
+        let mut right = vec![true; col_values.len() + 1];
+        right[0] = false;
+        out.push_str(&grid_lines(&rows, &right));
+        out.push('\n');
+    }
+    out
+}
+
+/// The campaign's heading lines.
+pub fn heading(data: &ReportData) -> String {
+    let c = &data.campaign;
+    let mut out = format!("grainsweep report: campaign '{}' ({})\n", c.name, c.db_name);
+    if !c.description.is_empty() {
+        out.push_str(&format!("  {}\n", c.description));
+    }
+    let speeds: Vec<String> = c.velocities.iter().map(|v| short(v * 1e3, 6)).collect();
+    let seeds: Vec<String> = c.seeds.iter().map(|s| s.to_string()).collect();
+    let numerics: Vec<String> = c
+        .numerics
+        .iter()
+        .map(|n| format!("{} law, dt = {} s", n.law, exact(n.dt)))
+        .collect();
+    out.push_str(&format!(
+        "  scene {}, {} grains, travel {} mm; V0 = {} mm/s; seeds {}; {}\n",
+        c.scene,
+        c.grains,
+        short(c.travel * 1e3, 6),
+        speeds.join(", "),
+        seeds.join(", "),
+        numerics.join("; ")
+    ));
+    let states: Vec<String> = data
+        .states
+        .iter()
+        .map(|s| format!("{} {}", s.jobs, s.state))
+        .collect();
+    let total: i64 = data.states.iter().map(|s| s.jobs).sum();
+    out.push_str(&format!("  {total} jobs: {}\n", states.join(", ")));
+    if !c.other_campaigns.is_empty() {
+        out.push_str(&format!(
+            "  the database also holds: {} (choose with --campaign)\n",
+            c.other_campaigns.join(", ")
+        ));
+    }
+    out
+}
+
+/// What is not (yet) in the tables, in words; empty when everything is done.
+pub fn progress_lines(data: &ReportData) -> String {
+    let mut out = String::new();
+    let done = data
+        .states
+        .iter()
+        .find(|s| s.state == "done")
+        .map(|s| s.jobs)
+        .unwrap_or(0);
+    if done == 0 {
+        out.push_str("No job of this campaign has finished yet: the tables below are empty.\n");
+    }
+    if !data.missing.is_empty() {
+        out.push_str(
+            "The campaign is not complete: the tables show the finished seeds only; \
+             the missing ones are listed at the end.\n",
+        );
+    }
+    if !data.without_roi.is_empty() {
+        let jobs: Vec<String> = data
+            .without_roi
+            .iter()
+            .map(|j| {
+                format!(
+                    "{} (V0 = {} mm/s, seed {})",
+                    j.id,
+                    short(j.v0 * 1e3, 6),
+                    j.seed
+                )
+            })
+            .collect();
+        out.push_str(&format!(
+            "Finished without drag statistics (the intruder never entered the ROI; a longer travel fixes it): {}\n",
+            jobs.join(", ")
+        ));
+    }
+    out
+}
+
+/// Rows of a series to print: evenly spaced, the last one included.
+pub fn series_rows(n: usize, max: usize) -> Vec<usize> {
+    if n <= max {
+        return (0..n).collect();
+    }
+    let step = n.div_ceil(max - 1);
+    let mut rows: Vec<usize> = (0..n).step_by(step).collect();
+    if rows.last() != Some(&(n - 1)) {
+        rows.push(n - 1);
+    }
+    rows
+}
+
+/// The whole report for the terminal.
+pub fn render(data: &ReportData) -> String {
+    let mut parts = vec![heading(data)];
+    let progress = progress_lines(data);
+    if !progress.is_empty() {
+        parts.push(progress);
+    }
+    let fv = tables::force_velocity(data);
+    parts.push(table(&fv));
+    if !data.effects.is_empty() {
+        parts.push(heat_map(data));
+        parts.push(table(&tables::tornado(data)));
+    }
+    if !data.grid.is_empty() {
+        let maps = grid_maps(data);
+        if maps.is_empty() {
+            parts.push(table(&tables::grid(data)));
+        } else {
+            parts.push(maps.trim_end().to_string() + "\n");
+        }
+    }
+    if data.series_asked {
+        for s in &data.series {
+            let t = tables::series(s);
+            let keep = series_rows(t.rows.len(), SERIES_ROWS);
+            let mut text = table_rows(&t, &keep);
+            if keep.len() < t.rows.len() {
+                text.push_str(&format!(
+                    "  ({} of {} samples shown; --format csv or --out gives them all)\n",
+                    keep.len(),
+                    t.rows.len()
+                ));
+            }
+            parts.push(text);
+        }
+    } else if !data.series.is_empty() {
+        parts.push(
+            "Time series: `--job ID` or `--v0-mm-s V` prints one; `--out DIR` plots those of the base jobs.\n"
+                .to_string(),
+        );
+    }
+    if !data.missing.is_empty() {
+        parts.push(table(&tables::missing(data)));
+    }
+    if !data.failures.is_empty() {
+        parts.push(table(&tables::failures(data)));
+    }
+    parts.join("\n")
+}

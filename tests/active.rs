@@ -1,0 +1,123 @@
+//! The active set changes nothing: grains that sleep and wake (by the
+//! intruder, or by an avalanche started far from it) give bitwise the run
+//! that integrates every grain, whatever the thread count.
+
+use grainsweep::engine::{packing, Scene, SimConfig, World};
+
+/// Everything a run's results are made of, as bits: observations, samples
+/// and the final state of every grain.
+fn fingerprint(w: &World) -> Vec<u64> {
+    let o = w.observations();
+    let mut out: Vec<u64> = vec![o.drag.count, o.drag.mean.to_bits(), o.drag.m2.to_bits()];
+    out.extend([o.lift.mean.to_bits(), o.cell_z.mean.to_bits()]);
+    out.extend([o.cell_rho.mean.to_bits(), o.held_fraction.mean.to_bits()]);
+    for s in &o.samples {
+        out.extend([s.time.to_bits(), s.drag.to_bits(), s.lift.to_bits()]);
+        out.extend([
+            s.cell.z.to_bits(),
+            s.cell.rho.to_bits(),
+            s.roi.rho.to_bits(),
+        ]);
+        out.extend([s.cell.rattlers as u64, s.held_fraction.to_bits()]);
+    }
+    let g = &w.grains;
+    for v in [&g.x, &g.y, &g.vx, &g.vy, &g.omega, &g.fx, &g.fy, &g.torque] {
+        out.extend(v.iter().map(|x| x.to_bits()));
+    }
+    out.push(w.intruder_work().to_bits());
+    out
+}
+
+fn small_world(config: &SimConfig, cache: &std::path::Path) -> World {
+    let pk = packing::load_or_build(&config.scene, config.seed, cache).unwrap();
+    World::new(config.clone(), &pk).unwrap()
+}
+
+#[test]
+fn sleeping_grains_change_nothing_over_a_long_travel() {
+    let cache = tempfile::tempdir().unwrap();
+    let mut config = SimConfig::new(Scene::small(), 0.015, 3);
+    // Into the region of interest and well past its entry.
+    config.travel = 0.020;
+    let mut all = small_world(&config, cache.path());
+    all.set_active_set(false);
+    all.advance(u64::MAX).unwrap();
+    let mut active = small_world(&config, cache.path());
+    active.set_threads(2).unwrap();
+    active.advance(u64::MAX).unwrap();
+
+    let s = active.summary(1.0);
+    assert!(s.samples > 0, "the intruder reached the region of interest");
+    assert!(
+        s.awake_fraction < 0.95,
+        "grains slept: awake fraction {}",
+        s.awake_fraction
+    );
+    assert!(active.wake_count() > 100, "{} wakes", active.wake_count());
+    assert_eq!(all.summary(1.0).awake_fraction, 1.0);
+    assert!(fingerprint(&all) == fingerprint(&active));
+}
+
+#[test]
+fn an_avalanche_far_from_the_intruder_wakes_the_grains_it_reaches() {
+    let cache = tempfile::tempdir().unwrap();
+    // The intruder barely moves: all motion comes from the kicked grain.
+    let mut config = SimConfig::new(Scene::small(), 1e-7, 4);
+    config.travel = 1e-7 * 0.08;
+    let mut all = small_world(&config, cache.path());
+    all.set_active_set(false);
+    let mut active = small_world(&config, cache.path());
+    for w in [&mut all, &mut active] {
+        w.advance(3000).unwrap();
+    }
+    let before = active.awake_count();
+    assert!(
+        before < active.grains.len() / 2,
+        "most grains sleep before the kick: {before} awake"
+    );
+    // The grain farthest right, kicked towards the bulk at 0.3 m/s.
+    let g = &active.grains;
+    let far = (0..g.len())
+        .max_by(|&a, &b| g.x[a].total_cmp(&g.x[b]))
+        .unwrap();
+    let wakes_before = active.wake_count();
+    let mut most_awake = 0;
+    for w in [&mut all, &mut active] {
+        w.set_grain_velocity(far, -0.3, 0.05);
+    }
+    for _ in 0..20 {
+        for w in [&mut all, &mut active] {
+            w.advance(1000).unwrap();
+        }
+        most_awake = most_awake.max(active.awake_count());
+        assert!(fingerprint(&all) == fingerprint(&active));
+    }
+    assert!(
+        active.wake_count() - wakes_before > 10,
+        "the avalanche woke sleeping grains ({} wakes, at most {most_awake} awake)",
+        active.wake_count() - wakes_before
+    );
+}
+
+#[test]
+fn thread_count_changes_nothing() {
+    let cache = tempfile::tempdir().unwrap();
+    let scene = Scene::paper();
+    let pk = packing::load_or_build(&scene, 1, cache.path()).unwrap();
+    let config = SimConfig::new(scene, 0.0027, 1);
+    let run = |threads: usize, active: bool| {
+        let mut w = World::new(config.clone(), &pk).unwrap();
+        w.set_threads(threads).unwrap();
+        w.set_active_set(active);
+        assert_eq!(w.thread_count(), threads);
+        w.advance(1200).unwrap();
+        fingerprint(&w)
+    };
+    let reference = run(1, false);
+    for (threads, active) in [(2, false), (3, false), (1, true), (2, true), (3, true)] {
+        assert!(
+            run(threads, active) == reference,
+            "{threads} threads, active set {active}"
+        );
+    }
+}

@@ -1,0 +1,958 @@
+//! Reports: a real small campaign against direct SQL on the views, exporter
+//! output pinned by snapshots of a hand-made database, and clear messages
+//! for empty databases, unknown campaigns and failed jobs.
+//!
+//! `GRAINSWEEP_UPDATE_SNAPSHOTS=1 cargo test --release report` rewrites the
+//! snapshots under tests/snapshots/ (inspect them before committing).
+
+use assert_cmd::cargo::CommandCargoExt;
+use grainsweep::report::tables::{display, Kind, Value};
+use grainsweep::report::{self, SeriesChoice};
+use rusqlite::{params, Connection};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn grainsweep(args: &[&str], db: &Path) -> Output {
+    Command::cargo_bin("grainsweep")
+        .unwrap()
+        .args(args)
+        .arg("--db")
+        .arg(db)
+        .output()
+        .unwrap()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).to_string()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+// ---------------------------------------------------------------- hand-made database
+
+/// The base coefficients, in `Coefficients::KEYS` order.
+const BASE: [(&str, f64); 10] = [
+    ("mu_gg", 1.2),
+    ("mu_gi", 1.8),
+    ("mu_gw", 0.4),
+    ("e_gg", 0.3),
+    ("e_gi", 0.7),
+    ("e_gw", 0.7),
+    ("mu_base_dyn_g", 0.4),
+    ("mu_base_stat_g", 0.7),
+    ("mu_base_dyn_i", 0.7),
+    ("v_threshold", 5e-4),
+];
+
+/// Plate friction on the hand-made intruder [N].
+const PLATE: f64 = 0.0386;
+
+struct Hand<'a> {
+    c: &'a Connection,
+    campaign: i64,
+}
+
+impl Hand<'_> {
+    fn job(
+        &self,
+        id: &str,
+        v0: f64,
+        seed: i64,
+        state: &str,
+        changes: &[(&str, f64)],
+        error: Option<&str>,
+    ) {
+        let coefficient = |k: &str| {
+            changes
+                .iter()
+                .chain(BASE.iter())
+                .find(|(key, _)| *key == k)
+                .map(|(_, v)| *v)
+                .unwrap()
+        };
+        let c: Vec<f64> = BASE.iter().map(|(k, _)| coefficient(k)).collect();
+        self.c
+            .execute(
+                "INSERT OR IGNORE INTO jobs (id, model_version, config_json, scene, grains, v0, travel, seed, dt, law,
+                     mu_gg, mu_gi, mu_gw, e_gg, e_gi, e_gw, mu_base_dyn_g, mu_base_stat_g, mu_base_dyn_i, v_threshold,
+                     total_steps, state, error, created_at)
+                 VALUES (?1, 'test', '{\"scene\":{\"roi_half_width\":0.001}}', 'tiny', 100, ?2, 0.004, ?3, 3.2e-6,
+                     'cylinder', ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, 1000, ?14, ?15, '2026-01-01T00:00:00Z')",
+                params![id, v0, seed, c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], state, error],
+            )
+            .unwrap();
+    }
+
+    fn member(
+        &self,
+        id: &str,
+        role: &str,
+        coefficient: &str,
+        level: Option<f64>,
+        grid_point: &str,
+    ) {
+        self.c
+            .execute(
+                "INSERT INTO campaign_jobs (campaign_id, job_id, role, coefficient, level, grid_point)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
+                params![self.campaign, id, role, coefficient, level, grid_point],
+            )
+            .unwrap();
+    }
+
+    fn result(&self, id: &str, drag: Option<f64>) {
+        let std = drag.map(|d| 0.2 * d);
+        self.c
+            .execute(
+                "INSERT INTO results (job_id, drag_mean, drag_std, drag_min, drag_max, lift_mean,
+                     intruder_basal_friction, pull_mean, z_mean, rho_mean, nonrattlers_mean, rattlers_mean,
+                     roi_z_mean, roi_rho_mean, roi_nonrattlers_mean, roi_rattlers_mean, held_fraction_mean,
+                     samples, series_samples, steps, dt_critical, dt_over_critical, dt_rayleigh, neighbor_rebuilds,
+                     wall_seconds, particle_steps_per_second, summary_json)
+                 VALUES (?1, ?2, ?3, 0.0, 0.3, 0.001, ?4, ?5, ?6, ?7, ?8, 20.0, 3.0, 0.1, 40.0, 5.0, 0.9,
+                     500, 9, 1000, 1e-5, 0.32, 2e-4, 10, 1.5, 6.7e7, '{}')",
+                params![
+                    id,
+                    drag,
+                    std,
+                    PLATE,
+                    drag.map(|d| d + PLATE),
+                    drag.map(|d| 3.0 + d),
+                    drag.map(|d| 0.05 + d / 4.0),
+                    drag.map(|d| 80.0 + 100.0 * d)
+                ],
+            )
+            .unwrap();
+    }
+
+    fn samples(&self, id: &str, v0: f64) {
+        for k in 0..9 {
+            let x = -0.002 + 0.0005 * k as f64;
+            let t = 0.0005 * k as f64 / v0;
+            self.c
+                .execute(
+                    "INSERT INTO samples (job_id, idx, time, intruder_x, drag, lift, z, rho, nonrattlers, rattlers,
+                         roi_z, roi_rho, roi_nonrattlers, roi_rattlers, held_fraction)
+                     VALUES (?1, ?2, ?3, ?4, ?5, 0.0, ?6, ?7, ?8, ?9, 3.0, 0.1, 40, 5, 0.9)",
+                    params![
+                        id,
+                        k,
+                        t,
+                        x,
+                        0.05 + 0.01 * k as f64,
+                        3.0 + 0.02 * k as f64,
+                        0.05 + 0.005 * k as f64,
+                        80 + k,
+                        20 - k
+                    ],
+                )
+                .unwrap();
+        }
+    }
+
+    /// A finished job of the campaign with its drag.
+    fn done(
+        &self,
+        id: &str,
+        v0: f64,
+        seed: i64,
+        role: (&str, &str, Option<f64>, &str),
+        changes: &[(&str, f64)],
+        drag: Option<f64>,
+    ) {
+        self.job(id, v0, seed, "done", changes, None);
+        self.member(id, role.0, role.1, role.2, role.3);
+        self.result(id, drag);
+    }
+}
+
+/// A database written by hand: campaign 'hand' with base points at 1 and
+/// 2 mm/s (two seeds done, a third pending or failed), two levels of mu_gi,
+/// one level of e_gg with one seed done and one running, a v_threshold level
+/// that never reached the ROI, a 2 × 2 grid over mu_gg and e_gi; and
+/// campaign 'idle' whose only job is pending.
+fn hand_made_db(dir: &Path) -> PathBuf {
+    let path = dir.join("hand.sqlite");
+    let store = grainsweep::store::Store::open(&path).unwrap();
+    let c = store.connection();
+    c.execute(
+        "INSERT INTO campaigns (id, name, spec_json, created_at, updated_at) VALUES
+             (1, 'idle', '{\"name\":\"idle\"}', '2026-01-01T00:00:00Z', '2026-01-01T00:00:00Z'),
+             (2, 'hand', '{\"name\":\"hand\",\"description\":\"A hand-made campaign for the report tests.\"}',
+              '2026-01-02T00:00:00Z', '2026-01-02T00:00:00Z')",
+        [],
+    )
+    .unwrap();
+    let idle = Hand { c, campaign: 1 };
+    idle.job("i-base-1", 0.001, 9, "pending", &[], None);
+    idle.member("i-base-1", "base", "", None, "");
+
+    let h = Hand { c, campaign: 2 };
+    let base = ("base", "", None, "");
+    h.done("b1-1", 0.001, 1, base, &[], Some(0.100));
+    h.done("b1-2", 0.001, 2, base, &[], Some(0.110));
+    h.done("b2-1", 0.002, 1, base, &[], Some(0.120));
+    h.done("b2-2", 0.002, 2, base, &[], Some(0.126));
+    h.samples("b1-1", 0.001);
+    h.samples("b2-1", 0.002);
+    h.job("b1-3", 0.001, 3, "pending", &[], None);
+    h.member("b1-3", "base", "", None, "");
+    h.job(
+        "b2-3",
+        0.002,
+        3,
+        "failed",
+        &[],
+        Some("engine: grain 12 left the cell, \"x = 0.05 m\" | try a smaller dt"),
+    );
+    h.member("b2-3", "base", "", None, "");
+
+    for (level, drags) in [
+        (1.2, [0.090, 0.094, 0.095, 0.097]),
+        (2.4, [0.104, 0.112, 0.150, 0.160]),
+    ] {
+        let role = ("one_at_a_time", "mu_gi", Some(level), "");
+        let ch = [("mu_gi", level)];
+        h.done(
+            &format!("gi{level}-1-1"),
+            0.001,
+            1,
+            role,
+            &ch,
+            Some(drags[0]),
+        );
+        h.done(
+            &format!("gi{level}-1-2"),
+            0.001,
+            2,
+            role,
+            &ch,
+            Some(drags[1]),
+        );
+        h.done(
+            &format!("gi{level}-2-1"),
+            0.002,
+            1,
+            role,
+            &ch,
+            Some(drags[2]),
+        );
+        h.done(
+            &format!("gi{level}-2-2"),
+            0.002,
+            2,
+            role,
+            &ch,
+            Some(drags[3]),
+        );
+    }
+    let role = ("one_at_a_time", "e_gg", Some(0.6), "");
+    h.done("gg-1-1", 0.001, 1, role, &[("e_gg", 0.6)], Some(0.101));
+    h.job("gg-1-2", 0.001, 2, "running", &[("e_gg", 0.6)], None);
+    h.member("gg-1-2", "one_at_a_time", "e_gg", Some(0.6), "");
+    for (id, seed) in [("gg-2-1", 1), ("gg-2-2", 2)] {
+        h.job(id, 0.002, seed, "pending", &[("e_gg", 0.6)], None);
+        h.member(id, "one_at_a_time", "e_gg", Some(0.6), "");
+    }
+    let role = ("one_at_a_time", "v_threshold", Some(0.001), "");
+    h.done("vt-1-1", 0.001, 1, role, &[("v_threshold", 0.001)], None);
+
+    for (mu_gg, e_gi, drag) in [
+        (0.8, 0.5, 0.080),
+        (0.8, 0.9, 0.085),
+        (1.6, 0.5, 0.115),
+        (1.6, 0.9, 0.125),
+    ] {
+        let point = format!("{{\"e_gi\":{e_gi},\"mu_gg\":{mu_gg}}}");
+        let id = format!("grid-{mu_gg}-{e_gi}");
+        h.done(
+            &id,
+            0.001,
+            1,
+            ("grid", "", None, &point),
+            &[("mu_gg", mu_gg), ("e_gi", e_gi)],
+            Some(drag),
+        );
+    }
+    drop(store);
+    path
+}
+
+/// Compare `actual` with the pinned file, or rewrite it when asked to.
+fn snapshot(name: &str, actual: &str) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/snapshots")
+        .join(name);
+    if std::env::var_os("GRAINSWEEP_UPDATE_SNAPSHOTS").is_some_and(|v| v == "1") {
+        std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+        std::fs::write(&path, actual).unwrap();
+        return;
+    }
+    let expected = std::fs::read_to_string(&path).unwrap_or_else(|e| {
+        panic!(
+            "{}: {e}; GRAINSWEEP_UPDATE_SNAPSHOTS=1 writes it",
+            path.display()
+        )
+    });
+    if expected != actual {
+        let line = expected
+            .lines()
+            .zip(actual.lines())
+            .position(|(a, b)| a != b)
+            .unwrap_or(expected.lines().count().min(actual.lines().count()));
+        panic!(
+            "{name} differs from the snapshot at line {}:\n  pinned: {:?}\n  now:    {:?}\n(GRAINSWEEP_UPDATE_SNAPSHOTS=1 rewrites it)",
+            line + 1,
+            expected.lines().nth(line),
+            actual.lines().nth(line)
+        );
+    }
+}
+
+fn read(path: &Path) -> String {
+    std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Every file of a report directory parses: SVG as XML, CSV with a
+/// rectangular shape, JSON; returns (svg, csv, json) counts.
+fn check_files(dir: &Path) -> (usize, usize, usize) {
+    let (mut svg, mut csv, mut json) = (0, 0, 0);
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        let text = read(&path);
+        match path.extension().and_then(|e| e.to_str()) {
+            Some("svg") => {
+                let doc = roxmltree::Document::parse(&text)
+                    .unwrap_or_else(|e| panic!("{}: not well-formed XML: {e}", path.display()));
+                assert_eq!(doc.root_element().tag_name().name(), "svg");
+                assert!(
+                    doc.descendants().filter(|n| n.has_tag_name("text")).count() >= 5,
+                    "{}: labels",
+                    path.display()
+                );
+                svg += 1;
+            }
+            Some("csv") => {
+                let mut r = csv::Reader::from_reader(text.as_bytes());
+                let header = r.headers().unwrap().clone();
+                assert!(!header.is_empty());
+                for rec in r.records() {
+                    let rec = rec.unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                    assert_eq!(rec.len(), header.len());
+                }
+                csv += 1;
+            }
+            Some("json") => {
+                serde_json::from_str::<serde_json::Value>(&text)
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                json += 1;
+            }
+            Some("md") => {}
+            other => panic!("unexpected file {} ({other:?})", path.display()),
+        }
+    }
+    (svg, csv, json)
+}
+
+fn svg_texts(path: &Path) -> Vec<String> {
+    let text = read(path);
+    let doc = roxmltree::Document::parse(&text).unwrap();
+    doc.descendants()
+        .filter(|n| n.has_tag_name("text"))
+        .map(|n| n.text().unwrap_or("").trim().to_string())
+        .collect()
+}
+
+#[test]
+fn exporters_match_the_snapshots_of_a_hand_made_database() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = hand_made_db(dir.path());
+    let data = report::generate(&db, Some("hand"), &SeriesChoice::BaseAtEveryVelocity).unwrap();
+    snapshot("hand.txt", &report::render(&data, report::Format::Text));
+    snapshot("hand.csv.txt", &report::render(&data, report::Format::Csv));
+    snapshot("hand.json", &report::render(&data, report::Format::Json));
+    let out = dir.path().join("out");
+    report::write_dir(&data, &out).unwrap();
+    snapshot("hand.md", &read(&out.join("report.md")));
+    snapshot("hand.sensitivity.csv", &read(&out.join("sensitivity.csv")));
+    let job = report::generate(&db, Some("hand"), &SeriesChoice::Job("b2-1".into())).unwrap();
+    snapshot(
+        "hand.series.txt",
+        &report::render(&job, report::Format::Text),
+    );
+
+    // Every plot is there, well-formed, with its axes and units.
+    let (svg, csv, json) = check_files(&out);
+    // force–velocity, sensitivity, tornado, one grid map, two series.
+    assert_eq!(svg, 6);
+    assert_eq!(csv, json - 1, "one JSON per CSV, and report.json");
+    let fv = svg_texts(&out.join("force_velocity.svg"));
+    assert!(fv.iter().any(|t| t == "intruder speed V0 [mm/s]"), "{fv:?}");
+    assert!(fv.iter().any(|t| t == "force [mN]"), "{fv:?}");
+    let series = svg_texts(&out.join("series_b1-1.svg"));
+    for label in [
+        "time t [s]",
+        "drag F [mN]",
+        "anisotropy ρ [-]",
+        "contact number Z [-]",
+        "non-rattlers N [-]",
+        "ROI",
+    ] {
+        assert!(series.iter().any(|t| t == label), "{label} in {series:?}");
+    }
+    let heat = svg_texts(&out.join("sensitivity.svg"));
+    assert!(heat.iter().any(|t| t == "ΔF/F [%]"), "{heat:?}");
+    // The e_gg level has one seed: its noise is unknown; the mu_gi = 2.4 level at 1 mm/s is within noise.
+    assert!(heat.iter().any(|t| t == "-3.8 % ?"), "{heat:?}");
+    assert!(heat.iter().any(|t| t == "≈ +2.9 %"), "{heat:?}");
+    let md = read(&out.join("report.md"));
+    for f in [
+        "force_velocity.svg",
+        "sensitivity.svg",
+        "tornado.svg",
+        "grid_1.svg",
+        "series_b1-1.svg",
+        "series_b2-1.svg",
+    ] {
+        assert!(md.contains(&format!("]({f})")), "{f} linked from report.md");
+    }
+}
+
+#[test]
+fn the_hand_made_report_says_what_is_missing_and_what_failed() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = hand_made_db(dir.path());
+    let out = grainsweep(&["report", "--campaign", "hand"], &db);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = stdout(&out);
+    for needle in [
+        "The campaign is not complete",
+        "Missing: points whose seeds are not all done",
+        "Failed and unstable jobs",
+        "b2-3",
+        "grain 12 left the cell",
+        "never entered the ROI",
+        "vt-1-1",
+        "the database also holds: idle",
+    ] {
+        assert!(text.contains(needle), "missing «{needle}» in:\n{text}");
+    }
+    // The failed job's error, with its comma, quotes and pipe, survives CSV and Markdown.
+    let files = dir.path().join("files");
+    let out = grainsweep(
+        &[
+            "report",
+            "--campaign",
+            "hand",
+            "--out",
+            files.to_str().unwrap(),
+        ],
+        &db,
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let mut r = csv::Reader::from_path(files.join("failures.csv")).unwrap();
+    let rec = r.records().next().unwrap().unwrap();
+    assert_eq!(&rec[0], "b2-3");
+    assert_eq!(
+        &rec[5],
+        "engine: grain 12 left the cell, \"x = 0.05 m\" | try a smaller dt"
+    );
+    let md = read(&files.join("report.md"));
+    assert!(
+        md.contains("\\| try a smaller dt"),
+        "the pipe is escaped in Markdown"
+    );
+
+    // A campaign with nothing finished: a clear message, empty tables, no panic.
+    let out = grainsweep(
+        &[
+            "report",
+            "--campaign",
+            "idle",
+            "--out",
+            dir.path().join("idle").to_str().unwrap(),
+        ],
+        &db,
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(
+        stdout(&out).contains("No job of this campaign has finished yet"),
+        "{}",
+        stdout(&out)
+    );
+    let (svg, _, _) = check_files(&dir.path().join("idle"));
+    assert_eq!(svg, 0, "nothing to plot");
+    // Without --campaign: the most recently updated one.
+    let out = grainsweep(&["report"], &db);
+    assert!(
+        stdout(&out).starts_with("grainsweep report: campaign 'hand'"),
+        "{}",
+        stdout(&out)
+    );
+}
+
+#[test]
+fn bad_databases_campaigns_and_jobs_give_clear_messages() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = hand_made_db(dir.path());
+    let cases: Vec<(Vec<&str>, PathBuf, &str)> = vec![
+        (
+            vec!["report", "--campaign", "nope"],
+            db.clone(),
+            "no campaign 'nope' in",
+        ),
+        (
+            vec!["report", "--campaign", "nope"],
+            db.clone(),
+            "(it has: idle, hand)",
+        ),
+        (
+            vec!["report", "--campaign", "hand", "--job", "zzz"],
+            db.clone(),
+            "--job: no job 'zzz' in campaign 'hand'",
+        ),
+        (
+            vec!["report", "--campaign", "hand", "--job", "b1-3"],
+            db.clone(),
+            "job 'b1-3' is pending",
+        ),
+        (
+            vec!["report", "--campaign", "hand", "--v0-mm-s", "7"],
+            db.clone(),
+            "no finished base job at 7 mm/s (finished base jobs at: 1, 2 mm/s)",
+        ),
+        (
+            vec!["report", "--v0-mm-s", "-1"],
+            db.clone(),
+            "--v0-mm-s: -1 must be a positive speed",
+        ),
+        (
+            vec!["report"],
+            dir.path().join("absent.sqlite"),
+            "absent.sqlite does not exist",
+        ),
+    ];
+    for (args, path, needle) in cases {
+        let out = grainsweep(&args, &path);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", stderr(&out));
+        assert!(
+            stderr(&out).contains(needle),
+            "{args:?}: missing «{needle}» in {}",
+            stderr(&out)
+        );
+        assert!(!stderr(&out).contains("panicked"));
+    }
+    assert!(
+        !dir.path().join("absent.sqlite").exists(),
+        "a report creates no database"
+    );
+
+    // An empty file, a migrated database without campaigns, another program's database.
+    let empty = dir.path().join("empty.sqlite");
+    std::fs::write(&empty, b"").unwrap();
+    let fresh = dir.path().join("fresh.sqlite");
+    drop(grainsweep::store::Store::open(&fresh).unwrap());
+    let other = dir.path().join("other.sqlite");
+    Connection::open(&other)
+        .unwrap()
+        .execute_batch("CREATE TABLE t (x INTEGER)")
+        .unwrap();
+    for (path, needle) in [
+        (&empty, "is empty: it holds no campaign yet"),
+        (&fresh, "is empty: it holds no campaign yet"),
+        (&other, "is not a grainsweep database"),
+    ] {
+        let before = std::fs::read(path).unwrap();
+        let out = grainsweep(&["report"], path);
+        assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+        assert!(
+            stderr(&out).contains(needle),
+            "{}: {}",
+            path.display(),
+            stderr(&out)
+        );
+        assert_eq!(
+            std::fs::read(path).unwrap(),
+            before,
+            "the report wrote nothing"
+        );
+    }
+}
+
+// ---------------------------------------------------------------- a real small campaign
+
+/// A tiny custom scene: a 60 mm cell (about 170 grains) whose whole 2 mm
+/// of travel lies in the ROI, two speeds, two seeds, two levels.
+const TINY: &str = r#"{
+  "name": "tiny",
+  "scene": {"box_side_mm": 60},
+  "travel_mm": 2,
+  "numerics": {"sample_interval_mm": 0.25},
+  "sweep": {"velocities_mm_s": [20, 40], "seeds": [1, 2], "one_at_a_time": {"mu_gi": [1.2], "e_gg": [0.6]}}
+}"#;
+
+/// A grid over two coefficients on the same scene, one speed, one seed.
+const TINY_GRID: &str = r#"{
+  "name": "tiny-grid",
+  "scene": {"box_side_mm": 60},
+  "travel_mm": 2,
+  "numerics": {"sample_interval_mm": 0.25},
+  "sweep": {"velocities_mm_s": [40], "seeds": [1], "grid": {"mu_gg": [0.8, 1.6], "e_gi": [0.5, 0.9]}}
+}"#;
+
+fn run_spec(dir: &Path, db: &Path, name: &str, text: &str) -> String {
+    let spec = dir.join(format!("{name}.json"));
+    std::fs::write(&spec, text).unwrap();
+    let out = Command::cargo_bin("grainsweep")
+        .unwrap()
+        .args(["run", "--jobs", "2", "--db"])
+        .arg(db)
+        .arg(&spec)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "run {name}: {}", stderr(&out));
+    stdout(&out)
+}
+
+fn f(kind: Kind, x: Option<f64>) -> String {
+    display(kind, &x.map_or(Value::Missing, Value::Real))
+}
+
+/// Parse a CSV file into its header and rows.
+fn csv_rows(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
+    let mut r = csv::Reader::from_path(path).unwrap();
+    let header = r.headers().unwrap().iter().map(str::to_string).collect();
+    let rows = r
+        .records()
+        .map(|rec| rec.unwrap().iter().map(str::to_string).collect())
+        .collect();
+    (header, rows)
+}
+
+fn column(header: &[String], key: &str) -> usize {
+    header
+        .iter()
+        .position(|h| h == key)
+        .unwrap_or_else(|| panic!("no column {key} in {header:?}"))
+}
+
+fn parse(s: &str) -> Option<f64> {
+    (!s.is_empty()).then(|| s.parse().unwrap())
+}
+
+#[test]
+fn a_real_small_campaign_agrees_with_the_views() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("tiny.sqlite");
+    let run_text = run_spec(dir.path(), &db, "tiny-grid", TINY_GRID);
+    assert!(
+        run_text.contains("campaign 'tiny-grid'"),
+        "run prints its report:\n{run_text}"
+    );
+    let run_text = run_spec(dir.path(), &db, "tiny", TINY);
+    let out_dir = dir.path().join("report");
+    let out = grainsweep(
+        &[
+            "report",
+            "--campaign",
+            "tiny",
+            "--out",
+            out_dir.to_str().unwrap(),
+        ],
+        &db,
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = stdout(&out);
+    assert_eq!(
+        run_text,
+        format!("{text}\n"),
+        "run ends with the same text report"
+    );
+    let c = Connection::open(&db).unwrap();
+
+    // Force–velocity: one row per V0, equal to drag_by_level, in CSV exactly
+    // and in the text table to the digits printed.
+    type FvRow = (
+        f64,
+        f64,
+        Option<f64>,
+        Option<f64>,
+        Option<f64>,
+        Option<f64>,
+        Option<f64>,
+        Option<f64>,
+        Option<f64>,
+        i64,
+    );
+    let fv: Vec<FvRow> = c
+        .prepare(
+            "SELECT v0_mm_s, drag_mean, drag_sem, pull_mean, pull_sem, drag_fluctuation, z_mean, rho_mean,
+                    nonrattlers_mean, seeds
+             FROM drag_by_level WHERE campaign = 'tiny' AND role = 'base' ORDER BY v0",
+        )
+        .unwrap()
+        .query_map([], |r| {
+            Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?, r.get(5)?, r.get(6)?, r.get(7)?, r.get(8)?, r.get(9)?))
+        })
+        .unwrap()
+        .collect::<Result<_, _>>()
+        .unwrap();
+    assert_eq!(fv.len(), 2, "two velocities");
+    let (h, rows) = csv_rows(&out_dir.join("force_velocity.csv"));
+    assert_eq!(rows.len(), fv.len());
+    for (row, sql) in rows.iter().zip(&fv) {
+        assert_eq!(parse(&row[column(&h, "v0 [mm/s]")]), Some(sql.0));
+        assert_eq!(parse(&row[column(&h, "drag_mean [N]")]), Some(sql.1));
+        assert_eq!(parse(&row[column(&h, "drag_sem [N]")]), sql.2);
+        assert_eq!(parse(&row[column(&h, "pull_mean [N]")]), sql.3);
+        assert_eq!(parse(&row[column(&h, "pull_sem [N]")]), sql.4);
+        assert_eq!(parse(&row[column(&h, "drag_fluctuation [N]")]), sql.5);
+        assert_eq!(parse(&row[column(&h, "z_mean [-]")]), sql.6);
+        assert_eq!(parse(&row[column(&h, "rho_mean [-]")]), sql.7);
+        assert_eq!(parse(&row[column(&h, "nonrattlers_mean [-]")]), sql.8);
+        assert_eq!(row[column(&h, "seeds [-]")], sql.9.to_string());
+        assert_eq!(sql.9, 2);
+        let expected = vec![
+            f(Kind::Short, Some(sql.0)),
+            f(Kind::Force, Some(sql.1)),
+            f(Kind::Force, sql.2),
+            f(Kind::Force, sql.3),
+            f(Kind::Force, sql.4),
+            f(Kind::Force, sql.5),
+            f(Kind::Number, sql.6),
+            f(Kind::Number, sql.7),
+            f(Kind::Number, sql.8),
+            "2".to_string(),
+            "2".to_string(),
+        ];
+        assert!(
+            text.lines()
+                .any(|l| l.split_whitespace().collect::<Vec<_>>() == expected),
+            "no text row {expected:?} in:\n{text}"
+        );
+        let md_row = format!("| {} |", expected.join(" | "));
+        assert!(
+            read(&out_dir.join("report.md")).contains(&md_row),
+            "no Markdown row {md_row}"
+        );
+    }
+    // The last line: the mean of <F> over the velocities.
+    let (mean_drag, mean_pull): (f64, f64) = c
+        .query_row(
+            "SELECT AVG(drag_mean), AVG(pull_mean) FROM drag_by_level WHERE campaign = 'tiny' AND role = 'base'",
+            [],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )
+        .unwrap();
+    let (h, rows) = csv_rows(&out_dir.join("force_velocity_mean.csv"));
+    assert_eq!(
+        parse(&rows[0][column(&h, "drag_mean [N]")]),
+        Some(mean_drag)
+    );
+    assert_eq!(
+        parse(&rows[0][column(&h, "pull_mean [N]")]),
+        Some(mean_pull)
+    );
+    let mean_line = format!(
+        "mean of 2  {}  {}",
+        f(Kind::Force, Some(mean_drag)),
+        f(Kind::Force, Some(mean_pull))
+    );
+    assert!(
+        text.lines()
+            .any(|l| l.split_whitespace().collect::<Vec<_>>().join(" ")
+                == mean_line.split_whitespace().collect::<Vec<_>>().join(" ")),
+        "no line «{mean_line}» in:\n{text}"
+    );
+
+    // Sensitivity: every oat_effects row, in CSV exactly and in the heat map.
+    type Oat = (String, f64, f64, f64, Option<f64>, f64, Option<f64>, f64);
+    let oat: Vec<Oat> = c
+        .prepare(
+            "SELECT coefficient, level, v0_mm_s, drag_mean, drag_sem, base_drag_mean, base_drag_sem, relative_change
+             FROM oat_effects WHERE campaign = 'tiny' ORDER BY coefficient, level, v0",
+        )
+        .unwrap()
+        .query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?, r.get(5)?, r.get(6)?, r.get(7)?)))
+        .unwrap()
+        .collect::<Result<_, _>>()
+        .unwrap();
+    assert_eq!(oat.len(), 4, "two coefficients at two velocities");
+    let (h, rows) = csv_rows(&out_dir.join("sensitivity.csv"));
+    assert_eq!(rows.len(), oat.len());
+    for o in &oat {
+        let row = rows
+            .iter()
+            .find(|r| {
+                r[column(&h, "coefficient")] == o.0
+                    && parse(&r[column(&h, "v0 [mm/s]")]) == Some(o.2)
+            })
+            .unwrap_or_else(|| panic!("no row for {o:?}"));
+        assert_eq!(
+            parse(&row[column(&h, "level [coefficient unit]")]),
+            Some(o.1)
+        );
+        assert_eq!(parse(&row[column(&h, "drag_mean [N]")]), Some(o.3));
+        assert_eq!(parse(&row[column(&h, "drag_sem [N]")]), o.4);
+        assert_eq!(parse(&row[column(&h, "base_drag_mean [N]")]), Some(o.5));
+        assert_eq!(parse(&row[column(&h, "base_drag_sem [N]")]), o.6);
+        assert_eq!(parse(&row[column(&h, "relative_change [-]")]), Some(o.7));
+        // The verdict follows the stated rule.
+        let noise = 2.0 * (o.4.unwrap().powi(2) + o.6.unwrap().powi(2)).sqrt();
+        let verdict = if (o.3 - o.5).abs() < noise {
+            "within noise"
+        } else {
+            "effect"
+        };
+        assert_eq!(row[column(&h, "verdict")], verdict, "{o:?}");
+    }
+    for coefficient in ["mu_gi", "e_gg"] {
+        let line = text
+            .lines()
+            .find(|l| l.starts_with(&format!("{coefficient} = ")))
+            .unwrap_or_else(|| panic!("no heat map row for {coefficient}:\n{text}"));
+        let values: Vec<String> = oat
+            .iter()
+            .filter(|o| o.0 == coefficient)
+            .map(|o| f(Kind::Percent, Some(o.7)))
+            .collect();
+        let printed: Vec<&str> = line
+            .split_whitespace()
+            .filter(|t| {
+                t.starts_with('+')
+                    && t.len() > 1
+                    && t[1..].starts_with(|c: char| c.is_ascii_digit())
+                    || t.starts_with('-')
+                        && t.len() > 1
+                        && t[1..].starts_with(|c: char| c.is_ascii_digit())
+            })
+            .collect();
+        assert_eq!(printed, values, "heat map row «{line}»");
+    }
+    // Tornado order: by the largest |relative change| per coefficient.
+    let order: Vec<String> = c
+        .prepare(
+            "SELECT coefficient FROM oat_effects WHERE campaign = 'tiny'
+             GROUP BY coefficient ORDER BY MAX(ABS(relative_change)) DESC",
+        )
+        .unwrap()
+        .query_map([], |r| r.get(0))
+        .unwrap()
+        .collect::<Result<_, _>>()
+        .unwrap();
+    let (h, rows) = csv_rows(&out_dir.join("tornado.csv"));
+    let ranked: Vec<String> = rows
+        .iter()
+        .map(|r| r[column(&h, "coefficient")].clone())
+        .collect();
+    assert_eq!(ranked, order);
+
+    // The time series of a base job: every stored sample.
+    let (job, samples): (String, i64) = c
+        .query_row(
+            "SELECT j.id, COUNT(*) FROM jobs j JOIN campaign_jobs cj ON cj.job_id = j.id JOIN samples s ON s.job_id = j.id
+             WHERE cj.role = 'base' AND cj.campaign_id = (SELECT id FROM campaigns WHERE name = 'tiny')
+               AND j.seed = 1 AND j.v0 = 0.04 GROUP BY j.id",
+            [],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )
+        .unwrap();
+    assert!(samples > 5, "{samples} samples");
+    let (h, rows) = csv_rows(&out_dir.join(format!("series_{job}.csv")));
+    assert_eq!(rows.len() as i64, samples);
+    let sql: Vec<(f64, f64, f64)> = c
+        .prepare("SELECT time, drag, z FROM samples WHERE job_id = ?1 ORDER BY idx")
+        .unwrap()
+        .query_map([&job], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
+        .unwrap()
+        .collect::<Result<_, _>>()
+        .unwrap();
+    for (row, s) in rows.iter().zip(&sql) {
+        assert_eq!(parse(&row[column(&h, "time [s]")]), Some(s.0));
+        assert_eq!(parse(&row[column(&h, "drag [N]")]), Some(s.1));
+        assert_eq!(parse(&row[column(&h, "z [-]")]), Some(s.2));
+        assert_eq!(
+            row[column(&h, "in_roi")],
+            "yes",
+            "the whole travel is in the ROI"
+        );
+    }
+    let out = grainsweep(&["report", "--campaign", "tiny", "--v0-mm-s", "40"], &db);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(
+        stdout(&out).contains(&format!(
+            "Time series of job {job} (base, V0 = 40 mm/s, seed 1)"
+        )),
+        "{}",
+        stdout(&out)
+    );
+
+    // Every file parses; one series plot per base velocity.
+    let (svg, csv, json) = check_files(&out_dir);
+    assert_eq!(
+        svg,
+        3 + 2,
+        "force–velocity, sensitivity, tornado and two series"
+    );
+    assert_eq!(csv + 1, json);
+    let report: serde_json::Value =
+        serde_json::from_str(&read(&out_dir.join("report.json"))).unwrap();
+    let fv_json = report["tables"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| t["name"] == "force_velocity")
+        .unwrap();
+    assert_eq!(fv_json["rows"][1]["drag_mean"].as_f64(), Some(fv[1].1));
+
+    // The grid: a 2D map of <F> equal to drag_by_level.
+    let grid_dir = dir.path().join("grid");
+    let out = grainsweep(
+        &[
+            "report",
+            "--campaign",
+            "tiny-grid",
+            "--out",
+            grid_dir.to_str().unwrap(),
+        ],
+        &db,
+    );
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = stdout(&out);
+    let grid: Vec<(String, f64)> = c
+        .prepare("SELECT grid_point, drag_mean FROM drag_by_level WHERE campaign = 'tiny-grid' AND role = 'grid'")
+        .unwrap()
+        .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
+        .unwrap()
+        .collect::<Result<_, _>>()
+        .unwrap();
+    assert_eq!(grid.len(), 4);
+    assert!(text.contains("rows e_gi, columns mu_gg"), "{text}");
+    for (point, drag) in &grid {
+        let p: serde_json::Value = serde_json::from_str(point).unwrap();
+        let row = text
+            .lines()
+            .find(|l| l.split_whitespace().next() == Some(&p["e_gi"].as_f64().unwrap().to_string()))
+            .unwrap_or_else(|| panic!("no grid row for {point}:\n{text}"));
+        assert!(
+            row.contains(&f(Kind::Force, Some(*drag))),
+            "{row} holds {drag}"
+        );
+    }
+    let (h, rows) = csv_rows(&grid_dir.join("grid.csv"));
+    for (point, drag) in &grid {
+        let p: serde_json::Value = serde_json::from_str(point).unwrap();
+        let row = rows
+            .iter()
+            .find(|r| {
+                parse(&r[column(&h, "mu_gg [-]")]) == p["mu_gg"].as_f64()
+                    && parse(&r[column(&h, "e_gi [-]")]) == p["e_gi"].as_f64()
+            })
+            .unwrap();
+        assert_eq!(parse(&row[column(&h, "drag_mean [N]")]), Some(*drag));
+    }
+    let (svg, _, _) = check_files(&grid_dir);
+    assert_eq!(svg, 1 + 1 + 1, "force–velocity, the grid map, one series");
+}
