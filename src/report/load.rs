@@ -204,6 +204,13 @@ pub struct GridRow {
     pub stats: LevelStats,
 }
 
+impl GridRow {
+    /// The point's value of grid axis `axis`, None if the point has no such axis.
+    pub fn value(&self, axis: &str) -> Option<f64> {
+        self.point.iter().find(|(k, _)| k == axis).map(|(_, v)| *v)
+    }
+}
+
 /// A point of the campaign with seeds not (yet) finished.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MissingPoint {
@@ -402,16 +409,38 @@ fn cmp_numerics(a: &Numerics, b: &Numerics) -> std::cmp::Ordering {
     a.law.cmp(&b.law).then(cmp_f64(a.dt, b.dt))
 }
 
+/// The rows a query returns, each read by `read`.
+fn query_rows<T>(
+    conn: &Connection,
+    sql: &str,
+    params: impl rusqlite::Params,
+    read: impl FnMut(&rusqlite::Row) -> rusqlite::Result<T>,
+) -> Result<Vec<T>, ReportError> {
+    let mut st = conn.prepare(sql)?;
+    let rows = st.query_map(params, read)?.collect::<Result<_, _>>()?;
+    Ok(rows)
+}
+
+/// The numerics of a row: its law at column `at`, its time step at `at + 1`.
+fn numerics_at(r: &rusqlite::Row, at: usize) -> rusqlite::Result<Numerics> {
+    Ok(Numerics {
+        law: r.get(at)?,
+        dt: r.get(at + 1)?,
+    })
+}
+
 /// The campaign to report on: the one named, or the most recently updated.
 pub fn choose_campaign(
     conn: &Connection,
     db_label: &str,
     name: Option<&str>,
 ) -> Result<(i64, String), ReportError> {
-    let mut st = conn.prepare("SELECT id, name FROM campaigns ORDER BY updated_at, id")?;
-    let all: Vec<(i64, String)> = st
-        .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))?
-        .collect::<Result<_, _>>()?;
+    let all: Vec<(i64, String)> = query_rows(
+        conn,
+        "SELECT id, name FROM campaigns ORDER BY updated_at, id",
+        [],
+        |r| Ok((r.get(0)?, r.get(1)?)),
+    )?;
     if all.is_empty() {
         return Err(ReportError::NoCampaigns(db_label.to_string()));
     }
@@ -491,36 +520,33 @@ fn campaign_info(
         )
         .optional()?
         .unwrap_or_default();
-    let velocities = conn
-        .prepare(
-            "SELECT DISTINCT j.v0 FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
-             WHERE cj.campaign_id = ?1 ORDER BY j.v0",
-        )?
-        .query_map([campaign_id], |r| r.get(0))?
-        .collect::<Result<Vec<f64>, _>>()?;
-    let seeds = conn
-        .prepare(
-            "SELECT DISTINCT j.seed FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
-             WHERE cj.campaign_id = ?1 ORDER BY j.seed",
-        )?
-        .query_map([campaign_id], |r| r.get(0))?
-        .collect::<Result<Vec<i64>, _>>()?;
-    let numerics = conn
-        .prepare(
-            "SELECT DISTINCT j.law, j.dt FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
-             WHERE cj.campaign_id = ?1 ORDER BY j.law, j.dt",
-        )?
-        .query_map([campaign_id], |r| {
-            Ok(Numerics {
-                law: r.get(0)?,
-                dt: r.get(1)?,
-            })
-        })?
-        .collect::<Result<Vec<_>, _>>()?;
-    let other_campaigns = conn
-        .prepare("SELECT name FROM campaigns WHERE id != ?1 ORDER BY id")?
-        .query_map([campaign_id], |r| r.get(0))?
-        .collect::<Result<Vec<String>, _>>()?;
+    let velocities: Vec<f64> = query_rows(
+        conn,
+        "SELECT DISTINCT j.v0 FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
+         WHERE cj.campaign_id = ?1 ORDER BY j.v0",
+        [campaign_id],
+        |r| r.get(0),
+    )?;
+    let seeds: Vec<i64> = query_rows(
+        conn,
+        "SELECT DISTINCT j.seed FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
+         WHERE cj.campaign_id = ?1 ORDER BY j.seed",
+        [campaign_id],
+        |r| r.get(0),
+    )?;
+    let numerics = query_rows(
+        conn,
+        "SELECT DISTINCT j.law, j.dt FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
+         WHERE cj.campaign_id = ?1 ORDER BY j.law, j.dt",
+        [campaign_id],
+        |r| numerics_at(r, 0),
+    )?;
+    let other_campaigns: Vec<String> = query_rows(
+        conn,
+        "SELECT name FROM campaigns WHERE id != ?1 ORDER BY id",
+        [campaign_id],
+        |r| r.get(0),
+    )?;
     Ok(CampaignInfo {
         name: name.to_string(),
         description,
@@ -560,13 +586,13 @@ fn base_values(conn: &Connection, campaign_id: i64) -> Result<Vec<(String, f64)>
 }
 
 fn state_counts(conn: &Connection, campaign_id: i64) -> Result<Vec<StateCount>, ReportError> {
-    let mut st = conn.prepare(
+    let found: Vec<(String, i64)> = query_rows(
+        conn,
         "SELECT j.state, COUNT(DISTINCT j.id) FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
          WHERE cj.campaign_id = ?1 GROUP BY j.state",
+        [campaign_id],
+        |r| Ok((r.get(0)?, r.get(1)?)),
     )?;
-    let found: Vec<(String, i64)> = st
-        .query_map([campaign_id], |r| Ok((r.get(0)?, r.get(1)?)))?
-        .collect::<Result<_, _>>()?;
     let order = [
         "done",
         "running",
@@ -615,40 +641,23 @@ fn force_velocity(
     name: &str,
 ) -> Result<ForceVelocity, ReportError> {
     // The base points the campaign plans, with their seed counts.
-    let mut planned = conn.prepare(
+    let planned: Vec<(Numerics, f64, i64)> = query_rows(
+        conn,
         "SELECT j.law, j.dt, j.v0, COUNT(*) FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
          WHERE cj.campaign_id = ?1 AND cj.role = 'base' GROUP BY j.law, j.dt, j.v0
          ORDER BY j.law, j.dt, j.v0",
+        [campaign_id],
+        |r| Ok((numerics_at(r, 0)?, r.get(2)?, r.get(3)?)),
     )?;
-    let planned: Vec<(Numerics, f64, i64)> = planned
-        .query_map([campaign_id], |r| {
-            Ok((
-                Numerics {
-                    law: r.get(0)?,
-                    dt: r.get(1)?,
-                },
-                r.get(2)?,
-                r.get(3)?,
-            ))
-        })?
-        .collect::<Result<_, _>>()?;
-    let mut done = conn.prepare(&format!(
-        "SELECT law, dt, v0, v0_mm_s, {STATS_COLUMNS} FROM drag_by_level
-         WHERE campaign = ?1 AND role = 'base'"
-    ))?;
-    let done: Vec<(Numerics, f64, f64, LevelStats)> = done
-        .query_map([name], |r| {
-            Ok((
-                Numerics {
-                    law: r.get(0)?,
-                    dt: r.get(1)?,
-                },
-                r.get(2)?,
-                r.get(3)?,
-                level_stats(r, 4)?,
-            ))
-        })?
-        .collect::<Result<_, _>>()?;
+    let done: Vec<(Numerics, f64, f64, LevelStats)> = query_rows(
+        conn,
+        &format!(
+            "SELECT law, dt, v0, v0_mm_s, {STATS_COLUMNS} FROM drag_by_level
+             WHERE campaign = ?1 AND role = 'base'"
+        ),
+        [name],
+        |r| Ok((numerics_at(r, 0)?, r.get(2)?, r.get(3)?, level_stats(r, 4)?)),
+    )?;
     let rows = planned
         .into_iter()
         .map(|(numerics, v0, planned_seeds)| {
@@ -662,23 +671,20 @@ fn force_velocity(
             }
         })
         .collect();
-    let mut means = conn.prepare(
+    let means = query_rows(
+        conn,
         "SELECT law, dt, COUNT(*), AVG(drag_mean), AVG(pull_mean) FROM drag_by_level
          WHERE campaign = ?1 AND role = 'base' GROUP BY law, dt ORDER BY law, dt",
-    )?;
-    let means = means
-        .query_map([name], |r| {
+        [name],
+        |r| {
             Ok(ForceVelocityMean {
-                numerics: Numerics {
-                    law: r.get(0)?,
-                    dt: r.get(1)?,
-                },
+                numerics: numerics_at(r, 0)?,
                 velocities: r.get(2)?,
                 drag_mean: r.get(3)?,
                 pull_mean: r.get(4)?,
             })
-        })?
-        .collect::<Result<Vec<_>, _>>()?;
+        },
+    )?;
     Ok((rows, means))
 }
 
@@ -708,13 +714,13 @@ fn effects(
     name: &str,
     base_values: &[(String, f64)],
 ) -> Result<Vec<Effect>, ReportError> {
-    let mut st = conn.prepare(
+    let mut out: Vec<Effect> = query_rows(
+        conn,
         "SELECT coefficient, level, law, dt, v0, v0_mm_s, seeds, drag_mean, drag_sem,
                 base_seeds, base_drag_mean, base_drag_sem, relative_change
          FROM oat_effects WHERE campaign = ?1",
-    )?;
-    let mut out: Vec<Effect> = st
-        .query_map([name], |r| {
+        [name],
+        |r| {
             let coefficient: String = r.get(0)?;
             let drag_mean: f64 = r.get(7)?;
             let drag_sem: Option<f64> = r.get(8)?;
@@ -729,10 +735,7 @@ fn effects(
                     .map(|(_, v)| *v),
                 coefficient,
                 level: r.get(1)?,
-                numerics: Numerics {
-                    law: r.get(2)?,
-                    dt: r.get(3)?,
-                },
+                numerics: numerics_at(r, 2)?,
                 v0: r.get(4)?,
                 v0_mm_s: r.get(5)?,
                 seeds: r.get(6)?,
@@ -746,8 +749,8 @@ fn effects(
                 relative_noise,
                 verdict,
             })
-        })?
-        .collect::<Result<_, _>>()?;
+        },
+    )?;
     out.sort_by(|a, b| {
         key_order(&a.coefficient)
             .cmp(&key_order(&b.coefficient))
@@ -802,25 +805,24 @@ pub fn tornado(effects: &[Effect]) -> Vec<TornadoRow> {
 }
 
 fn grid(conn: &Connection, name: &str) -> Result<(Vec<String>, Vec<GridRow>), ReportError> {
-    let mut st = conn.prepare(&format!(
-        "SELECT law, dt, v0, v0_mm_s, grid_point, {STATS_COLUMNS} FROM drag_by_level
-         WHERE campaign = ?1 AND role = 'grid'"
-    ))?;
-    let mut rows: Vec<GridRow> = st
-        .query_map([name], |r| {
+    let mut rows: Vec<GridRow> = query_rows(
+        conn,
+        &format!(
+            "SELECT law, dt, v0, v0_mm_s, grid_point, {STATS_COLUMNS} FROM drag_by_level
+             WHERE campaign = ?1 AND role = 'grid'"
+        ),
+        [name],
+        |r| {
             let point: String = r.get(4)?;
             Ok(GridRow {
-                numerics: Numerics {
-                    law: r.get(0)?,
-                    dt: r.get(1)?,
-                },
+                numerics: numerics_at(r, 0)?,
                 v0: r.get(2)?,
                 v0_mm_s: r.get(3)?,
                 point: parse_grid_point(&point),
                 stats: level_stats(r, 5)?,
             })
-        })?
-        .collect::<Result<_, _>>()?;
+        },
+    )?;
     let axes: Vec<String> = rows
         .first()
         .map(|r| r.point.iter().map(|(k, _)| k.clone()).collect())
@@ -841,31 +843,25 @@ fn grid(conn: &Connection, name: &str) -> Result<(Vec<String>, Vec<GridRow>), Re
 }
 
 fn missing(conn: &Connection, campaign_id: i64) -> Result<Vec<MissingPoint>, ReportError> {
-    let mut st = conn.prepare(
+    type Key = (String, String, Option<f64>, String, Numerics, f64);
+    let rows: Vec<(Key, String, i64)> = query_rows(
+        conn,
         "SELECT cj.role, cj.coefficient, cj.level, cj.grid_point, j.law, j.dt, j.v0, j.state, COUNT(*)
          FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id WHERE cj.campaign_id = ?1
          GROUP BY cj.role, cj.coefficient, cj.level, cj.grid_point, j.law, j.dt, j.v0, j.state",
+        [campaign_id],
+        |r| {
+            let key = (
+                r.get(0)?,
+                r.get(1)?,
+                r.get(2)?,
+                r.get(3)?,
+                numerics_at(r, 4)?,
+                r.get(6)?,
+            );
+            Ok((key, r.get(7)?, r.get(8)?))
+        },
     )?;
-    type Key = (String, String, Option<f64>, String, Numerics, f64);
-    let rows: Vec<(Key, String, i64)> = st
-        .query_map([campaign_id], |r| {
-            Ok((
-                (
-                    r.get(0)?,
-                    r.get(1)?,
-                    r.get(2)?,
-                    r.get(3)?,
-                    Numerics {
-                        law: r.get(4)?,
-                        dt: r.get(5)?,
-                    },
-                    r.get(6)?,
-                ),
-                r.get(7)?,
-                r.get(8)?,
-            ))
-        })?
-        .collect::<Result<_, _>>()?;
     let mut points: Vec<(Key, Vec<(String, i64)>)> = Vec::new();
     for (key, state, n) in rows {
         match points.iter_mut().find(|(k, _)| *k == key) {
@@ -921,34 +917,32 @@ fn missing(conn: &Connection, campaign_id: i64) -> Result<Vec<MissingPoint>, Rep
 
 /// The labels of a job's points in the campaign, joined with '; '.
 fn job_points(conn: &Connection, campaign_id: i64, job: &str) -> Result<String, ReportError> {
-    let mut st = conn.prepare(
+    let labels: Vec<String> = query_rows(
+        conn,
         "SELECT role, coefficient, level, grid_point FROM campaign_jobs
          WHERE campaign_id = ?1 AND job_id = ?2 ORDER BY role, coefficient, level",
-    )?;
-    let labels: Vec<String> = st
-        .query_map(params![campaign_id, job], |r| {
+        params![campaign_id, job],
+        |r| {
             Ok(point_label(
                 &r.get::<_, String>(0)?,
                 &r.get::<_, String>(1)?,
                 r.get(2)?,
                 &r.get::<_, String>(3)?,
             ))
-        })?
-        .collect::<Result<_, _>>()?;
+        },
+    )?;
     Ok(labels.join("; "))
 }
 
 fn failures(conn: &Connection, campaign_id: i64) -> Result<Vec<FailedJob>, ReportError> {
-    let mut st = conn.prepare(
+    let rows: Vec<(String, f64, i64, String, String)> = query_rows(
+        conn,
         "SELECT DISTINCT j.id, j.v0, j.seed, j.state, COALESCE(j.error, ''), j.rowid
          FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
          WHERE cj.campaign_id = ?1 AND j.state IN ('failed', 'unstable') ORDER BY j.rowid",
+        [campaign_id],
+        |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?)),
     )?;
-    let rows: Vec<(String, f64, i64, String, String)> = st
-        .query_map([campaign_id], |r| {
-            Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?))
-        })?
-        .collect::<Result<_, _>>()?;
     rows.into_iter()
         .map(|(id, v0, seed, state, error)| {
             Ok(FailedJob {
@@ -964,20 +958,19 @@ fn failures(conn: &Connection, campaign_id: i64) -> Result<Vec<FailedJob>, Repor
 }
 
 fn without_roi(conn: &Connection, name: &str) -> Result<Vec<JobWithoutRoi>, ReportError> {
-    let mut st = conn.prepare(
+    query_rows(
+        conn,
         "SELECT DISTINCT job_id, v0, seed FROM job_results
          WHERE campaign = ?1 AND drag_mean IS NULL ORDER BY v0, seed, job_id",
-    )?;
-    let rows = st
-        .query_map([name], |r| {
+        [name],
+        |r| {
             Ok(JobWithoutRoi {
                 id: r.get(0)?,
                 v0: r.get(1)?,
                 seed: r.get(2)?,
             })
-        })?
-        .collect::<Result<_, _>>()?;
-    Ok(rows)
+        },
+    )
 }
 
 /// The job ids whose series to show, checked against the campaign.
@@ -993,16 +986,14 @@ fn series_jobs(
     )?;
     // Base jobs done, lowest seed first within each (numerics, speed).
     let base_done = |conn: &Connection| -> Result<Vec<(String, f64)>, ReportError> {
-        let mut st = conn.prepare(
+        let rows: Vec<(String, f64, String, f64)> = query_rows(
+            conn,
             "SELECT j.id, j.v0, j.law, j.dt FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
              WHERE cj.campaign_id = ?1 AND cj.role = 'base' AND j.state = 'done'
              ORDER BY j.law, j.dt, j.v0, j.seed",
+            [campaign_id],
+            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)),
         )?;
-        let rows: Vec<(String, f64, String, f64)> = st
-            .query_map([campaign_id], |r| {
-                Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?))
-            })?
-            .collect::<Result<_, _>>()?;
         let mut out: Vec<(String, f64)> = Vec::new();
         let mut seen: Vec<(String, f64, f64)> = Vec::new();
         for (id, v0, law, dt) in rows {
@@ -1077,12 +1068,12 @@ fn load_series(
         let roi_half_width = serde_json::from_str::<serde_json::Value>(&config_json)
             .ok()
             .and_then(|c| c["scene"]["roi_half_width"].as_f64());
-        let mut st = conn.prepare(
+        let samples = query_rows(
+            conn,
             "SELECT time, intruder_x, drag, z, rho, nonrattlers, rattlers FROM samples
              WHERE job_id = ?1 ORDER BY idx",
-        )?;
-        let samples = st
-            .query_map([&id], |r| {
+            [&id],
+            |r| {
                 Ok(SeriesSample {
                     time: r.get(0)?,
                     intruder_x: r.get(1)?,
@@ -1092,8 +1083,8 @@ fn load_series(
                     nonrattlers: r.get(5)?,
                     rattlers: r.get(6)?,
                 })
-            })?
-            .collect::<Result<Vec<_>, _>>()?;
+            },
+        )?;
         out.push(Series {
             point: job_points(conn, campaign_id, &id)?,
             job_id: id,

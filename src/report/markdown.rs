@@ -5,7 +5,7 @@
 use super::load::ReportData;
 use super::plots::Plot;
 use super::tables::{self, display, exact, short, Kind, Table, Value};
-use super::text::{column_label, effect_columns, effect_rows, row_label};
+use super::text::{column_base, column_label, effect_at, effect_columns, effect_rows, row_label};
 
 /// Text for Markdown: ⟨F⟩-style brackets, and the characters Markdown would
 /// take for syntax escaped.
@@ -121,9 +121,7 @@ fn heat_map(data: &ReportData) -> String {
     out.push_str(&rule(&right));
     let mut base = vec![escape("base <F> [N]")];
     base.extend(cols.iter().map(|(n, v0, _)| {
-        effects
-            .iter()
-            .find(|e| e.numerics == *n && e.v0 == *v0)
+        column_base(effects, n, *v0)
             .map(|e| display(Kind::Force, &Value::Real(e.base_drag_mean)))
             .unwrap_or_else(|| "—".into())
     }));
@@ -131,14 +129,7 @@ fn heat_map(data: &ReportData) -> String {
     for (coefficient, level, base_value) in effect_rows(effects) {
         let mut cells = vec![escape(&row_label(&coefficient, level, base_value))];
         for (n, v0, _) in &cols {
-            let cell = effects
-                .iter()
-                .find(|e| {
-                    e.coefficient == coefficient
-                        && e.level == level
-                        && e.numerics == *n
-                        && e.v0 == *v0
-                })
+            let cell = effect_at(effects, &coefficient, level, n, *v0)
                 .map(|e| {
                     escape(&format!(
                         "{} {}",
@@ -156,58 +147,27 @@ fn heat_map(data: &ReportData) -> String {
 
 /// The grid maps: one Markdown table per numerics and V0 (two axes), else the list.
 fn grid_maps(data: &ReportData) -> String {
-    let [row_axis, col_axis] = data.grid_axes.as_slice() else {
+    let Some(maps) = tables::grid_maps(data) else {
         return table(&tables::grid(data));
     };
-    let value_of = |p: &[(String, f64)], k: &str| p.iter().find(|(a, _)| a == k).map(|(_, v)| *v);
     let mut out = String::new();
-    let mut groups: Vec<(super::load::Numerics, f64, f64)> = Vec::new();
-    for g in &data.grid {
-        if !groups
-            .iter()
-            .any(|(n, v, _)| *n == g.numerics && *v == g.v0)
-        {
-            groups.push((g.numerics.clone(), g.v0, g.v0_mm_s));
-        }
-    }
-    for (n, v0, v0_mm_s) in groups {
-        let cells: Vec<_> = data
-            .grid
-            .iter()
-            .filter(|g| g.numerics == n && g.v0 == v0)
-            .collect();
-        let mut rows: Vec<f64> = cells
-            .iter()
-            .filter_map(|g| value_of(&g.point, row_axis))
-            .collect();
-        let mut cols: Vec<f64> = cells
-            .iter()
-            .filter_map(|g| value_of(&g.point, col_axis))
-            .collect();
-        for v in [&mut rows, &mut cols] {
-            v.sort_by(|a, b| a.total_cmp(b));
-            v.dedup();
-        }
+    for map in maps {
+        let (row_axis, col_axis) = (map.row_axis, map.col_axis);
         out.push_str(&format!(
             "⟨F⟩ [N] at V0 = {} mm/s ({} contact law, dt = {} s):\n\n",
-            short(v0_mm_s, 6),
-            escape(&n.law),
-            exact(n.dt)
+            short(map.v0_mm_s, 6),
+            escape(&map.numerics.law),
+            exact(map.numerics.dt)
         ));
         let mut header = vec![escape(&format!("{row_axis} \\ {col_axis}"))];
-        header.extend(cols.iter().map(|c| exact(*c)));
+        header.extend(map.col_values.iter().map(|c| exact(*c)));
         out.push_str(&row(&header));
-        out.push_str(&rule(&vec![true; cols.len() + 1]));
-        for r in &rows {
+        out.push_str(&rule(&vec![true; map.col_values.len() + 1]));
+        for r in &map.row_values {
             let mut line = vec![exact(*r)];
-            for c in &cols {
+            for c in &map.col_values {
                 line.push(
-                    cells
-                        .iter()
-                        .find(|g| {
-                            value_of(&g.point, row_axis) == Some(*r)
-                                && value_of(&g.point, col_axis) == Some(*c)
-                        })
+                    map.cell(*r, *c)
                         .map(|g| display(Kind::Force, &Value::Real(g.stats.drag_mean)))
                         .unwrap_or_else(|| "—".into()),
                 );

@@ -4,7 +4,7 @@
 
 use super::load::{Numerics, ReportData, Series, Verdict};
 use super::tables::{self, exact, short};
-use super::text::{column_label, effect_columns, effect_rows};
+use super::text::{column_base, column_label, effect_at, effect_columns, effect_rows};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -497,25 +497,20 @@ pub fn sensitivity(data: &ReportData) -> Result<Option<Plot>, PlotError> {
         .map(|(c, l, _)| {
             cols.iter()
                 .map(|(n, v0, _)| {
-                    effects
-                        .iter()
-                        .find(|e| {
-                            e.coefficient == *c && e.level == *l && e.numerics == *n && e.v0 == *v0
-                        })
-                        .map(|e| {
-                            let pct = format!("{:+.1} %", e.relative_change * 100.0);
-                            let (text, dim) = match e.verdict {
-                                Verdict::Effect => (pct, false),
-                                Verdict::WithinNoise => (format!("≈ {pct}"), true),
-                                Verdict::NoiseUnknown => (format!("{pct} ?"), false),
-                            };
-                            let mut fill = diverging(e.relative_change / vmax);
-                            if dim {
-                                let m = |a: u8| ((a as u16 + 2 * 240) / 3) as u8;
-                                fill = RGBColor(m(fill.0), m(fill.1), m(fill.2));
-                            }
-                            (fill, text, dim)
-                        })
+                    effect_at(effects, c, *l, n, *v0).map(|e| {
+                        let pct = format!("{:+.1} %", e.relative_change * 100.0);
+                        let (text, dim) = match e.verdict {
+                            Verdict::Effect => (pct, false),
+                            Verdict::WithinNoise => (format!("≈ {pct}"), true),
+                            Verdict::NoiseUnknown => (format!("{pct} ?"), false),
+                        };
+                        let mut fill = diverging(e.relative_change / vmax);
+                        if dim {
+                            let m = |a: u8| ((a as u16 + 2 * 240) / 3) as u8;
+                            fill = RGBColor(m(fill.0), m(fill.1), m(fill.2));
+                        }
+                        (fill, text, dim)
+                    })
                 })
                 .collect()
         })
@@ -523,9 +518,7 @@ pub fn sensitivity(data: &ReportData) -> Result<Option<Plot>, PlotError> {
     let base_values = cols
         .iter()
         .map(|(n, v0, _)| {
-            effects
-                .iter()
-                .find(|e| e.numerics == *n && e.v0 == *v0)
+            column_base(effects, n, *v0)
                 .map(|e| short(e.base_drag_mean * scale, 4))
                 .unwrap_or_else(|| "—".into())
         })
@@ -665,40 +658,15 @@ pub fn tornado(data: &ReportData) -> Result<Option<Plot>, PlotError> {
 
 /// The grid maps of ⟨F⟩, one per numerics and V0 (two grid axes only).
 pub fn grid(data: &ReportData) -> Result<Vec<Plot>, PlotError> {
-    let [row_axis, col_axis] = data.grid_axes.as_slice() else {
+    let Some(maps) = tables::grid_maps(data) else {
         return Ok(Vec::new());
     };
-    let value_of = |p: &[(String, f64)], k: &str| p.iter().find(|(a, _)| a == k).map(|(_, v)| *v);
-    let mut groups: Vec<(Numerics, f64, f64)> = Vec::new();
-    for g in &data.grid {
-        if !groups
-            .iter()
-            .any(|(n, v, _)| *n == g.numerics && *v == g.v0)
-        {
-            groups.push((g.numerics.clone(), g.v0, g.v0_mm_s));
-        }
-    }
-    let several = groups.len() > 1;
+    let several = maps.len() > 1;
     let mut out = Vec::new();
-    for (k, (n, v0, v0_mm_s)) in groups.iter().enumerate() {
-        let cells: Vec<_> = data
-            .grid
-            .iter()
-            .filter(|g| g.numerics == *n && g.v0 == *v0)
-            .collect();
-        let mut rows: Vec<f64> = cells
-            .iter()
-            .filter_map(|g| value_of(&g.point, row_axis))
-            .collect();
-        let mut cols: Vec<f64> = cells
-            .iter()
-            .filter_map(|g| value_of(&g.point, col_axis))
-            .collect();
-        for v in [&mut rows, &mut cols] {
-            v.sort_by(|a, b| a.total_cmp(b));
-            v.dedup();
-        }
-        let (fmin, fmax) = cells
+    for (k, map) in maps.iter().enumerate() {
+        let (row_axis, col_axis, n) = (map.row_axis, map.col_axis, &map.numerics);
+        let (fmin, fmax) = map
+            .cells
             .iter()
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), g| {
                 (a.min(g.stats.drag_mean), b.max(g.stats.drag_mean))
@@ -712,29 +680,24 @@ pub fn grid(data: &ReportData) -> Result<Vec<Plot>, PlotError> {
             }
         };
         // Rows top to bottom from the largest value, like a y axis.
-        rows.reverse();
+        let rows: Vec<f64> = map.row_values.iter().rev().copied().collect();
+        let cols = &map.col_values;
         let grid_cells = rows
             .iter()
             .map(|r| {
                 cols.iter()
                     .map(|c| {
-                        cells
-                            .iter()
-                            .find(|g| {
-                                value_of(&g.point, row_axis) == Some(*r)
-                                    && value_of(&g.point, col_axis) == Some(*c)
-                            })
-                            .map(|g| {
-                                let fill = sequential(0.1 + 0.85 * t_of(g.stats.drag_mean));
-                                (fill, short(g.stats.drag_mean * scale, 4), false)
-                            })
+                        map.cell(*r, *c).map(|g| {
+                            let fill = sequential(0.1 + 0.85 * t_of(g.stats.drag_mean));
+                            (fill, short(g.stats.drag_mean * scale, 4), false)
+                        })
                     })
                     .collect()
             })
             .collect();
         let title = format!(
             "<F> [{unit}] over {row_axis} × {col_axis} at V0 = {} mm/s{}",
-            short(*v0_mm_s, 6),
+            short(map.v0_mm_s, 6),
             if several {
                 format!(" ({})", numerics_label(n))
             } else {

@@ -3,7 +3,7 @@
 //! values exactly) and its header and number format (for text and
 //! Markdown, which print a fixed number of significant digits).
 
-use super::load::{coefficient_unit, Numerics, ReportData, Series, Verdict};
+use super::load::{coefficient_unit, GridRow, Numerics, ReportData, Series, Verdict};
 
 /// How a column's numbers are printed in text and Markdown.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -475,9 +475,7 @@ pub fn grid(data: &ReportData) -> Table {
             let mut row = numerics_values(&g.numerics);
             row.push(Value::Real(g.v0_mm_s));
             for axis in &data.grid_axes {
-                row.push(Value::real(
-                    g.point.iter().find(|(k, _)| k == axis).map(|(_, v)| *v),
-                ));
+                row.push(Value::real(g.value(axis)));
             }
             row.extend([
                 Value::Int(g.stats.seeds),
@@ -499,6 +497,77 @@ pub fn grid(data: &ReportData) -> Table {
         rows,
         footer: Vec::new(),
     }
+}
+
+/// One 2D map of the grid sweep: the grid points of one numerics and V0,
+/// the first grid axis along the rows, the second along the columns.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridMap<'a> {
+    /// The coefficient along the rows.
+    pub row_axis: &'a str,
+    /// The coefficient along the columns.
+    pub col_axis: &'a str,
+    /// Numerics of the map.
+    pub numerics: Numerics,
+    /// Intruder speed [m/s].
+    pub v0: f64,
+    /// Intruder speed [mm/s].
+    pub v0_mm_s: f64,
+    /// The values of the row axis, ascending, each once.
+    pub row_values: Vec<f64>,
+    /// The values of the column axis, ascending, each once.
+    pub col_values: Vec<f64>,
+    /// The grid points of the map, in the grid's order.
+    pub cells: Vec<&'a GridRow>,
+}
+
+impl<'a> GridMap<'a> {
+    /// The grid point at row value `row` and column value `col`, if it has a result.
+    pub fn cell(&self, row: f64, col: f64) -> Option<&'a GridRow> {
+        self.cells
+            .iter()
+            .copied()
+            .find(|g| g.value(self.row_axis) == Some(row) && g.value(self.col_axis) == Some(col))
+    }
+}
+
+/// The grid sweep as 2D maps, one per numerics and V0 in the grid's order;
+/// None unless the grid has exactly two axes.
+pub fn grid_maps(data: &ReportData) -> Option<Vec<GridMap<'_>>> {
+    let [row_axis, col_axis] = data.grid_axes.as_slice() else {
+        return None;
+    };
+    let mut maps: Vec<GridMap> = Vec::new();
+    for g in &data.grid {
+        if maps
+            .iter()
+            .any(|m| m.numerics == g.numerics && m.v0 == g.v0)
+        {
+            continue;
+        }
+        let cells: Vec<&GridRow> = data
+            .grid
+            .iter()
+            .filter(|c| c.numerics == g.numerics && c.v0 == g.v0)
+            .collect();
+        let axis_values = |axis: &str| {
+            let mut values: Vec<f64> = cells.iter().filter_map(|c| c.value(axis)).collect();
+            values.sort_by(|a, b| a.total_cmp(b));
+            values.dedup();
+            values
+        };
+        maps.push(GridMap {
+            row_axis,
+            col_axis,
+            numerics: g.numerics.clone(),
+            v0: g.v0,
+            v0_mm_s: g.v0_mm_s,
+            row_values: axis_values(row_axis),
+            col_values: axis_values(col_axis),
+            cells,
+        });
+    }
+    Some(maps)
 }
 
 /// The points of the campaign with seeds not finished.

@@ -112,6 +112,26 @@ pub fn effect_columns(effects: &[Effect]) -> Vec<(Numerics, f64, f64)> {
     cols
 }
 
+/// The effect of `coefficient` at `level` in the heat map column (`numerics`, `v0`).
+pub fn effect_at<'a>(
+    effects: &'a [Effect],
+    coefficient: &str,
+    level: f64,
+    numerics: &Numerics,
+    v0: f64,
+) -> Option<&'a Effect> {
+    effects.iter().find(|e| {
+        e.coefficient == coefficient && e.level == level && e.numerics == *numerics && e.v0 == v0
+    })
+}
+
+/// The first effect of the heat map column (`numerics`, `v0`), which holds the column's base ⟨F⟩.
+pub fn column_base<'a>(effects: &'a [Effect], numerics: &Numerics, v0: f64) -> Option<&'a Effect> {
+    effects
+        .iter()
+        .find(|e| e.numerics == *numerics && e.v0 == v0)
+}
+
 /// The rows of the heat map: every (coefficient, level), in the effects' order.
 pub fn effect_rows(effects: &[Effect]) -> Vec<(String, f64, Option<f64>)> {
     let mut rows: Vec<(String, f64, Option<f64>)> = Vec::new();
@@ -157,9 +177,7 @@ pub fn heat_map(data: &ReportData) -> String {
     header.extend(cols.iter().map(|(n, _, v)| column_label(n, *v, several)));
     let mut base = vec!["base <F> [N]".to_string()];
     base.extend(cols.iter().map(|(n, v0, _)| {
-        effects
-            .iter()
-            .find(|e| e.numerics == *n && e.v0 == *v0)
+        column_base(effects, n, *v0)
             .map(|e| display(Kind::Force, &Value::Real(e.base_drag_mean)))
             .unwrap_or_else(|| "—".into())
     }));
@@ -167,14 +185,7 @@ pub fn heat_map(data: &ReportData) -> String {
     for (coefficient, level, base_value) in effect_rows(effects) {
         let mut cells = vec![row_label(&coefficient, level, base_value)];
         for (n, v0, _) in &cols {
-            let cell = effects
-                .iter()
-                .find(|e| {
-                    e.coefficient == coefficient
-                        && e.level == level
-                        && e.numerics == *n
-                        && e.v0 == *v0
-                })
+            let cell = effect_at(effects, &coefficient, level, n, *v0)
                 .map(|e| {
                     format!(
                         "{:<4}{:>6}",
@@ -195,63 +206,33 @@ pub fn heat_map(data: &ReportData) -> String {
 
 /// The grid of ⟨F⟩ as 2D maps, one per numerics and V0 (two grid axes only).
 pub fn grid_maps(data: &ReportData) -> String {
-    let [row_axis, col_axis] = data.grid_axes.as_slice() else {
+    let Some(maps) = tables::grid_maps(data) else {
         return String::new();
     };
     let mut out = String::new();
-    let mut groups: Vec<(Numerics, f64, f64)> = Vec::new();
-    for g in &data.grid {
-        if !groups
-            .iter()
-            .any(|(n, v, _)| *n == g.numerics && *v == g.v0)
-        {
-            groups.push((g.numerics.clone(), g.v0, g.v0_mm_s));
-        }
-    }
-    let value_of = |p: &[(String, f64)], k: &str| p.iter().find(|(a, _)| a == k).map(|(_, v)| *v);
-    for (n, v0, v0_mm_s) in groups {
-        let cells: Vec<_> = data
-            .grid
-            .iter()
-            .filter(|g| g.numerics == n && g.v0 == v0)
-            .collect();
-        let mut row_values: Vec<f64> = cells
-            .iter()
-            .filter_map(|g| value_of(&g.point, row_axis))
-            .collect();
-        let mut col_values: Vec<f64> = cells
-            .iter()
-            .filter_map(|g| value_of(&g.point, col_axis))
-            .collect();
-        for v in [&mut row_values, &mut col_values] {
-            v.sort_by(|a, b| a.total_cmp(b));
-            v.dedup();
-        }
+    for map in maps {
+        let (row_axis, col_axis) = (map.row_axis, map.col_axis);
         out.push_str(&format!(
             "Grid map of <F> [N] at V0 = {} mm/s ({} contact law, dt = {} s): rows {row_axis}, columns {col_axis}\n",
-            short(v0_mm_s, 6),
-            n.law,
-            exact(n.dt)
+            short(map.v0_mm_s, 6),
+            map.numerics.law,
+            exact(map.numerics.dt)
         ));
         let mut header = vec![format!("{row_axis} \\ {col_axis}")];
-        header.extend(col_values.iter().map(|v| exact(*v)));
+        header.extend(map.col_values.iter().map(|v| exact(*v)));
         let mut rows = vec![Some(header), None];
-        for r in &row_values {
+        for r in &map.row_values {
             let mut line = vec![exact(*r)];
-            for c in &col_values {
-                let v = cells
-                    .iter()
-                    .find(|g| {
-                        value_of(&g.point, row_axis) == Some(*r)
-                            && value_of(&g.point, col_axis) == Some(*c)
-                    })
+            for c in &map.col_values {
+                let v = map
+                    .cell(*r, *c)
                     .map(|g| display(Kind::Force, &Value::Real(g.stats.drag_mean)))
                     .unwrap_or_else(|| "—".into());
                 line.push(v);
             }
             rows.push(Some(line));
         }
-        let mut right = vec![true; col_values.len() + 1];
+        let mut right = vec![true; map.col_values.len() + 1];
         right[0] = false;
         out.push_str(&grid_lines(&rows, &right));
         out.push('\n');
