@@ -44,6 +44,8 @@ fn sleeping_grains_change_nothing_over_a_long_travel() {
     all.advance(u64::MAX).unwrap();
     let mut active = small_world(&config, cache.path());
     active.set_threads(2).unwrap();
+    // Sleep whenever possible, however many stay awake.
+    active.set_crowding_limits(1.0, 1.0);
     active.advance(u64::MAX).unwrap();
 
     let s = active.summary(1.0);
@@ -67,6 +69,7 @@ fn an_avalanche_far_from_the_intruder_wakes_the_grains_it_reaches() {
     let mut all = small_world(&config, cache.path());
     all.set_active_set(false);
     let mut active = small_world(&config, cache.path());
+    active.set_crowding_limits(1.0, 1.0);
     for w in [&mut all, &mut active] {
         w.advance(3000).unwrap();
     }

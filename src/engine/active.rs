@@ -21,6 +21,15 @@ use serde::{Deserialize, Serialize};
 /// awake work from being rebuilt at every step.
 pub const SLEEP_CHECK_STEPS: u64 = 50;
 
+/// Integrating every grain in plain loops costs about a third of what the
+/// awake grains' lists cost per grain: with more than this fraction of the
+/// grains awake, everyone is woken, and grains fall asleep again only when
+/// at most [`SLEEP_BELOW`] of them would stay awake. Both are exact.
+pub const WAKE_ALL_ABOVE: f64 = 1.0 / 3.0;
+
+/// See [`WAKE_ALL_ABOVE`].
+pub const SLEEP_BELOW: f64 = 1.0 / 4.0;
+
 /// When a grain may sleep and when a sleeping one wakes. Zero (the
 /// default) means exact: no approximation at all.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -188,6 +197,9 @@ pub struct ActiveSet {
     pub integrated: u64,
     /// Sleeping grains woken by a change of their force (a diagnostic).
     pub wakes: u64,
+    /// Fractions of awake grains above which everyone is woken, and below
+    /// which grains may fall asleep ([`WAKE_ALL_ABOVE`], [`SLEEP_BELOW`]).
+    pub crowding: (f64, f64),
 }
 
 impl ActiveSet {
@@ -197,10 +209,22 @@ impl ActiveSet {
             enabled,
             summed: vec![false; n],
             quiet: vec![false; n],
+            crowding: (WAKE_ALL_ABOVE, SLEEP_BELOW),
             ..ActiveSet::default()
         };
         a.wake_all(n);
         a
+    }
+
+    /// Wake everyone if more than [`WAKE_ALL_ABOVE`] of the grains are awake.
+    pub fn wake_all_if_crowded(&mut self) {
+        let n = self.awake.len();
+        if !self.dirty
+            && self.awake_list.len() < n
+            && self.awake_list.len() as f64 > self.crowding.0 * n as f64
+        {
+            self.wake_all(n);
+        }
     }
 
     /// Wake every grain (after a neighbor-list rebuild, or when disabled).
@@ -296,26 +320,33 @@ impl ActiveSet {
         if !self.enabled {
             return 0;
         }
-        let mut asleep = 0;
-        for k in 0..self.awake_list.len() {
-            let b = self.awake_list[k] as usize;
-            if !self.quiet[b] || adjacency.intruder_contact_of(b).is_some() {
-                continue;
-            }
-            let settled = thresholds.spin > 0.0
-                || (adjacency
-                    .pairs_of(b)
-                    .iter()
-                    .all(|&e| !contacts.pair_moved[pair_entry(e).0])
-                    && adjacency
-                        .walls_of(b)
+        let may_sleep = |b: usize| {
+            self.quiet[b]
+                && adjacency.intruder_contact_of(b).is_none()
+                && (thresholds.spin > 0.0
+                    || (adjacency
+                        .pairs_of(b)
                         .iter()
-                        .all(|&w| !contacts.wall_moved[w as usize]));
-            if settled {
-                self.awake[b] = false;
-                asleep += 1;
-            }
+                        .all(|&e| !contacts.pair_moved[pair_entry(e).0])
+                        && adjacency
+                            .walls_of(b)
+                            .iter()
+                            .all(|&w| !contacts.wall_moved[w as usize])))
+        };
+        let sleepers: Vec<usize> = self
+            .awake_list
+            .iter()
+            .map(|&b| b as usize)
+            .filter(|&b| may_sleep(b))
+            .collect();
+        let staying = self.awake_list.len() - sleepers.len();
+        if staying as f64 > self.crowding.1 * self.awake.len() as f64 {
+            return 0;
         }
+        for &b in &sleepers {
+            self.awake[b] = false;
+        }
+        let asleep = sleepers.len();
         if asleep > 0 {
             self.dirty = true;
         }

@@ -217,13 +217,15 @@ pub(crate) fn evaluate_intruder(
 /// [`evaluate_pairs`], [`evaluate_walls`], [`evaluate_intruder`] and
 /// [`sum_grain`] for each grain, so the same bits, with less memory traffic.
 /// Returns (drag, lift) [N] and the largest overlap as [`largest_overlap`] does.
+/// Records and the moved flags are only kept with `keep_records` (they are
+/// read only when grains fall asleep, after this evaluation).
 pub(crate) fn evaluate_all_in_order(
     g: &mut Particles,
     contacts: &mut ContactList,
     tables: &ContactTables,
     intruder: &Intruder,
-    half: f64,
-    dt: f64,
+    (half, dt): (f64, f64),
+    keep_records: bool,
 ) -> ((f64, f64), (f64, usize)) {
     let mut best = (0.0, 0usize);
     let mut note = |x: f64, i: usize| {
@@ -240,8 +242,14 @@ pub(crate) fn evaluate_all_in_order(
         let mut h = before;
         let r = pair_record(g, tables, i, j, &mut h, dt);
         contacts.pair_history[p] = h;
-        contacts.pair_moved[p] = h.to_bits() != before.to_bits();
-        contacts.pair_records[p] = r;
+        if keep_records {
+            contacts.pair_moved[p] = h.to_bits() != before.to_bits();
+            contacts.pair_records[p] = r;
+        }
+        if r.x == 0.0 {
+            // Apart: the record is all zeros, and adding zeros changes nothing.
+            continue;
+        }
         note(r.x, i);
         g.fx[i] += r.fx;
         g.fy[i] += r.fy;
@@ -256,8 +264,13 @@ pub(crate) fn evaluate_all_in_order(
         let mut h = before;
         let r = wall_record(g, tables, half, i, w, &mut h, dt);
         contacts.wall_history[k] = h;
-        contacts.wall_moved[k] = h.to_bits() != before.to_bits();
-        contacts.wall_records[k] = r;
+        if keep_records {
+            contacts.wall_moved[k] = h.to_bits() != before.to_bits();
+            contacts.wall_records[k] = r;
+        }
+        if r.x == 0.0 {
+            continue;
+        }
         note(r.x, i);
         g.fx[i] += r.fx;
         g.fy[i] += r.fy;

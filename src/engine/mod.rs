@@ -211,7 +211,8 @@ pub struct World {
     /// fell asleep [m]: sleeping grains are not checked again.
     sleeping_displacement: f64,
     woken: Vec<bool>,
-    previous_force: Vec<GrainForce>,
+    /// Scratch: fx, fy and torque before a force evaluation.
+    previous_force: [Vec<f64>; 3],
     threads: Threads,
 }
 
@@ -296,7 +297,7 @@ impl World {
             active: ActiveSet::new(n, true),
             sleeping_displacement: 0.0,
             woken: vec![false; n],
-            previous_force: Vec::new(),
+            previous_force: Default::default(),
             threads: Threads::default(),
         };
         world.check_inside()?;
@@ -365,6 +366,14 @@ impl World {
         if !enabled {
             self.active.wake_all(self.grains.len());
         }
+    }
+
+    /// Wake everyone when more than `wake_all_above` of the grains are
+    /// awake, let grains sleep only when at most `sleep_below` would stay
+    /// awake (fractions; 1 and 1: sleep whenever possible). A matter of
+    /// speed only: every choice gives the same results.
+    pub fn set_crowding_limits(&mut self, wake_all_above: f64, sleep_below: f64) {
+        self.active.crowding = (wake_all_above, sleep_below);
     }
 
     /// Run the stages of a step on `n` threads (1: on the calling thread).
@@ -443,6 +452,7 @@ impl World {
         let dt = self.config.numerics.dt;
 
         let t0 = Instant::now();
+        self.active.wake_all_if_crowded();
         self.active.refresh(&self.adjacency, &self.contacts);
         self.active.integrated += self.active.awake_list.len() as u64;
         self.kick(0.5 * dt, true);
@@ -458,14 +468,22 @@ impl World {
             return Err(self.instability(kind, Some(i)));
         }
         let t1 = Instant::now();
-        if self.reference.needs_rebuild_among(
-            &self.grains.x,
-            &self.grains.y,
-            &self.active.awake_list,
-            self.sleeping_displacement,
-            self.intruder.x,
-            self.config.numerics.skin,
-        ) {
+        let everyone = self.active.awake_list.len() == self.grains.len();
+        let (x, y) = (&self.grains.x, &self.grains.y);
+        let skin = self.config.numerics.skin;
+        let rebuild = if everyone {
+            self.reference.needs_rebuild(x, y, self.intruder.x, skin)
+        } else {
+            self.reference.needs_rebuild_among(
+                x,
+                y,
+                &self.active.awake_list,
+                self.sleeping_displacement,
+                self.intruder.x,
+                skin,
+            )
+        };
+        if rebuild {
             self.rebuild_neighbors();
         }
         let t2 = Instant::now();
@@ -525,6 +543,32 @@ impl World {
         let spin = self.config.numerics.sleep.spin;
         let basal = self.basal;
         let g = &mut self.grains;
+        let list = &self.active.awake_list;
+        if list.len() == g.len() && self.threads.count() == 1 {
+            // Every grain on one thread: plain loops, which compile better;
+            // whether grains are quiet is only needed before a sleep check.
+            let ending = self.step + u64::from(first_half);
+            let track = self.active.enabled && ending.is_multiple_of(SLEEP_CHECK_STEPS);
+            for i in 0..g.len() {
+                let k = kick_grain(
+                    &basal[g.species[i] as usize],
+                    (g.vx[i], g.vy[i], g.omega[i]),
+                    (g.fx[i], g.fy[i], g.torque[i]),
+                    (g.mass[i], g.inertia[i]),
+                    h,
+                    spin,
+                );
+                g.vx[i] = k.vx;
+                g.vy[i] = k.vy;
+                g.omega[i] = k.omega;
+                self.held[i] = k.held;
+                if track {
+                    let quiet = &mut self.active.quiet[i];
+                    *quiet = k.same && (first_half || *quiet);
+                }
+            }
+            return;
+        }
         let (fx, fy, torque) = (&g.fx, &g.fy, &g.torque);
         let (mass, inertia, species) = (&g.mass, &g.inertia, &g.species);
         let vx = Slots::new(&mut g.vx);
@@ -532,33 +576,23 @@ impl World {
         let omega = Slots::new(&mut g.omega);
         let held = Slots::new(&mut self.held);
         let quiet = Slots::new(&mut self.active.quiet);
-        let list = &self.active.awake_list;
-        self.threads.for_ranges(list.len(), |start, end| {
-            for &i in &list[start..end] {
-                let i = i as usize;
-                // Safety: the awake list holds each grain once.
-                let (vx0, vy0, omega0) = unsafe { (vx.get(i), vy.get(i), omega.get(i)) };
-                let inv_m = 1.0 / mass[i];
-                let k = half_kick(
+        let dense = list.len() == mass.len();
+        self.threads.for_each_grain(list, dense, |i| {
+            // Safety: the awake list holds each grain once.
+            unsafe {
+                let k = kick_grain(
                     &basal[species[i] as usize],
-                    vx0,
-                    vy0,
-                    fx[i] * inv_m,
-                    fy[i] * inv_m,
+                    (vx.get(i), vy.get(i), omega.get(i)),
+                    (fx[i], fy[i], torque[i]),
+                    (mass[i], inertia[i]),
                     h,
+                    spin,
                 );
-                let omega1 = omega0 + torque[i] / inertia[i] * h;
-                let same = k.vx.to_bits() == vx0.to_bits()
-                    && k.vy.to_bits() == vy0.to_bits()
-                    && (omega1.to_bits() == omega0.to_bits()
-                        || (spin > 0.0 && k.held && omega1.abs() <= spin));
-                unsafe {
-                    vx.set(i, k.vx);
-                    vy.set(i, k.vy);
-                    omega.set(i, omega1);
-                    held.set(i, k.held);
-                    quiet.set(i, same && (first_half || quiet.get(i)));
-                }
+                vx.set(i, k.vx);
+                vy.set(i, k.vy);
+                omega.set(i, k.omega);
+                held.set(i, k.held);
+                quiet.set(i, k.same && (first_half || quiet.get(i)));
             }
         });
     }
@@ -568,29 +602,47 @@ impl World {
     fn drift(&mut self, dt: f64) -> Option<usize> {
         let half = self.half;
         let g = &mut self.grains;
+        if self.active.awake_list.len() == g.len() && self.threads.count() == 1 {
+            // Every grain on one thread: a plain loop; whether grains are
+            // quiet is only needed when this step ends with a sleep check.
+            let track = self.active.enabled && (self.step + 1).is_multiple_of(SLEEP_CHECK_STEPS);
+            let mut bad = None;
+            for i in 0..g.len() {
+                let (x0, y0) = (g.x[i], g.y[i]);
+                let (x1, y1) = (x0 + g.vx[i] * dt, y0 + g.vy[i] * dt);
+                g.x[i] = x1;
+                g.y[i] = y1;
+                if track && (x1.to_bits() != x0.to_bits() || y1.to_bits() != y0.to_bits()) {
+                    self.active.quiet[i] = false;
+                }
+                // Written so that NaN fails the test too.
+                if bad.is_none() && !(x1.abs() < half && y1.abs() < half) {
+                    bad = Some(i);
+                }
+            }
+            return bad;
+        }
         let (vx, vy) = (&g.vx, &g.vy);
         let x = Slots::new(&mut g.x);
         let y = Slots::new(&mut g.y);
         let quiet = Slots::new(&mut self.active.quiet);
         let list = &self.active.awake_list;
+        let dense = list.len() == vx.len();
         let bad = AtomicUsize::new(usize::MAX);
-        self.threads.for_ranges(list.len(), |start, end| {
-            for &i in &list[start..end] {
-                let i = i as usize;
-                // Safety: the awake list holds each grain once.
-                let (x0, y0) = unsafe { (x.get(i), y.get(i)) };
-                let (x1, y1) = (x0 + vx[i] * dt, y0 + vy[i] * dt);
-                unsafe {
-                    x.set(i, x1);
-                    y.set(i, y1);
-                    if x1.to_bits() != x0.to_bits() || y1.to_bits() != y0.to_bits() {
-                        quiet.set(i, false);
-                    }
+        self.threads.for_each_grain(list, dense, |i| {
+            // Safety: the awake list holds each grain once.
+            let (x0, y0) = unsafe { (x.get(i), y.get(i)) };
+            let (x1, y1) = (x0 + vx[i] * dt, y0 + vy[i] * dt);
+            unsafe {
+                x.set(i, x1);
+                y.set(i, y1);
+                if x1.to_bits() != x0.to_bits() || y1.to_bits() != y0.to_bits() {
+                    quiet.set(i, false);
                 }
-                // Written so that NaN fails the test too.
-                if !(x1.abs() < half && y1.abs() < half) {
-                    bad.fetch_min(i, Ordering::Relaxed);
-                }
+            }
+            // Written so that NaN fails the test too.
+            if !(x1.abs() < half && y1.abs() < half) {
+                bad.fetch_min(i, Ordering::Relaxed);
             }
         });
         let bad = bad.into_inner();
@@ -661,23 +713,41 @@ impl World {
     /// pass (see [`forces::evaluate_all_in_order`]); a grain whose force
     /// changed is not quiet.
     fn evaluate_everything_in_order(&mut self) -> ((f64, f64), (f64, usize)) {
+        // What grains fall asleep on is only read at a sleep check, right
+        // after this step.
+        let before_sleep_check = self.active.enabled && self.step.is_multiple_of(SLEEP_CHECK_STEPS);
         let g = &mut self.grains;
-        self.previous_force.clear();
-        self.previous_force.extend((0..g.len()).map(|i| GrainForce {
-            fx: g.fx[i],
-            fy: g.fy[i],
-            torque: g.torque[i],
-        }));
+        if !before_sleep_check {
+            return forces::evaluate_all_in_order(
+                g,
+                &mut self.contacts,
+                &self.tables,
+                &self.intruder,
+                (self.half, self.config.numerics.dt),
+                false,
+            );
+        }
+        let [old_fx, old_fy, old_torque] = &mut self.previous_force;
+        for (old, now) in [(old_fx, &g.fx), (old_fy, &g.fy), (old_torque, &g.torque)] {
+            old.clear();
+            old.extend_from_slice(now);
+        }
         let out = forces::evaluate_all_in_order(
             g,
             &mut self.contacts,
             &self.tables,
             &self.intruder,
-            self.half,
-            self.config.numerics.dt,
+            (self.half, self.config.numerics.dt),
+            true,
         );
         let thresholds = self.config.numerics.sleep;
-        for (i, old) in self.previous_force.iter().enumerate() {
+        let [old_fx, old_fy, old_torque] = &self.previous_force;
+        for i in 0..g.len() {
+            let old = &GrainForce {
+                fx: old_fx[i],
+                fy: old_fy[i],
+                torque: old_torque[i],
+            };
             let new = GrainForce {
                 fx: g.fx[i],
                 fy: g.fy[i],
@@ -1103,4 +1173,41 @@ fn contact_tables(config: &SimConfig) -> (ContactTables, Vec<ContactMode>) {
         },
         modes,
     )
+}
+
+/// A grain's state after a half kick.
+struct KickedGrain {
+    vx: f64,
+    vy: f64,
+    omega: f64,
+    held: bool,
+    /// The kick left velocity and spin as they were, bit for bit (or, with a
+    /// spin threshold, the grain is held and spins slower than it).
+    same: bool,
+}
+
+/// Half kick of length `h` [s] of one grain: velocity and spin (vx, vy, ω),
+/// contact force and torque, (mass, moment of inertia), plate friction `b`.
+#[inline(always)]
+fn kick_grain(
+    b: &BasalFriction,
+    (vx, vy, omega): (f64, f64, f64),
+    (fx, fy, torque): (f64, f64, f64),
+    (mass, inertia): (f64, f64),
+    h: f64,
+    spin: f64,
+) -> KickedGrain {
+    let inv_m = 1.0 / mass;
+    let k = half_kick(b, vx, vy, fx * inv_m, fy * inv_m, h);
+    let omega1 = omega + torque / inertia * h;
+    let same = k.vx.to_bits() == vx.to_bits()
+        && k.vy.to_bits() == vy.to_bits()
+        && (omega1.to_bits() == omega.to_bits() || (spin > 0.0 && k.held && omega1.abs() <= spin));
+    KickedGrain {
+        vx: k.vx,
+        vy: k.vy,
+        omega: omega1,
+        held: k.held,
+        same,
+    }
 }
