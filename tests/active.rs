@@ -105,19 +105,23 @@ fn an_avalanche_far_from_the_intruder_wakes_the_grains_it_reaches() {
 #[test]
 fn thread_count_changes_nothing() {
     let cache = tempfile::tempdir().unwrap();
-    let scene = Scene::paper();
-    let pk = packing::load_or_build(&scene, 1, cache.path()).unwrap();
-    let config = SimConfig::new(scene, 0.0027, 1);
+    let mut config = SimConfig::new(Scene::small(), 0.015, 5);
+    config.travel = 0.003;
     let run = |threads: usize, active: bool| {
-        let mut w = World::new(config.clone(), &pk).unwrap();
+        let mut w = small_world(&config, cache.path());
         w.set_threads(threads).unwrap();
         w.set_active_set(active);
+        // Sleep whenever possible and split even short lists, so that the
+        // awake grains' work really is spread over the threads.
+        w.set_crowding_limits(1.0, 1.0);
+        w.set_thread_split(8);
         assert_eq!(w.thread_count(), threads);
-        w.advance(1200).unwrap();
+        w.advance(u64::MAX).unwrap();
+        assert!(!active || w.summary(1.0).awake_fraction < 1.0);
         fingerprint(&w)
     };
     let reference = run(1, false);
-    for (threads, active) in [(2, false), (3, false), (1, true), (2, true), (3, true)] {
+    for (threads, active) in [(3, false), (1, true), (2, true), (3, true)] {
         assert!(
             run(threads, active) == reference,
             "{threads} threads, active set {active}"

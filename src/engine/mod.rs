@@ -383,6 +383,13 @@ impl World {
         Ok(())
     }
 
+    /// Spread the awake grains' work over the threads only for lists of at
+    /// least `min_items` items (default 4096; every grain awake always runs
+    /// on one thread). The results do not depend on it.
+    pub fn set_thread_split(&mut self, min_items: usize) {
+        self.threads.split_from(min_items);
+    }
+
     /// Threads a step runs on.
     pub fn thread_count(&self) -> usize {
         self.threads.count()
@@ -544,8 +551,10 @@ impl World {
         let basal = self.basal;
         let g = &mut self.grains;
         let list = &self.active.awake_list;
-        if list.len() == g.len() && self.threads.count() == 1 {
-            // Every grain on one thread: plain loops, which compile better;
+        if list.len() == g.len() {
+            // Every grain: plain loops on this thread. Split over threads
+            // they were slower here: waking the pool for each stage of each
+            // step costs more than the stage.
             // whether grains are quiet is only needed before a sleep check.
             let ending = self.step + u64::from(first_half);
             let track = self.active.enabled && ending.is_multiple_of(SLEEP_CHECK_STEPS);
@@ -602,8 +611,8 @@ impl World {
     fn drift(&mut self, dt: f64) -> Option<usize> {
         let half = self.half;
         let g = &mut self.grains;
-        if self.active.awake_list.len() == g.len() && self.threads.count() == 1 {
-            // Every grain on one thread: a plain loop; whether grains are
+        if self.active.awake_list.len() == g.len() {
+            // Every grain: a plain loop on this thread (see `kick`); whether grains are
             // quiet is only needed when this step ends with a sleep check.
             let track = self.active.enabled && (self.step + 1).is_multiple_of(SLEEP_CHECK_STEPS);
             let mut bad = None;
@@ -679,7 +688,7 @@ impl World {
     fn compute_forces(&mut self) -> Result<(), EngineError> {
         self.active.refresh(&self.adjacency, &self.contacts);
         let ((drag, lift), (max_x, max_x_grain)) =
-            if self.active.awake_list.len() == self.grains.len() && self.threads.count() == 1 {
+            if self.active.awake_list.len() == self.grains.len() {
                 self.evaluate_everything_in_order()
             } else {
                 let forces = self.evaluate_awake_contacts();
@@ -709,9 +718,10 @@ impl World {
         Ok(())
     }
 
-    /// Every grain awake, one thread: contacts evaluated and summed in one
-    /// pass (see [`forces::evaluate_all_in_order`]); a grain whose force
-    /// changed is not quiet.
+    /// Every grain awake: contacts evaluated and summed in one pass on this
+    /// thread (see [`forces::evaluate_all_in_order`]), which is cheaper than
+    /// the two passes spread over two cores; a grain whose force changed is
+    /// not quiet.
     fn evaluate_everything_in_order(&mut self) -> ((f64, f64), (f64, usize)) {
         // What grains fall asleep on is only read at a sleep check, right
         // after this step.

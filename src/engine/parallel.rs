@@ -20,13 +20,18 @@ const PARALLEL_MIN: usize = 4096;
 #[derive(Debug, Clone, Default)]
 pub struct Threads {
     pool: Option<Arc<ThreadPool>>,
+    /// Lists shorter than this run on the calling thread (default [`PARALLEL_MIN`]).
+    min_items: usize,
 }
 
 impl Threads {
     /// `n` threads (1 means the calling thread only, without a pool).
     pub fn new(n: usize) -> Result<Threads, String> {
         if n <= 1 {
-            return Ok(Threads { pool: None });
+            return Ok(Threads {
+                pool: None,
+                min_items: PARALLEL_MIN,
+            });
         }
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(n)
@@ -35,7 +40,13 @@ impl Threads {
             .map_err(|e| format!("cannot start {n} threads: {e}"))?;
         Ok(Threads {
             pool: Some(Arc::new(pool)),
+            min_items: PARALLEL_MIN,
         })
+    }
+
+    /// Spread lists of at least `min_items` items over the threads.
+    pub fn split_from(&mut self, min_items: usize) {
+        self.min_items = min_items.max(1);
     }
 
     /// Number of threads.
@@ -48,10 +59,11 @@ impl Threads {
     /// belongs to items of its own range.
     pub fn for_ranges(&self, len: usize, work: impl Fn(usize, usize) + Sync + Send) {
         match &self.pool {
-            Some(pool) if len >= PARALLEL_MIN => pool.install(|| {
-                (0..len.div_ceil(CHUNK))
+            Some(pool) if len >= self.min_items => pool.install(|| {
+                let chunk = CHUNK.min(self.min_items);
+                (0..len.div_ceil(chunk))
                     .into_par_iter()
-                    .for_each(|c| work(c * CHUNK, ((c + 1) * CHUNK).min(len)))
+                    .for_each(|c| work(c * chunk, ((c + 1) * chunk).min(len)))
             }),
             _ => work(0, len),
         }
