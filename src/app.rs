@@ -296,9 +296,6 @@ fn bench_command(args: BenchArgs) -> Result<()> {
             return Err(UsageError(format!("{name}: {v} must be a positive travel in mm")).into());
         }
     }
-    if args.threads == 0 {
-        return Err(UsageError("--threads: give 1 or more".into()).into());
-    }
     let cache = args.cache_dir.clone().unwrap_or_else(default_cache_dir);
     let mut figures = Vec::new();
     let mut active = None;
@@ -337,17 +334,18 @@ fn bench_command(args: BenchArgs) -> Result<()> {
             args.paper_travel_mm * 1e-3,
             args.segment_mm * 1e-3,
         )?);
-        for threads in [1, args.threads] {
-            eprintln!(
-                "paper scene, every grain integrated, {threads} thread(s): {} steps x {} repeats",
-                args.paper_steps, args.repeats
-            );
-            let mut w = world.clone();
-            w.set_active_set(false);
-            w.set_threads(threads)?;
-            let f = bench::measure("paper-all", &w, args.paper_steps, args.repeats)?;
-            figures.push(f);
-        }
+        eprintln!(
+            "paper scene, every grain integrated: {} steps x {} repeats",
+            args.paper_steps, args.repeats
+        );
+        let mut w = world.clone();
+        w.set_active_set(false);
+        figures.push(bench::measure(
+            "paper-all",
+            &w,
+            args.paper_steps,
+            args.repeats,
+        )?);
     }
     for law in ContactLaw::ALL {
         eprintln!(

@@ -187,7 +187,7 @@ pub struct BenchArgs {
     /// Repeats of each measurement; the median is reported.
     #[arg(long, default_value_t = 5)]
     pub repeats: usize,
-    /// Steps per repeat of the paper scene's thread comparison (every grain integrated).
+    /// Steps per repeat of the paper scene with every grain integrated.
     #[arg(long, default_value_t = 200)]
     pub paper_steps: u64,
     /// Travel of the active set against integrating every grain, in mm.
@@ -199,9 +199,6 @@ pub struct BenchArgs {
     /// Stretch of travel over which the awake fraction is reported, in mm.
     #[arg(long, value_name = "MM", default_value_t = 1.0)]
     pub segment_mm: f64,
-    /// Threads of the thread-scaling figure.
-    #[arg(long, default_value_t = 2)]
-    pub threads: usize,
     /// Also run the paper travel with this spin threshold, in rad/s, and
     /// report its cost and drag error against the exact active set.
     #[arg(long, value_name = "RAD_PER_S", default_value_t = 0.0)]

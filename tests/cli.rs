@@ -75,6 +75,10 @@ fn bad_values_exit_with_code_2_and_name_the_flag() {
         (vec!["sim", "--travel-mm", "1000"], "--travel-mm"),
         (vec!["sim", "--law", "sphere"], "sphere"),
         (vec!["sim", "--scene", "huge"], "huge"),
+        (vec!["sim", "--threads", "0"], "--threads"),
+        (vec!["sim", "--sleep-spin", "-1"], "--sleep-spin"),
+        (vec!["sim", "--wake-force", "nan"], "--wake-force"),
+        (vec!["bench", "--segment-mm", "0"], "--segment-mm"),
     ] {
         let out = grainsweep().args(&args).output().unwrap();
         assert_eq!(out.status.code(), Some(2), "{args:?}");
