@@ -397,17 +397,7 @@ fn bench_command(args: BenchArgs) -> Result<()> {
             "  {:>15} {:>8} {:>9} {:>14} {:>20}",
             "travel mm", "awake %", "wall s", "p-steps/s", "integrated p-steps/s"
         );
-        for s in &a.segments {
-            println!(
-                "  {:>6.2} - {:<6.2} {:>8.2} {:>9.2} {:>14.3e} {:>20.3e}",
-                s.travel.0 * 1e3,
-                s.travel.1 * 1e3,
-                100.0 * s.awake_fraction,
-                s.wall_seconds,
-                s.particle_steps_per_second,
-                s.integrated_particle_steps_per_second
-            );
-        }
+        print_segments(&a.segments);
         println!(
             "  full travel: {} steps, about {} at the last stretch's pace",
             a.full_travel_steps,
@@ -424,17 +414,7 @@ fn bench_command(args: BenchArgs) -> Result<()> {
                 p.drag_rms_error,
                 p.drag_max_error
             );
-            for s in &p.segments {
-                println!(
-                    "  {:>6.2} - {:<6.2} {:>8.2} {:>9.2} {:>14.3e} {:>20.3e}",
-                    s.travel.0 * 1e3,
-                    s.travel.1 * 1e3,
-                    100.0 * s.awake_fraction,
-                    s.wall_seconds,
-                    s.particle_steps_per_second,
-                    s.integrated_particle_steps_per_second
-                );
-            }
+            print_segments(&p.segments);
         }
         println!();
     }
@@ -463,6 +443,21 @@ fn bench_command(args: BenchArgs) -> Result<()> {
     }
     println!("(medians of {} repeats)", args.repeats);
     Ok(())
+}
+
+/// One line per stretch of travel of an active-set run.
+fn print_segments(segments: &[bench::TravelSegment]) {
+    for s in segments {
+        println!(
+            "  {:>6.2} - {:<6.2} {:>8.2} {:>9.2} {:>14.3e} {:>20.3e}",
+            s.travel.0 * 1e3,
+            s.travel.1 * 1e3,
+            100.0 * s.awake_fraction,
+            s.wall_seconds,
+            s.particle_steps_per_second,
+            s.integrated_particle_steps_per_second
+        );
+    }
 }
 
 /// Where `bench` leaves its last throughput figure for `check`.

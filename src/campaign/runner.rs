@@ -383,27 +383,21 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
                 other => JobEnd::Failed(other.to_string()),
             };
         }
+        // A checkpoint that the store refuses means the lease was lost.
+        let checkpoint = || {
+            shared
+                .writer
+                .checkpoint(&job.id, owner, world.step_index(), world.snapshot(), lease)
+        };
         if shared.stop.load(Ordering::SeqCst) {
-            break if shared.writer.checkpoint(
-                &job.id,
-                owner,
-                world.step_index(),
-                world.snapshot(),
-                lease,
-            )? {
+            break if checkpoint()? {
                 JobEnd::Interrupted
             } else {
                 JobEnd::Lost
             };
         }
         if last_checkpoint.elapsed().as_secs_f64() >= shared.spec.checkpoint_seconds {
-            if !shared.writer.checkpoint(
-                &job.id,
-                owner,
-                world.step_index(),
-                world.snapshot(),
-                lease,
-            )? {
+            if !checkpoint()? {
                 break JobEnd::Lost;
             }
             last_checkpoint = Instant::now();

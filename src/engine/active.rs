@@ -309,16 +309,16 @@ impl ActiveSet {
 
     /// Put to sleep every awake grain that the last step left exactly as it
     /// was, that is not near the intruder and whose contacts kept their
-    /// history (only the first two with a spin threshold). Returns how many
-    /// fell asleep; the lists are rebuilt at the next refresh.
+    /// history (only the first two with a spin threshold). Returns the grains
+    /// that fell asleep; the lists are rebuilt at the next refresh.
     pub fn sleep_quiet_grains(
         &mut self,
         adjacency: &Adjacency,
         contacts: &ContactList,
         thresholds: &SleepThresholds,
-    ) -> usize {
+    ) -> Vec<usize> {
         if !self.enabled {
-            return 0;
+            return Vec::new();
         }
         let may_sleep = |b: usize| {
             self.quiet[b]
@@ -341,15 +341,14 @@ impl ActiveSet {
             .collect();
         let staying = self.awake_list.len() - sleepers.len();
         if staying as f64 > self.crowding.1 * self.awake.len() as f64 {
-            return 0;
+            return Vec::new();
         }
         for &b in &sleepers {
             self.awake[b] = false;
         }
-        let asleep = sleepers.len();
-        if asleep > 0 {
+        if !sleepers.is_empty() {
             self.dirty = true;
         }
-        asleep
+        sleepers
     }
 }

@@ -39,8 +39,35 @@ pub struct GrainForce {
     pub torque: f64,
 }
 
-/// Evaluate the grain pairs `list` (indices into `contacts.pairs`): their
-/// records, their δ_t, and whether δ_t changed.
+/// Evaluate the contacts `list` (indices into one contact list) with
+/// `evaluate(k, δ_t)`, which returns contact k's record and advances its
+/// δ_t: each contact's record, δ_t, and whether δ_t changed.
+fn evaluate_listed(
+    list: &[u32],
+    (history, records, moved): (&mut [f64], &mut [ContactRecord], &mut [bool]),
+    threads: &Threads,
+    evaluate: impl Fn(usize, &mut f64) -> ContactRecord + Sync + Send,
+) {
+    let history = Slots::new(history);
+    let records = Slots::new(records);
+    let moved = Slots::new(moved);
+    threads.for_ranges(list.len(), |start, end| {
+        for &k in &list[start..end] {
+            let k = k as usize;
+            // Safety: `list` holds each contact once; only this item touches slot k.
+            let before = unsafe { history.get(k) };
+            let mut h = before;
+            let record = evaluate(k, &mut h);
+            unsafe {
+                history.set(k, h);
+                records.set(k, record);
+                moved.set(k, h.to_bits() != before.to_bits());
+            }
+        }
+    });
+}
+
+/// Evaluate the grain pairs `list` (indices into `contacts.pairs`).
 pub(crate) fn evaluate_pairs(
     g: &Particles,
     contacts: &mut ContactList,
@@ -50,23 +77,13 @@ pub(crate) fn evaluate_pairs(
     threads: &Threads,
 ) {
     let pairs = &contacts.pairs;
-    let history = Slots::new(&mut contacts.pair_history);
-    let records = Slots::new(&mut contacts.pair_records);
-    let moved = Slots::new(&mut contacts.pair_moved);
-    threads.for_ranges(list.len(), |start, end| {
-        for &p in &list[start..end] {
-            let p = p as usize;
-            let (i, j) = (pairs[p].0 as usize, pairs[p].1 as usize);
-            // Safety: `list` holds each pair once; only this item touches slot p.
-            let before = unsafe { history.get(p) };
-            let mut h = before;
-            let record = pair_record(g, tables, i, j, &mut h, dt);
-            unsafe {
-                history.set(p, h);
-                records.set(p, record);
-                moved.set(p, h.to_bits() != before.to_bits());
-            }
-        }
+    let slots = (
+        &mut contacts.pair_history[..],
+        &mut contacts.pair_records[..],
+        &mut contacts.pair_moved[..],
+    );
+    evaluate_listed(list, slots, threads, |p, h| {
+        pair_record(g, tables, pairs[p].0 as usize, pairs[p].1 as usize, h, dt)
     });
 }
 
@@ -116,23 +133,21 @@ pub(crate) fn evaluate_walls(
     threads: &Threads,
 ) {
     let walls = &contacts.walls;
-    let history = Slots::new(&mut contacts.wall_history);
-    let records = Slots::new(&mut contacts.wall_records);
-    let moved = Slots::new(&mut contacts.wall_moved);
-    threads.for_ranges(list.len(), |start, end| {
-        for &k in &list[start..end] {
-            let k = k as usize;
-            let (i, w) = (walls[k].0 as usize, walls[k].1 as usize);
-            // Safety: `list` holds each contact once; only this item touches slot k.
-            let before = unsafe { history.get(k) };
-            let mut h = before;
-            let record = wall_record(g, tables, half, i, w, &mut h, dt);
-            unsafe {
-                history.set(k, h);
-                records.set(k, record);
-                moved.set(k, h.to_bits() != before.to_bits());
-            }
-        }
+    let slots = (
+        &mut contacts.wall_history[..],
+        &mut contacts.wall_records[..],
+        &mut contacts.wall_moved[..],
+    );
+    evaluate_listed(list, slots, threads, |k, h| {
+        wall_record(
+            g,
+            tables,
+            half,
+            walls[k].0 as usize,
+            walls[k].1 as usize,
+            h,
+            dt,
+        )
     });
 }
 

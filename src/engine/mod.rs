@@ -585,8 +585,7 @@ impl World {
         let omega = Slots::new(&mut g.omega);
         let held = Slots::new(&mut self.held);
         let quiet = Slots::new(&mut self.active.quiet);
-        let dense = list.len() == mass.len();
-        self.threads.for_each_grain(list, dense, |i| {
+        self.threads.for_each_grain(list, |i| {
             // Safety: the awake list holds each grain once.
             unsafe {
                 let k = kick_grain(
@@ -636,9 +635,8 @@ impl World {
         let y = Slots::new(&mut g.y);
         let quiet = Slots::new(&mut self.active.quiet);
         let list = &self.active.awake_list;
-        let dense = list.len() == vx.len();
         let bad = AtomicUsize::new(usize::MAX);
-        self.threads.for_each_grain(list, dense, |i| {
+        self.threads.for_each_grain(list, |i| {
             // Safety: the awake list holds each grain once.
             let (x0, y0) = unsafe { (x.get(i), y.get(i)) };
             let (x1, y1) = (x0 + vx[i] * dt, y0 + vy[i] * dt);
@@ -661,23 +659,16 @@ impl World {
     /// Put quiet grains to sleep (see [`ActiveSet::sleep_quiet_grains`]).
     fn sleep_quiet_grains(&mut self) {
         let thresholds = self.config.numerics.sleep;
-        let before = self.active.awake_list.clone();
         let asleep = self
             .active
             .sleep_quiet_grains(&self.adjacency, &self.contacts, &thresholds);
-        if asleep == 0 {
-            return;
-        }
         let g = &mut self.grains;
         let r = &self.reference;
-        for &b in &before {
-            let b = b as usize;
-            if !self.active.awake[b] {
-                let d = ((g.x[b] - r.x[b]).powi(2) + (g.y[b] - r.y[b]).powi(2)).sqrt();
-                self.sleeping_displacement = self.sleeping_displacement.max(d);
-                if thresholds.spin > 0.0 {
-                    g.omega[b] = 0.0;
-                }
+        for b in asleep {
+            let d = ((g.x[b] - r.x[b]).powi(2) + (g.y[b] - r.y[b]).powi(2)).sqrt();
+            self.sleeping_displacement = self.sleeping_displacement.max(d);
+            if thresholds.spin > 0.0 {
+                g.omega[b] = 0.0;
             }
         }
     }

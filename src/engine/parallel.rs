@@ -69,15 +69,12 @@ impl Threads {
         }
     }
 
-    /// Run `body(i)` for every grain `i` of `list`. `dense` says that `list`
-    /// is exactly 0, 1, …, len − 1 (every grain awake): then the loop runs
-    /// over the range itself, which the compiler vectorises.
+    /// Run `body(i)` for every grain `i` of `list`.
     #[inline(always)]
-    pub fn for_each_grain(&self, list: &[u32], dense: bool, body: impl Fn(usize) + Sync + Send) {
+    pub fn for_each_grain(&self, list: &[u32], body: impl Fn(usize) + Sync + Send) {
         self.for_ranges(list.len(), |start, end| {
-            // One call site, so that `body` is inlined into the loop.
-            for (k, &i) in list.iter().enumerate().take(end).skip(start) {
-                body(if dense { k } else { i as usize });
+            for &i in &list[start..end] {
+                body(i as usize);
             }
         });
     }
