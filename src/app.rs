@@ -1,17 +1,18 @@
 //! Wires the subcommands to the engine; errors get their context here.
 
 use crate::bench;
-use crate::campaign::runner::{self, RunOptions};
+use crate::campaign::runner::{self, RunError, RunOptions};
 use crate::campaign::spec::{self, SpecError};
 use crate::cli::{
-    BenchArgs, CheckArgs, Cli, Command, LawName, ReportArgs, ReportFormat, RunArgs, SceneName,
-    SimArgs, StatusArgs,
+    BenchArgs, CheckArgs, Cli, Command, ForgetArgs, LawName, ReportArgs, ReportFormat,
+    ResetFailedArgs, RunArgs, SceneName, SimArgs, StatusArgs,
 };
 use crate::engine::active::SleepThresholds;
 use crate::engine::contact_law::ContactLaw;
+use crate::engine::packing::Packing;
 use crate::engine::{packing, EngineError, Scene, SimConfig, Summary, World};
 use crate::report::{self, ReportError, SeriesChoice};
-use crate::store::Store;
+use crate::store::{JobStatus, Store, StoreError};
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
@@ -32,6 +33,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Check(args) => check_command(args),
         Command::Status(args) => status_command(args),
         Command::Report(args) => report_command(args),
+        Command::Forget(args) => forget_command(args),
+        Command::ResetFailed(args) => reset_failed_command(args),
     }
 }
 
@@ -40,8 +43,9 @@ pub fn run(cli: Cli) -> Result<()> {
 #[error("{0}")]
 pub struct Interrupted(pub String);
 
-/// The process exit code for an error: 2 for bad input, 3 for an unstable
-/// simulation, 1 otherwise.
+/// The process exit code for an error: 2 for bad input (flags, spec, a
+/// database that cannot be used), 3 for an unstable simulation or a run in
+/// which jobs ended unstable, 130 when interrupted, 1 otherwise.
 pub fn exit_code(err: &anyhow::Error) -> i32 {
     for cause in err.chain() {
         if cause.downcast_ref::<UsageError>().is_some()
@@ -52,6 +56,19 @@ pub fn exit_code(err: &anyhow::Error) -> i32 {
         if cause.downcast_ref::<Interrupted>().is_some() {
             return 130;
         }
+        if cause.downcast_ref::<UnstableJobs>().is_some() {
+            return 3;
+        }
+        if let Some(e) = cause.downcast_ref::<StoreError>() {
+            if e.is_usage() {
+                return 2;
+            }
+        }
+        if let Some(RunError::Store(e)) = cause.downcast_ref::<RunError>() {
+            if e.is_usage() {
+                return 2;
+            }
+        }
         match cause.downcast_ref::<EngineError>() {
             Some(EngineError::InvalidConfig(_)) => return 2,
             Some(EngineError::Unstable(_)) => return 3,
@@ -59,6 +76,24 @@ pub fn exit_code(err: &anyhow::Error) -> i32 {
         }
     }
     1
+}
+
+/// A campaign run in which jobs ended unstable (exit code 3).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct UnstableJobs(pub String);
+
+/// Jobs of a run that failed for another reason (exit code 1).
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct FailedJobs(pub String);
+
+/// Refuse a --db whose directory does not exist, with one message naming it.
+fn check_db_directory(db: &std::path::Path) -> Result<()> {
+    match crate::store::missing_directory(db) {
+        Some(e) => Err(e.into()),
+        None => Ok(()),
+    }
 }
 
 fn init_logging() {
@@ -131,8 +166,16 @@ pub fn sim_config(args: &SimArgs) -> Result<SimConfig> {
     }
     if let Err(EngineError::InvalidConfig(p)) = config.validate() {
         problems.extend(p.into_iter().map(|m| match m.split_once(':') {
-            Some(("v0", rest)) => format!("--v0-mm-s:{rest}"),
-            Some(("travel", rest)) => format!("--travel-mm:{rest}"),
+            // The flags speak in mm and mm/s, the engine in SI.
+            Some(("v0", _)) => format!(
+                "--v0-mm-s: {} must be a positive speed in mm/s",
+                config.v0 * 1e3
+            ),
+            Some(("travel", _)) => format!(
+                "--travel-mm: {} mm must be positive and at most the scene's full travel {} mm",
+                config.travel * 1e3,
+                config.scene.full_travel() * 1e3
+            ),
             Some(("dt", rest)) => format!("--dt:{rest}"),
             Some(("sleep.spin", rest)) => format!("--sleep-spin:{rest}"),
             Some(("sleep.wake_force", rest)) => format!("--wake-force:{rest}"),
@@ -148,29 +191,50 @@ pub fn sim_config(args: &SimArgs) -> Result<SimConfig> {
     Ok(config)
 }
 
+/// The configuration of stored job `id` and, when the database holds it,
+/// its initial packing (read only).
+fn stored_job(id: &str, db: &std::path::Path) -> Result<(SimConfig, Option<Packing>)> {
+    check_db_directory(db)?;
+    let store = Store::open_read_only(db)?;
+    let Some(config_json) = store.job_config(id)? else {
+        return Err(UsageError(format!(
+            "--job: no job '{id}' in {}; the report's jobs table lists them",
+            db.display()
+        ))
+        .into());
+    };
+    let config: SimConfig = serde_json::from_str(&config_json)
+        .with_context(|| format!("the stored configuration of job {id} does not parse"))?;
+    let key = packing::scene_key(&config.scene);
+    let stored = match store.packing(key, config.seed)? {
+        Some(bytes) => Packing::decode(&bytes).ok(),
+        None => None,
+    };
+    Ok((config, stored))
+}
+
 fn sim(args: SimArgs) -> Result<()> {
-    let config = sim_config(&args)?;
+    let (config, stored_packing) = match &args.job {
+        Some(id) => {
+            let (config, packing) = stored_job(id, &args.db)?;
+            eprintln!(
+                "job {id} of {}: its stored configuration",
+                args.db.display()
+            );
+            (config, packing)
+        }
+        None => (sim_config(&args)?, None),
+    };
+    if args.threads == 0 {
+        return Err(
+            UsageError("--threads: 0 threads cannot run anything; give 1 or more".into()).into(),
+        );
+    }
     let cache = args.cache_dir.clone().unwrap_or_else(default_cache_dir);
-    let scene = &config.scene;
-    let cached = packing::cache_path(&cache, scene, config.seed).exists();
-    if !cached {
-        eprintln!(
-            "building the initial packing of {} grains (seed {}), cached in {}",
-            scene.grain_count(),
-            config.seed,
-            cache.display()
-        );
-    }
-    let t_pack = Instant::now();
-    let packing = packing::load_or_build(scene, config.seed, &cache).context("initial packing")?;
-    if !cached {
-        eprintln!(
-            "packing done in {:.1} s ({} FIRE iterations, largest overlap {:.2e} m)",
-            t_pack.elapsed().as_secs_f64(),
-            packing.iterations,
-            packing.max_overlap
-        );
-    }
+    let packing = match stored_packing {
+        Some(p) => p,
+        None => initial_packing(&config, &cache)?,
+    };
     let mut world = World::new(config, &packing)?;
     world.set_threads(args.threads)?;
     world.set_active_set(!args.integrate_all);
@@ -218,6 +282,31 @@ fn sim(args: SimArgs) -> Result<()> {
         print!("{}", summary_text(&summary));
     }
     Ok(())
+}
+
+/// The initial packing of a configuration, from the cache or built (and cached).
+fn initial_packing(config: &SimConfig, cache: &std::path::Path) -> Result<Packing> {
+    let scene = &config.scene;
+    let cached = packing::cache_path(cache, scene, config.seed).exists();
+    if !cached {
+        eprintln!(
+            "building the initial packing of {} grains (seed {}), cached in {}",
+            scene.grain_count(),
+            config.seed,
+            cache.display()
+        );
+    }
+    let t_pack = Instant::now();
+    let packing = packing::load_or_build(scene, config.seed, cache).context("initial packing")?;
+    if !cached {
+        eprintln!(
+            "packing done in {:.1} s ({} FIRE iterations, largest overlap {:.2e} m)",
+            t_pack.elapsed().as_secs_f64(),
+            packing.iterations,
+            packing.max_overlap
+        );
+    }
+    Ok(packing)
 }
 
 /// The summary as aligned lines for the terminal.
@@ -467,6 +556,7 @@ fn throughput_file(cache: &std::path::Path) -> PathBuf {
 
 fn run_command(args: RunArgs) -> Result<()> {
     let spec = spec::load(&args.spec)?;
+    check_db_directory(&args.db)?;
     if !(args.lease_seconds.is_finite() && args.lease_seconds > 0.0) {
         return Err(UsageError(format!(
             "--lease-seconds: {} must be a positive number of seconds",
@@ -532,17 +622,33 @@ fn run_command(args: RunArgs) -> Result<()> {
         ))
         .into());
     }
-    if outcome.failed + outcome.unstable > 0 {
-        eprintln!(
-            "see `grainsweep status --db {}` for the failures",
-            args.db.display()
-        );
+    run_exit(&outcome, &args)
+}
+
+/// How a run that was not interrupted ends: Ok when every job it ran is
+/// done, exit code 3 when some ended unstable, 1 when some failed otherwise.
+fn run_exit(outcome: &runner::RunOutcome, args: &RunArgs) -> Result<()> {
+    if outcome.failed + outcome.unstable == 0 {
+        return Ok(());
     }
-    Ok(())
+    let see = format!(
+        "`grainsweep status --db {}` lists them; `grainsweep reset-failed --db {}` (or `run --retry-failed`) runs them again",
+        args.db.display(),
+        args.db.display()
+    );
+    if outcome.unstable > 0 {
+        return Err(UnstableJobs(format!(
+            "{} job(s) ended unstable and {} failed: {see}",
+            outcome.unstable, outcome.failed
+        ))
+        .into());
+    }
+    Err(FailedJobs(format!("{} job(s) failed: {see}", outcome.failed)).into())
 }
 
 fn check_command(args: CheckArgs) -> Result<()> {
     let spec = spec::load(&args.spec)?;
+    check_db_directory(&args.db)?;
     let jobs = crate::campaign::expand::expand(&spec);
     let scene = &spec.scene.scene;
     println!(
@@ -603,10 +709,15 @@ fn check_command(args: CheckArgs) -> Result<()> {
         .map(|j| j.config.scene.grain_count() as f64 * j.config.step_count() as f64)
         .sum();
     println!("cost: {particle_steps:.3e} particle-steps");
+    // Read only: `check` never creates, migrates or writes a database.
     let from_db = if args.db.exists() {
-        Store::open(&args.db)
-            .ok()
-            .and_then(|s| s.measured_throughput().ok().flatten())
+        match Store::open_read_only(&args.db) {
+            Ok(store) => store.measured_throughput().ok().flatten(),
+            Err(e) => {
+                eprintln!("note: no throughput from the database: {e}");
+                None
+            }
+        }
     } else {
         None
     };
@@ -660,7 +771,29 @@ fn report_error(e: ReportError) -> anyhow::Error {
     }
 }
 
+/// The one table `report --format csv --table NAME` prints.
+fn csv_table(data: &report::ReportData, name: Option<&str>) -> Result<String> {
+    let tables = report::tables::all(data);
+    let names: Vec<&str> = tables.iter().map(|t| t.name.as_str()).collect();
+    let Some(name) = name else {
+        return Err(UsageError(format!(
+            "--format csv: a CSV file holds one table; choose it with --table NAME (this report has: {}), or write them all with --out DIR",
+            names.join(", ")
+        ))
+        .into());
+    };
+    match tables.iter().find(|t| t.name == name) {
+        Some(t) => Ok(report::csv::table(t)),
+        None => Err(UsageError(format!(
+            "--table: no table '{name}' in this report (it has: {})",
+            names.join(", ")
+        ))
+        .into()),
+    }
+}
+
 fn report_command(args: ReportArgs) -> Result<()> {
+    check_db_directory(&args.db)?;
     let series = match (&args.job, args.v0_mm_s) {
         (Some(id), _) => SeriesChoice::Job(id.clone()),
         (None, Some(v)) if v.is_finite() && v > 0.0 => SeriesChoice::BaseAt(v * 1e-3),
@@ -673,13 +806,15 @@ fn report_command(args: ReportArgs) -> Result<()> {
     };
     let data =
         report::generate(&args.db, args.campaign.as_deref(), &series).map_err(report_error)?;
-    let format = match args.format {
-        ReportFormat::Text => report::Format::Text,
-        ReportFormat::Markdown => report::Format::Markdown,
-        ReportFormat::Csv => report::Format::Csv,
-        ReportFormat::Json => report::Format::Json,
-    };
-    print!("{}", report::render(&data, format));
+    if args.table.is_some() && args.format != ReportFormat::Csv {
+        return Err(UsageError("--table: only with --format csv".into()).into());
+    }
+    match args.format {
+        ReportFormat::Text => print!("{}", report::render(&data, report::Format::Text)),
+        ReportFormat::Markdown => print!("{}", report::render(&data, report::Format::Markdown)),
+        ReportFormat::Json => print!("{}", report::render(&data, report::Format::Json)),
+        ReportFormat::Csv => print!("{}", csv_table(&data, args.table.as_deref())?),
+    }
     if let Some(dir) = &args.out {
         let files = report::write_dir(&data, dir).map_err(report_error)?;
         eprintln!(
@@ -693,15 +828,8 @@ fn report_command(args: ReportArgs) -> Result<()> {
 }
 
 fn status_command(args: StatusArgs) -> Result<()> {
-    if !args.db.exists() {
-        return Err(UsageError(format!(
-            "--db: {} does not exist; `grainsweep run SPEC --db {}` creates it",
-            args.db.display(),
-            args.db.display()
-        ))
-        .into());
-    }
-    let store = Store::open(&args.db).with_context(|| format!("opening {}", args.db.display()))?;
+    // Read only: `status` never creates, migrates or writes a database.
+    let store = Store::open_read_only(&args.db)?;
     let campaign = args.campaign.as_deref();
     if let Some(name) = campaign {
         if store.campaign_id(name)?.is_none() {
@@ -736,32 +864,21 @@ fn status_command(args: StatusArgs) -> Result<()> {
     let running = store.jobs_in_states(campaign, &["running", "interrupted"])?;
     if !running.is_empty() {
         println!("running or interrupted:");
-        for j in running {
-            let lease = match (j.state.as_str(), j.lease_expires_at) {
-                ("running", Some(t)) if t >= now => format!(
-                    "lease held by {} for {:.0} s more",
-                    j.lease_owner.unwrap_or_default(),
-                    t - now
-                ),
-                ("running", Some(t)) => format!(
-                    "lease expired {:.0} s ago: the next run takes it over",
-                    now - t
-                ),
-                _ => "resumes from its checkpoint on the next run".to_string(),
-            };
+        for j in &running {
             println!(
-                "  {} V0 = {} mm/s seed {}: {} at {:.1} % ({lease})",
+                "  {} V0 = {} mm/s seed {}: {} at {:.1} % ({})",
                 j.id,
                 j.v0 * 1e3,
                 j.seed,
                 j.state,
-                100.0 * j.progress_step as f64 / j.total_steps.max(1) as f64
+                100.0 * j.progress_step as f64 / j.total_steps.max(1) as f64,
+                lease_status(j, now, runner::owner_is_dead)
             );
         }
     }
     let failures = store.jobs_in_states(campaign, &["failed", "unstable"])?;
     if !failures.is_empty() {
-        println!("failures (`grainsweep run SPEC --retry-failed` runs them again):");
+        println!("failures (`grainsweep reset-failed` or `grainsweep run SPEC --retry-failed` runs them again):");
         for j in failures {
             println!(
                 "  {} V0 = {} mm/s seed {}: {}: {}",
@@ -773,5 +890,82 @@ fn status_command(args: StatusArgs) -> Result<()> {
             );
         }
     }
+    Ok(())
+}
+
+/// What becomes of a running or interrupted job: its lease is held, has
+/// expired, or its owner (a process of this machine) is gone; `now` in unix
+/// seconds.
+pub fn lease_status(job: &JobStatus, now: f64, owner_is_dead: fn(&str) -> bool) -> String {
+    if job.state != "running" {
+        return "resumes from its checkpoint on the next run".to_string();
+    }
+    let owner = job.lease_owner.as_deref().unwrap_or_default();
+    match job.lease_expires_at {
+        _ if owner_is_dead(owner) => format!(
+            "owner gone: process {owner} no longer runs; will resume from its checkpoint on the next run"
+        ),
+        Some(t) if t >= now => format!("lease held by {owner} for {:.0} s more", t - now),
+        Some(t) => format!(
+            "lease expired {:.0} s ago: the next run takes it over",
+            now - t
+        ),
+        None => "no lease: the next run takes it over".to_string(),
+    }
+}
+
+/// An existing grainsweep database for a command that writes (it is
+/// migrated, but never created: these commands change what is there).
+fn open_existing(db: &std::path::Path) -> Result<Store> {
+    // The read-only open refuses missing, empty, foreign and newer files.
+    drop(Store::open_read_only(db)?);
+    Ok(Store::open(db)?)
+}
+
+/// The campaign `name` of the store, or a usage error listing the others.
+fn known_campaign(store: &Store, db: &std::path::Path, name: &str) -> Result<i64> {
+    match store.campaign_id(name)? {
+        Some(id) => Ok(id),
+        None => {
+            let names = store.campaign_names()?;
+            Err(UsageError(format!(
+                "no campaign '{name}' in {} (it has: {})",
+                db.display(),
+                if names.is_empty() {
+                    "none".to_string()
+                } else {
+                    names.join(", ")
+                }
+            ))
+            .into())
+        }
+    }
+}
+
+fn forget_command(args: ForgetArgs) -> Result<()> {
+    let mut store = open_existing(&args.db)?;
+    let id = known_campaign(&store, &args.db, &args.campaign)?;
+    let orphans = store.forget_campaign(id)?;
+    println!(
+        "campaign '{}' forgotten; its jobs and results stay in {} ({orphans} now in no campaign; a spec that asks for them again reuses them)",
+        args.campaign,
+        args.db.display()
+    );
+    Ok(())
+}
+
+fn reset_failed_command(args: ResetFailedArgs) -> Result<()> {
+    let mut store = open_existing(&args.db)?;
+    let ids = match &args.campaign {
+        Some(name) => vec![known_campaign(&store, &args.db, name)?],
+        None => store.campaign_ids()?,
+    };
+    let mut n = 0;
+    for id in ids {
+        n += store.retry_failed(id)?;
+    }
+    println!(
+        "{n} job(s) put back to pending: the next `grainsweep run` of their campaign runs them (from their last checkpoint, if any)"
+    );
     Ok(())
 }

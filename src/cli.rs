@@ -3,9 +3,26 @@
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
+/// The version `--version` prints: the package, the model version that job
+/// ids hash, and the git commit it was built from.
+pub fn version() -> &'static str {
+    static VERSION: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    VERSION.get_or_init(|| {
+        format!(
+            "{} (model {}, commit {})",
+            env!("CARGO_PKG_VERSION"),
+            crate::engine::MODEL_VERSION,
+            env!("GRAINSWEEP_GIT_COMMIT")
+        )
+    })
+}
+
 /// Simulation campaigns of a disk intruder dragged through a 2D granular layer.
+///
+/// The model it implements (scene, materials, contact law, plate friction,
+/// integration, observables, units) is described in docs/model.md.
 #[derive(Debug, Parser)]
-#[command(name = "grainsweep", version, about)]
+#[command(name = "grainsweep", version = version())]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
@@ -28,6 +45,32 @@ pub enum Command {
     /// Report a campaign from the database: the force–velocity table, the
     /// sensitivity map, time series; --out also writes Markdown, SVG plots, CSV and JSON.
     Report(ReportArgs),
+    /// Remove a campaign from the database (its jobs and results stay, for
+    /// reuse by any spec that asks for them).
+    Forget(ForgetArgs),
+    /// Put failed and unstable jobs back to pending, for the next run.
+    ResetFailed(ResetFailedArgs),
+}
+
+/// Flags of `grainsweep forget`.
+#[derive(Debug, Args)]
+pub struct ForgetArgs {
+    /// The campaign's name.
+    pub campaign: String,
+    /// The SQLite database.
+    #[arg(long, default_value = "grainsweep.sqlite")]
+    pub db: PathBuf,
+}
+
+/// Flags of `grainsweep reset-failed`.
+#[derive(Debug, Args)]
+pub struct ResetFailedArgs {
+    /// The SQLite database.
+    #[arg(long, default_value = "grainsweep.sqlite")]
+    pub db: PathBuf,
+    /// Only the jobs of this campaign [default: every campaign].
+    #[arg(long)]
+    pub campaign: Option<String>,
 }
 
 /// Flags of `grainsweep run`.
@@ -81,7 +124,7 @@ pub enum ReportFormat {
     Text,
     /// The Markdown report (without figures).
     Markdown,
-    /// Every table as CSV, one after the other.
+    /// One table as CSV (chosen with --table).
     Csv,
     /// One JSON document with every table.
     Json,
@@ -100,6 +143,10 @@ pub struct ReportArgs {
     /// What to print on stdout.
     #[arg(long, value_enum, default_value = "text")]
     pub format: ReportFormat,
+    /// The table that `--format csv` prints (CSV holds one table; without
+    /// it the names are listed).
+    #[arg(long, value_name = "NAME")]
+    pub table: Option<String>,
     /// Also write report.md with SVG plots, and every table as CSV and JSON, to this directory.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -125,6 +172,13 @@ pub enum SceneName {
 #[derive(Debug, Args)]
 #[command(allow_negative_numbers = true)]
 pub struct SimArgs {
+    /// Run exactly the configuration of this stored job of --db (read only)
+    /// instead of one built from the flags.
+    #[arg(long, value_name = "ID", conflicts_with_all = ["scene", "v0_mm_s", "travel_mm", "dt", "law", "seed", "set", "sample_mm", "sleep_spin", "wake_force"])]
+    pub job: Option<String>,
+    /// The database holding --job.
+    #[arg(long, default_value = "grainsweep.sqlite", requires = "job")]
+    pub db: PathBuf,
     /// Scene to simulate.
     #[arg(long, value_enum, default_value = "small")]
     pub scene: SceneName,
@@ -143,7 +197,7 @@ pub struct SimArgs {
     /// Seed of the initial packing.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Set a model coefficient, e.g. --set mu_gg=0.9 (repeatable; keys of MODEL.md §3).
+    /// Set a model coefficient, e.g. --set mu_gg=0.9 (repeatable; keys of docs/model.md).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// Travel between two stored samples, in mm.

@@ -1,7 +1,7 @@
 //! grainsweep: simulation campaigns of a disk intruder dragged through a 2D
 //! granular layer.
 //!
-//! - [`engine`]: the discrete-element engine (MODEL.md), one simulation at a time.
+//! - [`engine`]: the discrete-element engine (docs/model.md), one simulation at a time.
 //! - [`report`]: tables, sensitivity maps and plots of a campaign, from the store.
 //! - [`app`]: the command-line subcommands wired to the engine.
 

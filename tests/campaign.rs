@@ -52,7 +52,7 @@ fn fingerprint(db: &Path) -> Vec<String> {
         .prepare(
             "SELECT job_id, drag_mean, drag_std, drag_min, drag_max, lift_mean, pull_mean, z_mean, rho_mean,
                     nonrattlers_mean, rattlers_mean, roi_z_mean, roi_rho_mean, held_fraction_mean,
-                    samples, series_samples, steps, neighbor_rebuilds FROM results ORDER BY job_id",
+                    roi_steps, series_samples, steps, neighbor_rebuilds FROM results ORDER BY job_id",
         )
         .unwrap();
     let n = st.column_count();
@@ -354,7 +354,10 @@ fn migrations_create_reopen_and_refuse_newer() {
     }
     drop(store);
     let again = grainsweep::store::Store::open(&db).unwrap();
-    assert_eq!(again.schema_version().unwrap(), 1);
+    assert_eq!(
+        again.schema_version().unwrap(),
+        grainsweep::store::MIGRATIONS.len() as i64
+    );
     again
         .connection()
         .pragma_update(None, "user_version", 99)

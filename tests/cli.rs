@@ -71,6 +71,14 @@ fn bad_values_exit_with_code_2_and_name_the_flag() {
         (vec!["sim", "--set", "mu_gg"], "KEY=VALUE"),
         (vec!["sim", "--set", "nope=1"], "not a model coefficient"),
         (vec!["sim", "--v0-mm-s", "-1"], "--v0-mm-s"),
+        (
+            vec!["sim", "--v0-mm-s", "0"],
+            "--v0-mm-s: 0 must be a positive speed in mm/s",
+        ),
+        (
+            vec!["sim", "--travel-mm", "1000"],
+            "1000 mm must be positive",
+        ),
         (vec!["sim", "--dt", "0"], "--dt"),
         (vec!["sim", "--travel-mm", "1000"], "--travel-mm"),
         (vec!["sim", "--law", "sphere"], "sphere"),

@@ -96,7 +96,7 @@ impl Hand<'_> {
         self.c
             .execute(
                 "INSERT INTO campaign_jobs (campaign_id, job_id, role, coefficient, level, grid_point)
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
+                 VALUES (?1, ?2, ?3, NULLIF(?4, ''), ?5, ?6)",
                 params![self.campaign, id, role, coefficient, level, grid_point],
             )
             .unwrap();
@@ -109,7 +109,7 @@ impl Hand<'_> {
                 "INSERT INTO results (job_id, drag_mean, drag_std, drag_min, drag_max, lift_mean,
                      intruder_basal_friction, pull_mean, z_mean, rho_mean, nonrattlers_mean, rattlers_mean,
                      roi_z_mean, roi_rho_mean, roi_nonrattlers_mean, roi_rattlers_mean, held_fraction_mean,
-                     samples, series_samples, steps, dt_critical, dt_over_critical, dt_rayleigh, neighbor_rebuilds,
+                     roi_steps, series_samples, steps, dt_critical, dt_over_critical, dt_rayleigh, neighbor_rebuilds,
                      wall_seconds, particle_steps_per_second, summary_json)
                  VALUES (?1, ?2, ?3, 0.0, 0.3, 0.001, ?4, ?5, ?6, ?7, ?8, 20.0, 3.0, 0.1, 40.0, 5.0, 0.9,
                      500, 9, 1000, 1e-5, 0.32, 2e-4, 10, 1.5, 6.7e7, '{}')",
@@ -688,18 +688,35 @@ fn a_real_small_campaign_agrees_with_the_views() {
     );
     let fv: Vec<FvRow> = c
         .prepare(
-            "SELECT v0_mm_s, drag_mean, drag_sem, pull_mean, pull_sem, drag_fluctuation, z_mean, rho_mean,
+            "SELECT v0_mm_s, drag_mean, drag_sem_sq, pull_mean, pull_sem_sq, drag_fluctuation, z_mean, rho_mean,
                     nonrattlers_mean, seeds
              FROM drag_by_level WHERE campaign = 'tiny' AND role = 'base' ORDER BY v0",
         )
         .unwrap()
         .query_map([], |r| {
-            Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?, r.get(5)?, r.get(6)?, r.get(7)?, r.get(8)?, r.get(9)?))
+            // The views give squared standard errors (core SQL has no sqrt).
+            let root = |k| r.get::<_, Option<f64>>(k).map(|v| v.map(f64::sqrt));
+            Ok((r.get(0)?, r.get(1)?, root(2)?, r.get(3)?, root(4)?, r.get(5)?, r.get(6)?, r.get(7)?, r.get(8)?, r.get(9)?))
         })
         .unwrap()
         .collect::<Result<_, _>>()
         .unwrap();
     assert_eq!(fv.len(), 2, "two velocities");
+    // The standard error over seeds, computed here from the per-job results.
+    for sql in &fv {
+        let drags: Vec<f64> = c
+            .prepare("SELECT drag_mean FROM job_results WHERE campaign = 'tiny' AND role = 'base' AND v0_mm_s = ?1")
+            .unwrap()
+            .query_map([sql.0], |r| r.get(0))
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap();
+        let n = drags.len() as f64;
+        let mean = drags.iter().sum::<f64>() / n;
+        let var = drags.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        let sem = (var / n).sqrt();
+        assert!((sql.2.unwrap() - sem).abs() <= 1e-9 * sem, "{sem} {sql:?}");
+    }
     let (h, rows) = csv_rows(&out_dir.join("force_velocity.csv"));
     assert_eq!(rows.len(), fv.len());
     for (row, sql) in rows.iter().zip(&fv) {
@@ -771,11 +788,14 @@ fn a_real_small_campaign_agrees_with_the_views() {
     type Oat = (String, f64, f64, f64, Option<f64>, f64, Option<f64>, f64);
     let oat: Vec<Oat> = c
         .prepare(
-            "SELECT coefficient, level, v0_mm_s, drag_mean, drag_sem, base_drag_mean, base_drag_sem, relative_change
+            "SELECT coefficient, level, v0_mm_s, drag_mean, drag_sem_sq, base_drag_mean, base_drag_sem_sq, relative_change
              FROM oat_effects WHERE campaign = 'tiny' ORDER BY coefficient, level, v0",
         )
         .unwrap()
-        .query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?, r.get(5)?, r.get(6)?, r.get(7)?)))
+        .query_map([], |r| {
+            let root = |k| r.get::<_, Option<f64>>(k).map(|v| v.map(f64::sqrt));
+            Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, root(4)?, r.get(5)?, root(6)?, r.get(7)?))
+        })
         .unwrap()
         .collect::<Result<_, _>>()
         .unwrap();

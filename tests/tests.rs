@@ -6,6 +6,7 @@ mod checkpoint;
 mod cli;
 mod common;
 mod contact_law;
+mod everyday;
 mod network;
 mod packing;
 mod physics;

@@ -79,7 +79,8 @@ fn owner_id() -> &'static str {
     })
 }
 
-fn host_name() -> String {
+/// The name of this machine, as lease owners record it.
+pub fn host_name() -> String {
     std::fs::read_to_string("/etc/hostname")
         .ok()
         .map(|s| s.trim().to_string())
@@ -90,7 +91,7 @@ fn host_name() -> String {
 
 /// Whether a lease owner is a process of this machine that no longer runs.
 /// Owners on other machines are never declared dead: their leases expire.
-fn owner_is_dead(owner: &str) -> bool {
+pub fn owner_is_dead(owner: &str) -> bool {
     let mut parts = owner.split(':');
     let (Some(host), Some(pid), Some(nonce)) = (parts.next(), parts.next(), parts.next()) else {
         return false;

@@ -138,7 +138,7 @@ impl Verdict {
 /// A row of oat_effects: one level of one coefficient at one speed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Effect {
-    /// The coefficient varied (a key of MODEL.md §3).
+    /// The coefficient varied (a key of docs/model.md §3).
     pub coefficient: String,
     /// Its base value (m/s for v_threshold, else dimensionless).
     pub base_value: Option<f64>,
@@ -336,7 +336,7 @@ pub struct ReportData {
     pub force_velocity: Vec<ForceVelocityRow>,
     /// Its last line(s): the mean over velocities, per numerics.
     pub force_velocity_means: Vec<ForceVelocityMean>,
-    /// One-at-a-time effects, by coefficient (MODEL.md order), level, numerics, speed.
+    /// One-at-a-time effects, by coefficient (docs/model.md order), level, numerics, speed.
     pub effects: Vec<Effect>,
     /// The coefficients by the size of their largest effect.
     pub tornado: Vec<TornadoRow>,
@@ -364,7 +364,7 @@ pub fn coefficient_unit(key: &str) -> &'static str {
     }
 }
 
-/// The place of a coefficient in MODEL.md order (unknown keys last).
+/// The place of a coefficient in docs/model.md order (unknown keys last).
 fn key_order(key: &str) -> usize {
     Coefficients::KEYS
         .iter()
@@ -616,16 +616,23 @@ fn state_counts(conn: &Connection, campaign_id: i64) -> Result<Vec<StateCount>, 
 }
 
 /// The statistics columns of drag_by_level, in the order `level_stats` reads them.
-const STATS_COLUMNS: &str = "seeds, drag_mean, drag_sem, pull_mean, pull_sem, drag_fluctuation, \
+const STATS_COLUMNS: &str =
+    "seeds, drag_mean, drag_sem_sq, pull_mean, pull_sem_sq, drag_fluctuation, \
                              z_mean, rho_mean, nonrattlers_mean";
+
+/// The standard error from the views' squared standard error (the views
+/// keep to core SQL, which has no square root).
+fn standard_error(sem_sq: Option<f64>) -> Option<f64> {
+    sem_sq.map(f64::sqrt)
+}
 
 fn level_stats(r: &rusqlite::Row, at: usize) -> rusqlite::Result<LevelStats> {
     Ok(LevelStats {
         seeds: r.get(at)?,
         drag_mean: r.get(at + 1)?,
-        drag_sem: r.get(at + 2)?,
+        drag_sem: standard_error(r.get(at + 2)?),
         pull_mean: r.get(at + 3)?,
-        pull_sem: r.get(at + 4)?,
+        pull_sem: standard_error(r.get(at + 4)?),
         drag_fluctuation: r.get(at + 5)?,
         z_mean: r.get(at + 6)?,
         rho_mean: r.get(at + 7)?,
@@ -716,16 +723,16 @@ fn effects(
 ) -> Result<Vec<Effect>, ReportError> {
     let mut out: Vec<Effect> = query_rows(
         conn,
-        "SELECT coefficient, level, law, dt, v0, v0_mm_s, seeds, drag_mean, drag_sem,
-                base_seeds, base_drag_mean, base_drag_sem, relative_change
+        "SELECT coefficient, level, law, dt, v0, v0_mm_s, seeds, drag_mean, drag_sem_sq,
+                base_seeds, base_drag_mean, base_drag_sem_sq, relative_change
          FROM oat_effects WHERE campaign = ?1",
         [name],
         |r| {
             let coefficient: String = r.get(0)?;
             let drag_mean: f64 = r.get(7)?;
-            let drag_sem: Option<f64> = r.get(8)?;
+            let drag_sem = standard_error(r.get(8)?);
             let base_drag_mean: f64 = r.get(10)?;
-            let base_drag_sem: Option<f64> = r.get(11)?;
+            let base_drag_sem = standard_error(r.get(11)?);
             let (relative_noise, verdict) =
                 noise_verdict(drag_mean, drag_sem, base_drag_mean, base_drag_sem);
             Ok(Effect {
@@ -763,7 +770,7 @@ fn effects(
 }
 
 /// Rank the coefficients by the largest |relative change| of any of their
-/// levels at any speed (ties keep MODEL.md order).
+/// levels at any speed (ties keep docs/model.md order).
 pub fn tornado(effects: &[Effect]) -> Vec<TornadoRow> {
     let mut rows: Vec<TornadoRow> = Vec::new();
     for e in effects {
@@ -846,7 +853,7 @@ fn missing(conn: &Connection, campaign_id: i64) -> Result<Vec<MissingPoint>, Rep
     type Key = (String, String, Option<f64>, String, Numerics, f64);
     let rows: Vec<(Key, String, i64)> = query_rows(
         conn,
-        "SELECT cj.role, cj.coefficient, cj.level, cj.grid_point, j.law, j.dt, j.v0, j.state, COUNT(*)
+        "SELECT cj.role, COALESCE(cj.coefficient, ''), cj.level, cj.grid_point, j.law, j.dt, j.v0, j.state, COUNT(*)
          FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id WHERE cj.campaign_id = ?1
          GROUP BY cj.role, cj.coefficient, cj.level, cj.grid_point, j.law, j.dt, j.v0, j.state",
         [campaign_id],
@@ -919,7 +926,7 @@ fn missing(conn: &Connection, campaign_id: i64) -> Result<Vec<MissingPoint>, Rep
 fn job_points(conn: &Connection, campaign_id: i64, job: &str) -> Result<String, ReportError> {
     let labels: Vec<String> = query_rows(
         conn,
-        "SELECT role, coefficient, level, grid_point FROM campaign_jobs
+        "SELECT role, COALESCE(coefficient, ''), level, grid_point FROM campaign_jobs
          WHERE campaign_id = ?1 AND job_id = ?2 ORDER BY role, coefficient, level",
         params![campaign_id, job],
         |r| {

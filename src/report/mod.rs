@@ -20,9 +20,9 @@ pub mod text;
 
 pub use load::{ReportData, SeriesChoice};
 
-use rusqlite::{Connection, OpenFlags};
+use crate::store::Store;
+use rusqlite::Connection;
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
 /// What `report` prints on stdout.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -41,25 +41,14 @@ pub enum Format {
 /// fix with other flags.
 #[derive(Debug, thiserror::Error)]
 pub enum ReportError {
-    /// The database file does not exist.
-    #[error("--db: {0} does not exist; `grainsweep run SPEC --db {0}` creates it")]
-    NoDatabase(String),
-    /// The file is not a grainsweep database.
-    #[error("--db: {0} is not a grainsweep database (no schema version, and tables that are not grainsweep's)")]
-    NotGrainsweep(String),
+    /// The database cannot be read: missing, empty, foreign, newer or older.
+    #[error(transparent)]
+    Store(#[from] crate::store::StoreError),
     /// The database holds no campaign.
     #[error(
         "--db: {0} is empty: it holds no campaign yet; `grainsweep run SPEC --db {0}` runs one"
     )]
     NoCampaigns(String),
-    /// The database was written by a newer grainsweep.
-    #[error("the database has schema version {found}, newer than this grainsweep knows ({known}); use a newer grainsweep")]
-    TooNew {
-        /// Version in the file.
-        found: i64,
-        /// Latest version this build knows.
-        known: i64,
-    },
     /// No campaign of that name.
     #[error("--campaign: no campaign '{name}' in {db} (it has: {})", .available.join(", "))]
     UnknownCampaign {
@@ -115,42 +104,20 @@ pub enum ReportError {
 impl ReportError {
     /// Whether other flags (or another database) fix it: exit code 2.
     pub fn is_usage(&self) -> bool {
-        !matches!(
-            self,
-            ReportError::Sqlite(_) | ReportError::Plot(_) | ReportError::Write { .. }
-        )
+        match self {
+            ReportError::Store(e) => e.is_usage(),
+            ReportError::Sqlite(_) | ReportError::Plot(_) | ReportError::Write { .. } => false,
+            _ => true,
+        }
     }
 }
 
 /// Open the database read-only (a report never writes, and never creates a
-/// file) and check that it is a grainsweep database this build can read.
+/// file) and check that it is a grainsweep database of the current schema.
 pub fn open(path: &Path) -> Result<Connection, ReportError> {
-    let label = path.display().to_string();
-    if !path.is_file() {
-        return Err(ReportError::NoDatabase(label));
-    }
-    let conn = Connection::open_with_flags(
-        path,
-        OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
-    )?;
-    conn.busy_timeout(Duration::from_secs(30))?;
-    let version: i64 = conn.query_row("PRAGMA user_version", [], |r| r.get(0))?;
-    let known = crate::store::MIGRATIONS.len() as i64;
-    if version > known {
-        return Err(ReportError::TooNew {
-            found: version,
-            known,
-        });
-    }
-    if version == 0 {
-        let tables: i64 = conn.query_row("SELECT COUNT(*) FROM sqlite_master", [], |r| r.get(0))?;
-        return Err(if tables == 0 {
-            ReportError::NoCampaigns(label)
-        } else {
-            ReportError::NotGrainsweep(label)
-        });
-    }
-    Ok(conn)
+    let store = Store::open_read_only(path)?;
+    store.require_current(path)?;
+    Ok(store.into_connection())
 }
 
 /// Read the report of `campaign` (the most recently updated one if None)

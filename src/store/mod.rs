@@ -10,13 +10,18 @@ pub mod writer;
 
 use crate::engine::observe::Sample;
 use crate::engine::Summary;
-use rusqlite::{params, Connection, OptionalExtension, TransactionBehavior};
+use rusqlite::{params, Connection, OpenFlags, OptionalExtension, TransactionBehavior};
 use std::path::Path;
 use std::time::Duration;
 
 /// The migrations, in order; `user_version` is the number applied.
-pub const MIGRATIONS: &[(&str, &str)] =
-    &[("0001_init", include_str!("../../schema/0001_init.sql"))];
+pub const MIGRATIONS: &[(&str, &str)] = &[
+    ("0001_init", include_str!("../../schema/0001_init.sql")),
+    (
+        "0002_core_sql_views_and_units",
+        include_str!("../../schema/0002_core_sql_views_and_units.sql"),
+    ),
+];
 
 /// How long a connection waits for another process's lock [ms].
 const BUSY_TIMEOUT_MS: u64 = 30_000;
@@ -38,6 +43,51 @@ pub enum StoreError {
     /// Something in the database is not what this build expects.
     #[error("database: {0}")]
     Corrupt(String),
+    /// The directory of the database file does not exist.
+    #[error("--db: {db}: the directory {dir} does not exist; create it or give another --db")]
+    NoDirectory {
+        /// The database path.
+        db: String,
+        /// Its missing directory.
+        dir: String,
+    },
+    /// A command that reads was given a file that does not exist.
+    #[error("--db: {0} does not exist; `grainsweep run SPEC --db {0}` creates it")]
+    Missing(String),
+    /// A command that reads was given an empty file (or one with no tables).
+    #[error(
+        "--db: {0} is empty: it holds no campaign yet; `grainsweep run SPEC --db {0}` runs one"
+    )]
+    Empty(String),
+    /// The file is another program's database (or not SQLite at all).
+    #[error("--db: {0} is not a grainsweep database (no schema version, and tables that are not grainsweep's)")]
+    Foreign(String),
+    /// A command that needs the current schema was given an older database.
+    #[error("--db: {db} has schema version {found}, older than this grainsweep's {known}; `grainsweep run` upgrades it (commands that read never write)")]
+    TooOld {
+        /// The database path.
+        db: String,
+        /// Version in the file.
+        found: i64,
+        /// Latest version this build knows.
+        known: i64,
+    },
+}
+
+impl StoreError {
+    /// Whether the user fixes it with another --db or another grainsweep (exit code 2).
+    pub fn is_usage(&self) -> bool {
+        !matches!(self, StoreError::Sqlite(_) | StoreError::Corrupt(_))
+    }
+}
+
+/// The missing directory of a database path, if its directory does not exist.
+pub fn missing_directory(path: &Path) -> Option<StoreError> {
+    let dir = path.parent().filter(|d| !d.as_os_str().is_empty())?;
+    (!dir.is_dir()).then(|| StoreError::NoDirectory {
+        db: path.display().to_string(),
+        dir: dir.display().to_string(),
+    })
 }
 
 /// An open database.
@@ -141,7 +191,7 @@ pub struct Membership {
     pub job_id: String,
     /// 'base', 'one_at_a_time' or 'grid'.
     pub role: &'static str,
-    /// The coefficient varied ('' unless one_at_a_time).
+    /// The coefficient varied ('' unless one_at_a_time; stored as NULL).
     pub coefficient: String,
     /// Its level.
     pub level: Option<f64>,
@@ -221,6 +271,9 @@ impl Store {
     /// Open (creating if needed) the database at `path`, set the pragmas and
     /// apply pending migrations.
     pub fn open(path: &Path) -> Result<Store, StoreError> {
+        if let Some(e) = missing_directory(path) {
+            return Err(e);
+        }
         let conn = Connection::open(path)?;
         conn.busy_timeout(Duration::from_millis(BUSY_TIMEOUT_MS))?;
         // WAL lets readers (status, report) work while a run writes; FULL
@@ -231,6 +284,67 @@ impl Store {
         let mut store = Store { conn };
         store.migrate()?;
         Ok(store)
+    }
+
+    /// Open an existing grainsweep database for reading only: never
+    /// created, migrated or switched to WAL, so the file stays byte for byte
+    /// as it was. A missing, empty, foreign or newer file is refused; an
+    /// older grainsweep database is opened as it is (see
+    /// [`Store::require_current`]).
+    pub fn open_read_only(path: &Path) -> Result<Store, StoreError> {
+        let label = path.display().to_string();
+        if let Some(e) = missing_directory(path) {
+            return Err(e);
+        }
+        if !path.is_file() {
+            return Err(StoreError::Missing(label));
+        }
+        let conn = Connection::open_with_flags(
+            path,
+            OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
+        )?;
+        conn.busy_timeout(Duration::from_millis(BUSY_TIMEOUT_MS))?;
+        // A file that is not SQLite fails on its first read.
+        let version: i64 = match conn.query_row("PRAGMA user_version", [], |r| r.get(0)) {
+            Ok(v) => v,
+            Err(rusqlite::Error::SqliteFailure(e, _))
+                if e.code == rusqlite::ErrorCode::NotADatabase =>
+            {
+                return Err(StoreError::Foreign(label))
+            }
+            Err(e) => return Err(e.into()),
+        };
+        let known = MIGRATIONS.len() as i64;
+        if version > known {
+            return Err(StoreError::TooNew {
+                found: version,
+                known,
+            });
+        }
+        if version == 0 {
+            let tables: i64 =
+                conn.query_row("SELECT COUNT(*) FROM sqlite_master", [], |r| r.get(0))?;
+            return Err(if tables == 0 {
+                StoreError::Empty(label)
+            } else {
+                StoreError::Foreign(label)
+            });
+        }
+        Ok(Store { conn })
+    }
+
+    /// Refuse a database of an older schema (what needs the current views).
+    pub fn require_current(&self, path: &Path) -> Result<(), StoreError> {
+        let found = self.schema_version()?;
+        let known = MIGRATIONS.len() as i64;
+        if found < known {
+            return Err(StoreError::TooOld {
+                db: path.display().to_string(),
+                found,
+                known,
+            });
+        }
+        Ok(())
     }
 
     /// The schema version of the database.
@@ -268,6 +382,11 @@ impl Store {
     /// The raw connection, for read-only queries of the views.
     pub fn connection(&self) -> &Connection {
         &self.conn
+    }
+
+    /// The connection itself, for a reader that runs its own transaction.
+    pub fn into_connection(self) -> Connection {
+        self.conn
     }
 
     /// Record a campaign's spec and jobs: new jobs are inserted, known ones
@@ -333,10 +452,10 @@ impl Store {
         {
             let mut member = tx.prepare_cached(
                 "INSERT OR IGNORE INTO campaign_jobs (campaign_id, job_id, role, coefficient, level, grid_point)
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
+                 VALUES (?1, ?2, ?3, NULLIF(?4, ''), ?5, ?6)",
             )?;
             let mut listed =
-                tx.prepare_cached("INSERT INTO spec_members VALUES (?1, ?2, ?3, ?4)")?;
+                tx.prepare_cached("INSERT INTO spec_members VALUES (?1, ?2, NULLIF(?3, ''), ?4)")?;
             for m in members {
                 member.execute(params![
                     campaign_id,
@@ -352,7 +471,7 @@ impl Store {
         let dropped = tx.execute(
             "DELETE FROM campaign_jobs WHERE campaign_id = ?1 AND NOT EXISTS (
                  SELECT 1 FROM spec_members s WHERE s.job_id = campaign_jobs.job_id AND s.role = campaign_jobs.role
-                   AND s.coefficient = campaign_jobs.coefficient AND s.grid_point = campaign_jobs.grid_point)",
+                   AND s.coefficient IS campaign_jobs.coefficient AND s.grid_point = campaign_jobs.grid_point)",
             [campaign_id],
         )?;
         tx.execute("DROP TABLE spec_members", [])?;
@@ -373,6 +492,37 @@ impl Store {
                 r.get(0)
             })
             .optional()?)
+    }
+
+    /// Ids of all campaigns, oldest first.
+    pub fn campaign_ids(&self) -> Result<Vec<i64>, StoreError> {
+        let mut st = self
+            .conn
+            .prepare_cached("SELECT id FROM campaigns ORDER BY id")?;
+        let ids = st
+            .query_map([], |r| r.get(0))?
+            .collect::<Result<Vec<i64>, _>>()?;
+        Ok(ids)
+    }
+
+    /// Remove a campaign and its memberships; its jobs, results and
+    /// checkpoints stay. Returns how many jobs now belong to no campaign.
+    pub fn forget_campaign(&mut self, campaign_id: i64) -> Result<usize, StoreError> {
+        let tx = self
+            .conn
+            .transaction_with_behavior(TransactionBehavior::Immediate)?;
+        tx.execute(
+            "DELETE FROM campaign_jobs WHERE campaign_id = ?1",
+            [campaign_id],
+        )?;
+        tx.execute("DELETE FROM campaigns WHERE id = ?1", [campaign_id])?;
+        let orphans: i64 = tx.query_row(
+            "SELECT COUNT(*) FROM jobs WHERE id NOT IN (SELECT job_id FROM campaign_jobs)",
+            [],
+            |r| r.get(0),
+        )?;
+        tx.commit()?;
+        Ok(orphans as usize)
     }
 
     /// Names of all campaigns, oldest first.
@@ -548,7 +698,7 @@ impl Store {
             "INSERT OR REPLACE INTO results (job_id, drag_mean, drag_std, drag_min, drag_max, lift_mean,
                  intruder_basal_friction, pull_mean, z_mean, rho_mean, nonrattlers_mean, rattlers_mean,
                  roi_z_mean, roi_rho_mean, roi_nonrattlers_mean, roi_rattlers_mean, held_fraction_mean,
-                 samples, series_samples, steps, dt_critical, dt_over_critical, dt_rayleigh, neighbor_rebuilds,
+                 roi_steps, series_samples, steps, dt_critical, dt_over_critical, dt_rayleigh, neighbor_rebuilds,
                  wall_seconds, particle_steps_per_second, summary_json)
              VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18, ?19, ?20,
                  ?21, ?22, ?23, ?24, ?25, ?26, ?27)",
@@ -641,6 +791,16 @@ impl Store {
              WHERE state IN ('failed', 'unstable') AND id IN (SELECT job_id FROM campaign_jobs WHERE campaign_id = ?1)",
             [campaign_id],
         )?)
+    }
+
+    /// The configuration JSON of a job, if the database holds it.
+    pub fn job_config(&self, job: &str) -> Result<Option<String>, StoreError> {
+        Ok(self
+            .conn
+            .query_row("SELECT config_json FROM jobs WHERE id = ?1", [job], |r| {
+                r.get(0)
+            })
+            .optional()?)
     }
 
     /// A stored packing.
@@ -760,10 +920,37 @@ mod tests {
         assert_eq!(civil_from_days(20_800), (2026, 12, 13));
     }
 
+    /// The bundled SQLite is a stock build: no math functions. Every view
+    /// must then work on it, as in any SQLite client.
     #[test]
-    fn math_functions_are_compiled_in() {
+    fn every_view_runs_on_a_stock_sqlite() {
         let c = Connection::open_in_memory().unwrap();
-        let v: f64 = c.query_row("SELECT sqrt(16.0)", [], |r| r.get(0)).unwrap();
-        assert_eq!(v, 4.0);
+        let err = c
+            .query_row("SELECT sqrt(16.0)", [], |r| r.get::<_, f64>(0))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("no such function: sqrt"), "{err}");
+        let mut store = Store { conn: c };
+        store.migrate().unwrap();
+        let views: Vec<String> = store
+            .conn
+            .prepare("SELECT name FROM sqlite_master WHERE type = 'view' ORDER BY name")
+            .unwrap()
+            .query_map([], |r| r.get(0))
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap();
+        assert_eq!(views, ["drag_by_level", "job_results", "oat_effects"]);
+        for v in &views {
+            let n: i64 = store
+                .conn
+                .query_row(
+                    &format!("SELECT COUNT(*) FROM (SELECT * FROM {v})"),
+                    [],
+                    |r| r.get(0),
+                )
+                .unwrap_or_else(|e| panic!("{v}: {e}"));
+            assert_eq!(n, 0, "{v}");
+        }
     }
 }
