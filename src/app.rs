@@ -564,6 +564,13 @@ fn run_command(args: RunArgs) -> Result<()> {
         ))
         .into());
     }
+    if !(args.progress_seconds.is_finite() && args.progress_seconds >= 0.0) {
+        return Err(UsageError(format!(
+            "--progress-seconds: {} must be a number of seconds, 0 or more",
+            args.progress_seconds
+        ))
+        .into());
+    }
     let workers = match args.jobs {
         Some(0) => {
             return Err(
@@ -588,6 +595,7 @@ fn run_command(args: RunArgs) -> Result<()> {
         workers,
         lease_seconds: args.lease_seconds,
         retry_failed: args.retry_failed,
+        progress_seconds: args.progress_seconds,
     };
     let t0 = Instant::now();
     let outcome = runner::run(&spec, &options, &stop).with_context(|| {

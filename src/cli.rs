@@ -91,6 +91,10 @@ pub struct RunArgs {
     /// Run failed and unstable jobs again.
     #[arg(long)]
     pub retry_failed: bool,
+    /// Seconds between two timestamped progress lines on stderr when it is
+    /// not a terminal (batch logs, nohup); a terminal shows progress bars.
+    #[arg(long, value_name = "SECONDS", default_value_t = 60.0)]
+    pub progress_seconds: f64,
 }
 
 /// Flags of `grainsweep check`.

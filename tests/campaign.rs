@@ -215,8 +215,8 @@ fn two_concurrent_runs_do_every_job_exactly_once() {
     assert!(a.status.success() && b.status.success(), "{ea}\n{eb}");
     let done = |e: &str| -> Vec<String> {
         e.lines()
-            .filter(|l| l.ends_with(" done") && l.starts_with("job "))
-            .map(|l| l.to_string())
+            .filter(|l| l.starts_with("job ") && l.contains(" done in "))
+            .map(|l| l.split(" done in ").next().unwrap().to_string())
             .collect()
     };
     let (da, db_) = (done(&ea), done(&eb));

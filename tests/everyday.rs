@@ -442,6 +442,67 @@ fn a_finished_run_exits_0_and_sim_job_reruns_it_exactly() {
 }
 
 #[test]
+fn without_a_terminal_a_run_prints_timestamped_progress_and_labelled_jobs() {
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("spec.json");
+    std::fs::write(
+        &spec,
+        ONE_JOB.replace(
+            r#""seeds": [1]"#,
+            r#""seeds": [1], "one_at_a_time": {"mu_gi": [1.2]}"#,
+        ),
+    )
+    .unwrap();
+    let db = dir.path().join("db.sqlite");
+    // stderr is a pipe here, not a terminal; 0 s: a line at every look.
+    let out = grainsweep(&[
+        "run",
+        s(&spec),
+        "--db",
+        s(&db),
+        "--jobs",
+        "1",
+        "--progress-seconds",
+        "0",
+    ]);
+    let err = text(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let progress: Vec<&str> = err
+        .lines()
+        .filter(|l| l.contains(" campaign 'one': "))
+        .collect();
+    assert!(progress.len() >= 2, "{err}");
+    for l in &progress {
+        let (time, rest) = l.split_once(' ').unwrap();
+        let b = time.as_bytes();
+        assert!(
+            time.len() == 20 && b[4] == b'-' && b[10] == b'T' && b[19] == b'Z',
+            "a UTC timestamp first: {l}"
+        );
+        assert!(
+            rest.contains("/2 jobs finished") && rest.contains("particle-steps left"),
+            "{l}"
+        );
+    }
+    assert!(
+        progress
+            .iter()
+            .any(|l| l.contains("ETA ") && !l.contains("not yet")),
+        "{err}"
+    );
+    for label in [
+        "(base, V0 = 20 mm/s, seed 1) done in ",
+        "(mu_gi = 1.2, V0 = 20 mm/s, seed 1) done in ",
+    ] {
+        assert!(
+            err.lines()
+                .any(|l| l.starts_with("job ") && l.contains(label)),
+            "{label}: {err}"
+        );
+    }
+}
+
+#[test]
 fn version_names_the_model_and_the_commit() {
     let out = grainsweep(&["--version"]);
     let v = text(&out.stdout);

@@ -40,6 +40,9 @@ pub struct RunOptions {
     pub lease_seconds: f64,
     /// Put failed and unstable jobs back to pending first.
     pub retry_failed: bool,
+    /// Wall time between two progress lines when stderr is not a terminal [s]
+    /// (0: at every look, for tests).
+    pub progress_seconds: f64,
 }
 
 /// What a run did.
@@ -122,9 +125,127 @@ struct Shared<'a> {
     bars: MultiProgress,
     campaign_bar: ProgressBar,
     running: AtomicUsize,
+    /// What each job is in the campaign, by id: 'base', 'mu_gi = 1.2', ...
+    labels: HashMap<String, String>,
+    /// The cost model of what is left, and when the last progress line was printed.
+    progress: Progress,
+}
+
+/// The campaign's remaining cost in particle-steps (grains × steps) and the
+/// throughput measured in this run; the ETA is their ratio.
+struct Progress {
+    /// Particle-steps left when the run started.
+    remaining_at_start: f64,
+    /// Particle-steps done by this run's workers (all jobs).
+    done: std::sync::atomic::AtomicU64,
+    started: Instant,
+    last_line: Mutex<Option<Instant>>,
+}
+
+impl Progress {
+    fn new(remaining_at_start: f64) -> Progress {
+        Progress {
+            remaining_at_start,
+            done: std::sync::atomic::AtomicU64::new(0),
+            started: Instant::now(),
+            last_line: Mutex::new(None),
+        }
+    }
+
+    fn add(&self, particle_steps: u64) {
+        self.done.fetch_add(particle_steps, Ordering::Relaxed);
+    }
+
+    /// (particle-steps left, measured particle-steps/s, ETA [s]) now.
+    fn now(&self) -> (f64, Option<f64>, Option<f64>) {
+        let done = self.done.load(Ordering::Relaxed) as f64;
+        let left = (self.remaining_at_start - done).max(0.0);
+        let elapsed = self.started.elapsed().as_secs_f64();
+        let rate = (elapsed > 0.0 && done > 0.0).then(|| done / elapsed);
+        (left, rate, eta_seconds(left, done, elapsed))
+    }
+}
+
+/// The campaign's ETA [s]: the particle-steps left over the throughput
+/// measured so far (particle-steps done in `elapsed` seconds of wall time);
+/// None before anything was measured. Jobs of one campaign differ in cost
+/// (speed, travel, grains), so counting jobs would mislead; particle-steps
+/// are what `check` estimates the cost with.
+pub fn eta_seconds(left: f64, done: f64, elapsed: f64) -> Option<f64> {
+    (done > 0.0 && elapsed > 0.0).then(|| left / (done / elapsed))
+}
+
+/// The progress line printed when stderr is not a terminal.
+/// `jobs` = (finished, in the campaign, running now).
+pub fn progress_line(
+    time: &str,
+    campaign: &str,
+    jobs: (u64, u64, usize),
+    left: f64,
+    rate: Option<f64>,
+    eta: Option<f64>,
+) -> String {
+    let (finished, total, running) = jobs;
+    let pace = match (rate, eta) {
+        (Some(r), Some(e)) => format!(
+            "{r:.2e} particle-steps/s, ETA {}",
+            crate::app::human_duration(e)
+        ),
+        _ => "ETA not yet measured".to_string(),
+    };
+    format!(
+        "{time} campaign '{campaign}': {finished}/{total} jobs finished, {running} running, {left:.3e} particle-steps left, {pace}"
+    )
 }
 
 impl Shared<'_> {
+    /// The job's label in messages: its id, what it is in the campaign, V0 and seed.
+    fn label(&self, id: &str, config: Option<&SimConfig>) -> String {
+        let role = self.labels.get(id).map(String::as_str).unwrap_or("?");
+        match config {
+            Some(c) => format!("{id} ({role}, V0 = {} mm/s, seed {})", c.v0 * 1e3, c.seed),
+            None => format!("{id} ({role})"),
+        }
+    }
+
+    /// Count `particle_steps` done, refresh the campaign bar's ETA and, when
+    /// stderr is not a terminal, print a progress line every
+    /// `progress_seconds`.
+    fn progressed(&self, particle_steps: u64) {
+        self.progress.add(particle_steps);
+        let (left, rate, eta) = self.progress.now();
+        if !self.bars.is_hidden() {
+            self.campaign_bar.set_message(match (rate, eta) {
+                (Some(r), Some(e)) => format!(
+                    "{left:.2e} particle-steps left at {r:.2e}/s: ETA {}",
+                    crate::app::human_duration(e)
+                ),
+                _ => format!("{left:.2e} particle-steps left"),
+            });
+            return;
+        }
+        let mut last = self.progress.last_line.lock().expect("progress clock");
+        let due = last.is_none_or(|t| t.elapsed().as_secs_f64() >= self.options.progress_seconds);
+        if due {
+            *last = Some(Instant::now());
+            eprintln!(
+                "{}",
+                progress_line(
+                    &crate::store::now_iso(),
+                    &self.spec.name,
+                    (
+                        self.campaign_bar.position(),
+                        self.campaign_bar.length().unwrap_or(0),
+                        self.running.load(Ordering::SeqCst),
+                    ),
+                    left,
+                    rate,
+                    eta
+                )
+            );
+        }
+    }
+
     fn say(&self, message: &str) {
         if self.bars.is_hidden() {
             eprintln!("{message}");
@@ -206,14 +327,37 @@ pub fn run(
         finished
     );
 
+    // The cost of what is left: grains × steps still to do of every unfinished job.
+    let grains: HashMap<&str, f64> = jobs
+        .iter()
+        .map(|j| (j.id.as_str(), j.config.scene.grain_count() as f64))
+        .collect();
+    let remaining: f64 = store
+        .jobs_in_states(Some(&spec.name), &["pending", "running", "interrupted"])?
+        .iter()
+        .map(|j| {
+            grains.get(j.id.as_str()).copied().unwrap_or(0.0)
+                * (j.total_steps - j.progress_step).max(0) as f64
+        })
+        .sum();
+    let mut labels: HashMap<String, String> = HashMap::new();
+    for j in &jobs {
+        let roles: Vec<String> = j
+            .roles
+            .iter()
+            .map(|r| {
+                crate::report::load::point_label(r.role, &r.coefficient, r.level, &r.grid_point)
+            })
+            .collect();
+        labels.insert(j.id.clone(), roles.join("; "));
+    }
+
     let writer = Writer::spawn(&options.db)?;
     let bars = MultiProgress::with_draw_target(ProgressDrawTarget::stderr());
     let campaign_bar = bars.add(ProgressBar::new(jobs.len() as u64));
     campaign_bar.set_style(
-        ProgressStyle::with_template(
-            "{prefix} [{bar:30.green/white}] {pos}/{len} jobs  {msg}  ETA {eta}",
-        )
-        .expect("valid template"),
+        ProgressStyle::with_template("{prefix} [{bar:30.green/white}] {pos}/{len} jobs  {msg}")
+            .expect("valid template"),
     );
     campaign_bar.set_prefix(spec.name.clone());
     campaign_bar.set_position(finished);
@@ -228,6 +372,8 @@ pub fn run(
         bars,
         campaign_bar,
         running: AtomicUsize::new(0),
+        labels,
+        progress: Progress::new(remaining),
     };
     let workers = options.workers.max(1);
     let pool = rayon::ThreadPoolBuilder::new()
@@ -296,7 +442,7 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
             shared
                 .writer
                 .end(&job.id, owner, "failed", 0, Some(msg.clone()))?;
-            return record(shared, job, JobEnd::Failed(msg));
+            return record(shared, job, JobEnd::Failed(msg), 0.0);
         }
     };
     let packing = match shared.packing(&config, reader) {
@@ -309,7 +455,7 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
                 0,
                 Some(format!("initial packing: {msg}")),
             )?;
-            return record(shared, job, JobEnd::Failed(msg));
+            return record(shared, job, JobEnd::Failed(msg), 0.0);
         }
     };
     let mut world = None;
@@ -318,7 +464,7 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
             Ok(w) => {
                 shared.say(&format!(
                     "job {}: resuming from its checkpoint at step {step}",
-                    job.id
+                    shared.label(&job.id, Some(&config))
                 ));
                 world = Some(w);
                 break;
@@ -341,7 +487,7 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
                 shared
                     .writer
                     .end(&job.id, owner, "failed", 0, Some(msg.clone()))?;
-                return record(shared, job, JobEnd::Failed(msg));
+                return record(shared, job, JobEnd::Failed(msg), 0.0);
             }
         },
     };
@@ -364,13 +510,9 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
         ProgressStyle::with_template("  {prefix} [{bar:25.cyan/blue}] {percent:>3}% {msg}")
             .expect("valid template"),
     );
-    bar.set_prefix(format!(
-        "{} V0={:.2} mm/s seed {}",
-        job.id,
-        config.v0 * 1e3,
-        config.seed
-    ));
+    bar.set_prefix(shared.label(&job.id, Some(&config)));
     let grains = world.grains.len() as f64;
+    let started = Instant::now();
     let mut last_heartbeat = Instant::now();
     let mut last_checkpoint = Instant::now();
     let mut rate_clock = (Instant::now(), world.step_index());
@@ -378,12 +520,14 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
         if world.is_finished() {
             break JobEnd::Done;
         }
+        let before = world.step_index();
         if let Err(e) = world.advance(CHUNK_STEPS) {
             break match e {
                 EngineError::Unstable(_) => JobEnd::Unstable(e.to_string()),
                 other => JobEnd::Failed(other.to_string()),
             };
         }
+        shared.progressed((world.step_index() - before) * grains as u64);
         // A checkpoint that the store refuses means the lease was lost.
         let checkpoint = || {
             shared
@@ -428,6 +572,11 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
     bar.finish_and_clear();
     shared.bars.remove(&bar);
     let step = world.step_index();
+    // What this job still would have cost no longer counts as left.
+    if !matches!(end, JobEnd::Done | JobEnd::Interrupted) {
+        shared.progressed(world.total_steps().saturating_sub(step) * grains as u64);
+    }
+    let wall = started.elapsed().as_secs_f64();
     let end = match end {
         JobEnd::Done => {
             let summary = world.summary(world.timings().total());
@@ -452,7 +601,7 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
         }
         JobEnd::Lost => JobEnd::Lost,
     };
-    record(shared, job, end)
+    record(shared, job, end, wall)
 }
 
 fn ended(
@@ -475,32 +624,65 @@ fn ended(
     )
 }
 
-fn record(shared: &Shared, job: &ClaimedJob, end: JobEnd) -> Result<(), StoreError> {
+/// Count how a job ended and say so, with its wall time in this run [s].
+fn record(shared: &Shared, job: &ClaimedJob, end: JobEnd, wall: f64) -> Result<(), StoreError> {
     let mut o = shared.outcome.lock().expect("outcome");
+    let label = shared.label(
+        &job.id,
+        serde_json::from_str(&job.config_json).ok().as_ref(),
+    );
+    let took = if wall < 120.0 {
+        format!("{wall:.1} s")
+    } else {
+        crate::app::human_duration(wall)
+    };
     match end {
         JobEnd::Done => {
             o.done += 1;
             shared.campaign_bar.inc(1);
-            shared.say(&format!("job {} done", job.id));
+            shared.say(&format!("job {label} done in {took}"));
         }
         JobEnd::Failed(m) => {
             o.failed += 1;
             shared.campaign_bar.inc(1);
-            shared.say(&format!("job {} failed: {m}", job.id));
+            shared.say(&format!("job {label} failed after {took}: {m}"));
         }
         JobEnd::Unstable(m) => {
             o.unstable += 1;
             shared.campaign_bar.inc(1);
-            shared.say(&format!("job {} unstable: {m}", job.id));
+            shared.say(&format!("job {label} unstable after {took}: {m}"));
         }
         JobEnd::Interrupted => o.interrupted += 1,
         JobEnd::Lost => {
             o.lost += 1;
             shared.say(&format!(
-                "job {}: another process holds its lease now; left to it",
-                job.id
+                "job {label}: another process holds its lease now; left to it"
             ));
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_eta_is_the_cost_left_over_the_measured_throughput() {
+        // 3e9 particle-steps done in 100 s: 3e7/s; 6e9 left take 200 s.
+        assert_eq!(eta_seconds(6e9, 3e9, 100.0), Some(200.0));
+        assert_eq!(eta_seconds(6e9, 0.0, 100.0), None, "nothing measured yet");
+        let line = progress_line(
+            "2026-12-15T01:00:00Z",
+            "quick",
+            (3, 18, 2),
+            6e9,
+            Some(3e7),
+            Some(200.0),
+        );
+        assert_eq!(
+            line,
+            "2026-12-15T01:00:00Z campaign 'quick': 3/18 jobs finished, 2 running, 6.000e9 particle-steps left, 3.00e7 particle-steps/s, ETA 3.3 min"
+        );
+    }
 }
