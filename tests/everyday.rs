@@ -509,4 +509,11 @@ fn version_names_the_model_and_the_commit() {
     assert!(out.status.success());
     assert!(v.contains(grainsweep::engine::MODEL_VERSION), "{v}");
     assert!(v.contains("commit "), "{v}");
+    // --help points to the model description, which the repository holds.
+    let help = text(&grainsweep(&["--help"]).stdout);
+    assert!(help.contains("docs/model.md"), "{help}");
+    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/model.md");
+    assert!(std::fs::read_to_string(model)
+        .unwrap()
+        .contains("## Contact law"));
 }
