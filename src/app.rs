@@ -5,7 +5,7 @@ use crate::campaign::runner::{self, RunError, RunOptions};
 use crate::campaign::spec::{self, SpecError};
 use crate::cli::{
     BenchArgs, CheckArgs, Cli, Command, ForgetArgs, LawName, ReportArgs, ReportFormat,
-    ResetFailedArgs, RunArgs, SceneName, SimArgs, StatusArgs,
+    ResetFailedArgs, RunArgs, SceneName, SeriesX, SimArgs, StatusArgs,
 };
 use crate::engine::active::SleepThresholds;
 use crate::engine::contact_law::ContactLaw;
@@ -812,8 +812,12 @@ fn report_command(args: ReportArgs) -> Result<()> {
         }
         (None, None) => SeriesChoice::BaseAtEveryVelocity,
     };
-    let data =
+    let mut data =
         report::generate(&args.db, args.campaign.as_deref(), &series).map_err(report_error)?;
+    data.series_axis = match args.series_x {
+        SeriesX::Time => report::SeriesAxis::Time,
+        SeriesX::Position => report::SeriesAxis::Position,
+    };
     if args.table.is_some() && args.format != ReportFormat::Csv {
         return Err(UsageError("--table: only with --format csv".into()).into());
     }

@@ -134,6 +134,15 @@ pub enum ReportFormat {
     Json,
 }
 
+/// The abscissa of the time-series plots.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum SeriesX {
+    /// Time t [s].
+    Time,
+    /// The intruder's position x [mm].
+    Position,
+}
+
 /// Flags of `grainsweep report`.
 #[derive(Debug, Args)]
 #[command(allow_negative_numbers = true)]
@@ -154,6 +163,10 @@ pub struct ReportArgs {
     /// Also write report.md with SVG plots, and every table as CSV and JSON, to this directory.
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
+    /// Plot the time series against time or against the intruder's position
+    /// (jobs at different V0 line up).
+    #[arg(long, value_enum, default_value = "time")]
+    pub series_x: SeriesX,
     /// Show the time series of this job (an id of the campaign).
     #[arg(long, value_name = "ID", conflicts_with = "v0_mm_s")]
     pub job: Option<String>,

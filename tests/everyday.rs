@@ -425,6 +425,25 @@ fn a_finished_run_exits_0_and_sim_job_reruns_it_exactly() {
     assert_eq!(out.status.code(), Some(2));
     assert!(text(&out.stderr).contains("no table 'nope'"));
 
+    // Time series against the intruder's position.
+    let out_dir = dir.path().join("out");
+    let out = grainsweep(&[
+        "report",
+        "--db",
+        s(&db),
+        "--out",
+        s(&out_dir),
+        "--series-x",
+        "position",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let svg = std::fs::read_to_string(out_dir.join(format!("series_{id}.svg"))).unwrap();
+    assert!(
+        svg.contains("intruder position x [mm]"),
+        "the position axis"
+    );
+    assert!(!svg.contains("time t [s]"));
+
     // Forgetting the campaign leaves its jobs and results, but not the campaign.
     let out = grainsweep(&["forget", "one", "--db", s(&db)]);
     assert!(out.status.success(), "{}", text(&out.stderr));

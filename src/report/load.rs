@@ -354,6 +354,18 @@ pub struct ReportData {
     pub series: Vec<Series>,
     /// Whether the series were asked for (--job or --v0-mm-s).
     pub series_asked: bool,
+    /// What the time series are plotted against.
+    pub series_axis: SeriesAxis,
+}
+
+/// The abscissa of the time-series plots.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum SeriesAxis {
+    /// Time t [s] (default).
+    #[default]
+    Time,
+    /// The intruder's position x [mm]: jobs at different V0 line up.
+    Position,
 }
 
 /// The unit of a coefficient's values.
@@ -493,6 +505,7 @@ pub fn load(
         without_roi,
         series,
         series_asked,
+        series_axis: SeriesAxis::default(),
     })
 }
 

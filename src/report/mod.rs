@@ -18,7 +18,7 @@ pub mod plots;
 pub mod tables;
 pub mod text;
 
-pub use load::{ReportData, SeriesChoice};
+pub use load::{ReportData, SeriesAxis, SeriesChoice};
 
 use crate::store::Store;
 use rusqlite::Connection;

@@ -2,7 +2,7 @@
 //! the sensitivity heat map, the tornado chart, the grid maps and the time
 //! series F(t), ρ(t), Z(t), N(t) with the ROI passage shaded.
 
-use super::load::{Numerics, ReportData, Series, Verdict};
+use super::load::{Numerics, ReportData, Series, SeriesAxis, Verdict};
 use super::tables::{self, exact, short};
 use super::text::{column_base, column_label, effect_at, effect_columns, effect_rows};
 use plotters::coord::Shift;
@@ -142,6 +142,66 @@ fn error_bar(x: f64, lo: f64, hi: f64, cap: f64, color: RGBColor) -> Vec<PathEle
     ]
 }
 
+/// The V0 axis of the force–velocity plot: linear from 0, or logarithmic
+/// when the speeds span a decade or more (0.1 mm/s would crowd against 0).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SpeedAxis {
+    /// x = V0 [mm/s].
+    Linear,
+    /// x = log10(V0 / (1 mm/s)).
+    Log,
+}
+
+impl SpeedAxis {
+    /// The axis for these speeds [mm/s].
+    pub fn for_speeds(speeds: &[f64]) -> SpeedAxis {
+        let (lo, hi) = speeds
+            .iter()
+            .fold((f64::INFINITY, 0.0_f64), |(l, h), &v| (l.min(v), h.max(v)));
+        if lo > 0.0 && hi >= 10.0 * lo {
+            SpeedAxis::Log
+        } else {
+            SpeedAxis::Linear
+        }
+    }
+
+    /// The axis coordinate of speed `v` [mm/s].
+    pub fn at(self, v: f64) -> f64 {
+        match self {
+            SpeedAxis::Linear => v,
+            SpeedAxis::Log => v.log10(),
+        }
+    }
+
+    /// The speed [mm/s] at axis coordinate `x`.
+    pub fn speed(self, x: f64) -> f64 {
+        match self {
+            SpeedAxis::Linear => x,
+            SpeedAxis::Log => 10f64.powf(x),
+        }
+    }
+
+    /// The axis range that holds `speeds` [mm/s] (from 0 when linear).
+    pub fn range(self, speeds: &[f64]) -> (f64, f64) {
+        match self {
+            SpeedAxis::Linear => {
+                let vmax = speeds.iter().fold(0.0_f64, |m, &v| m.max(v));
+                let (_, hi) = span(speeds.iter().copied().chain([0.0]));
+                (0.0, hi.max(vmax * 1.05))
+            }
+            SpeedAxis::Log => span(speeds.iter().map(|&v| v.log10())),
+        }
+    }
+
+    /// The axis title.
+    pub fn description(self) -> &'static str {
+        match self {
+            SpeedAxis::Linear => "intruder speed V0 [mm/s]",
+            SpeedAxis::Log => "intruder speed V0 [mm/s] (log scale)",
+        }
+    }
+}
+
 /// ⟨F⟩ and the pull against V0, ± standard error over seeds.
 pub fn force_velocity(data: &ReportData) -> Result<Option<Plot>, PlotError> {
     let rows: Vec<_> = data
@@ -171,11 +231,14 @@ pub fn force_velocity(data: &ReportData) -> Result<Option<Plot>, PlotError> {
         .collect();
     let (scale, unit) = force_unit(all.iter().fold(0.0, |m, v| m.max(v.abs())));
     let (lo, hi) = span(all.iter().map(|v| v * scale).chain([0.0]));
-    let vmax = rows.iter().fold(0.0_f64, |m, (r, _)| m.max(r.v0_mm_s));
-    let (_, xhi) = span(rows.iter().map(|(r, _)| r.v0_mm_s).chain([0.0]));
-    let xhi = xhi.max(vmax * 1.05);
-    // Half width of an error bar's caps [mm/s].
-    let cap = 0.012 * xhi;
+    let speeds: Vec<f64> = rows.iter().map(|(r, _)| r.v0_mm_s).collect();
+    let axis = SpeedAxis::for_speeds(&speeds);
+    let (xlo, xhi) = axis.range(&speeds);
+    // Half width of an error bar's caps, in axis units.
+    let cap = 0.012 * (xhi - xlo);
+    // Drag and pull are drawn this far left and right of their V0, so that
+    // their error bars do not overlap.
+    let apart = 0.8 * cap;
     let seeds_text = {
         let mut s: Vec<i64> = rows.iter().map(|(_, s)| s.seeds).collect();
         s.sort();
@@ -196,16 +259,16 @@ pub fn force_velocity(data: &ReportData) -> Result<Option<Plot>, PlotError> {
             .margin(18)
             .x_label_area_size(55)
             .y_label_area_size(90)
-            .build_cartesian_2d(0.0..xhi, lo..hi)?;
+            .build_cartesian_2d(xlo..xhi, lo..hi)?;
         chart
             .configure_mesh()
-            .x_desc("intruder speed V0 [mm/s]")
+            .x_desc(axis.description())
             .y_desc(format!("force [{unit}]"))
             .label_style((FONT, 17))
             .axis_desc_style((FONT, 19))
             .light_line_style(WHITE)
             .bold_line_style(LIGHT)
-            .x_label_formatter(&|v| short(*v, 4))
+            .x_label_formatter(&|v| short(axis.speed(*v), 4))
             .y_label_formatter(&|v| short(*v, 4))
             .draw()?;
         for (g, numerics) in groups.iter().enumerate() {
@@ -222,7 +285,7 @@ pub fn force_velocity(data: &ReportData) -> Result<Option<Plot>, PlotError> {
             let pull_color = PALETTE[(2 * g + 1) % PALETTE.len()];
             let drag: Vec<(f64, f64)> = mine
                 .iter()
-                .map(|(r, s)| (r.v0_mm_s, s.drag_mean * scale))
+                .map(|(r, s)| (axis.at(r.v0_mm_s) - apart, s.drag_mean * scale))
                 .collect();
             chart
                 .draw_series(LineSeries::new(drag.clone(), drag_color.stroke_width(2)))?
@@ -236,12 +299,13 @@ pub fn force_velocity(data: &ReportData) -> Result<Option<Plot>, PlotError> {
             for (r, s) in &mine {
                 if let Some(e) = s.drag_sem {
                     let (lo, hi) = ((s.drag_mean - e) * scale, (s.drag_mean + e) * scale);
-                    chart.draw_series(error_bar(r.v0_mm_s, lo, hi, cap, drag_color))?;
+                    let x = axis.at(r.v0_mm_s) - apart;
+                    chart.draw_series(error_bar(x, lo, hi, cap, drag_color))?;
                 }
             }
             let pull: Vec<(f64, f64)> = mine
                 .iter()
-                .filter_map(|(r, s)| s.pull_mean.map(|p| (r.v0_mm_s, p * scale)))
+                .filter_map(|(r, s)| s.pull_mean.map(|p| (axis.at(r.v0_mm_s) + apart, p * scale)))
                 .collect();
             chart
                 .draw_series(DashedLineSeries::new(
@@ -263,7 +327,8 @@ pub fn force_velocity(data: &ReportData) -> Result<Option<Plot>, PlotError> {
             for (r, s) in &mine {
                 if let (Some(p), Some(e)) = (s.pull_mean, s.pull_sem) {
                     let (lo, hi) = ((p - e) * scale, (p + e) * scale);
-                    chart.draw_series(error_bar(r.v0_mm_s, lo, hi, cap, pull_color))?;
+                    let x = axis.at(r.v0_mm_s) + apart;
+                    chart.draw_series(error_bar(x, lo, hi, cap, pull_color))?;
                 }
             }
         }
@@ -280,7 +345,7 @@ pub fn force_velocity(data: &ReportData) -> Result<Option<Plot>, PlotError> {
             format!("error bars: ± standard error over {seeds_text} seeds (none where one seed)")
         };
         foot.draw_text(
-            &format!("mean drag in the ROI; {bars}"),
+            &format!("mean drag in the ROI; {bars}; drag and pull drawn slightly apart in V0"),
             &text_style(15, HPos::Left, VPos::Center).color(&GREY),
             (110, 15),
         )?;
@@ -737,13 +802,19 @@ pub fn grid(data: &ReportData) -> Result<Vec<Plot>, PlotError> {
     Ok(out)
 }
 
-/// F(t), ρ(t), Z(t), N(t) of one job, the ROI passage shaded.
-pub fn series(s: &Series) -> Result<Option<Plot>, PlotError> {
+/// F, ρ, Z, N of one job against time or the intruder's position, the ROI
+/// passage shaded.
+pub fn series(s: &Series, axis: SeriesAxis) -> Result<Option<Plot>, PlotError> {
     if s.samples.is_empty() {
         return Ok(None);
     }
-    let t0 = s.samples.first().map(|p| p.time).unwrap_or(0.0);
-    let t1 = s.samples.last().map(|p| p.time).unwrap_or(1.0);
+    // The abscissa of a sample: time [s] or intruder position [mm].
+    let abscissa = |p: &super::load::SeriesSample| match axis {
+        SeriesAxis::Time => p.time,
+        SeriesAxis::Position => p.intruder_x * 1000.0,
+    };
+    let t0 = s.samples.first().map(abscissa).unwrap_or(0.0);
+    let t1 = s.samples.last().map(abscissa).unwrap_or(1.0);
     let t1 = if t1 > t0 { t1 } else { t0 + 1.0 };
     let (scale, unit) = force_unit(s.samples.iter().fold(0.0, |m, p| m.max(p.drag.abs())));
     let force_desc = format!("drag F [{unit}]");
@@ -754,7 +825,13 @@ pub fn series(s: &Series) -> Result<Option<Plot>, PlotError> {
         ("contact number Z [-]", |p| p.z, 1.0),
         ("non-rattlers N [-]", |p| p.nonrattlers as f64, 1.0),
     ];
-    let roi = s.roi_passage();
+    let roi = match axis {
+        SeriesAxis::Time => s.roi_passage(),
+        SeriesAxis::Position => s
+            .roi_half_width
+            .map(|h| ((-h * 1000.0).max(t0), (h * 1000.0).min(t1)))
+            .filter(|(a, b)| a < b),
+    };
     let x_first = s.samples[0].intruder_x * 1000.0;
     let x_last = s.samples[s.samples.len() - 1].intruder_x * 1000.0;
     let title = tables::series_title(s);
@@ -789,7 +866,7 @@ pub fn series(s: &Series) -> Result<Option<Plot>, PlotError> {
             let values: Vec<(f64, f64)> = s
                 .samples
                 .iter()
-                .map(|p| (p.time, pick(p) * factor))
+                .map(|p| (abscissa(p), pick(p) * factor))
                 .collect();
             let (lo, hi) = span(values.iter().map(|v| v.1));
             let mut chart = ChartBuilder::on(area)
@@ -816,7 +893,10 @@ pub fn series(s: &Series) -> Result<Option<Plot>, PlotError> {
                 .x_label_formatter(&|v| short(*v, 4))
                 .y_label_formatter(&|v| short(*v, 4));
             if last {
-                mesh.x_desc("time t [s]");
+                mesh.x_desc(match axis {
+                    SeriesAxis::Time => "time t [s]",
+                    SeriesAxis::Position => "intruder position x [mm]",
+                });
             }
             mesh.draw()?;
             chart.draw_series(LineSeries::new(
@@ -851,7 +931,24 @@ pub fn all(data: &ReportData) -> Result<Vec<Plot>, PlotError> {
     out.extend(tornado(data)?);
     out.extend(grid(data)?);
     for s in &data.series {
-        out.extend(series(s)?);
+        out.extend(series(s, data.series_axis)?);
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_speed_axis_is_logarithmic_from_a_decade() {
+        assert_eq!(SpeedAxis::for_speeds(&[0.5, 1.0, 2.7]), SpeedAxis::Linear);
+        assert_eq!(SpeedAxis::for_speeds(&[0.1, 1.0, 2.7]), SpeedAxis::Log);
+        assert_eq!(SpeedAxis::for_speeds(&[2.7]), SpeedAxis::Linear);
+        let log = SpeedAxis::Log;
+        assert!((log.speed(log.at(0.1)) - 0.1).abs() < 1e-15);
+        let (lo, hi) = log.range(&[0.1, 2.7]);
+        assert!(lo < -1.0 && hi > 2.7f64.log10(), "{lo} {hi}");
+        assert_eq!(SpeedAxis::Linear.range(&[1.0, 2.0]).0, 0.0);
+    }
 }
