@@ -94,6 +94,12 @@ fn reading_commands_leave_foreign_and_empty_files_untouched() {
                 text(&out.stderr)
             );
         }
+        // `run` refuses another program's database before writing anything.
+        if db != &empty {
+            let out = grainsweep(&["run", s(&spec), "--db", s(db)]);
+            assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+            assert!(text(&out.stderr).contains(needle), "{}", text(&out.stderr));
+        }
         // `check` only reads the database for its throughput: it still checks the spec.
         let out = grainsweep(&["check", s(&spec), "--db", s(db)]);
         assert!(out.status.success(), "{}", text(&out.stderr));

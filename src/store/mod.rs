@@ -81,6 +81,25 @@ impl StoreError {
     }
 }
 
+/// Whether the open file is not a grainsweep database: not SQLite, or
+/// SQLite with no schema version but tables of its own.
+fn foreign(conn: &Connection) -> Result<bool, StoreError> {
+    let version: i64 = match conn.query_row("PRAGMA user_version", [], |r| r.get(0)) {
+        Ok(v) => v,
+        Err(rusqlite::Error::SqliteFailure(e, _))
+            if e.code == rusqlite::ErrorCode::NotADatabase =>
+        {
+            return Ok(true)
+        }
+        Err(e) => return Err(e.into()),
+    };
+    if version != 0 {
+        return Ok(false);
+    }
+    let tables: i64 = conn.query_row("SELECT COUNT(*) FROM sqlite_master", [], |r| r.get(0))?;
+    Ok(tables > 0)
+}
+
 /// The missing directory of a database path, if its directory does not exist.
 pub fn missing_directory(path: &Path) -> Option<StoreError> {
     let dir = path.parent().filter(|d| !d.as_os_str().is_empty())?;
@@ -276,6 +295,10 @@ impl Store {
         }
         let conn = Connection::open(path)?;
         conn.busy_timeout(Duration::from_millis(BUSY_TIMEOUT_MS))?;
+        // Another program's database is refused before anything is written to it.
+        if foreign(&conn)? {
+            return Err(StoreError::Foreign(path.display().to_string()));
+        }
         // WAL lets readers (status, report) work while a run writes; FULL
         // sync makes every committed result survive a power cut.
         conn.pragma_update(None, "journal_mode", "WAL")?;
@@ -304,16 +327,11 @@ impl Store {
             OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
         )?;
         conn.busy_timeout(Duration::from_millis(BUSY_TIMEOUT_MS))?;
-        // A file that is not SQLite fails on its first read.
-        let version: i64 = match conn.query_row("PRAGMA user_version", [], |r| r.get(0)) {
-            Ok(v) => v,
-            Err(rusqlite::Error::SqliteFailure(e, _))
-                if e.code == rusqlite::ErrorCode::NotADatabase =>
-            {
-                return Err(StoreError::Foreign(label))
-            }
-            Err(e) => return Err(e.into()),
-        };
+        if foreign(&conn)? {
+            return Err(StoreError::Foreign(label));
+        }
+        let store = Store { conn };
+        let version = store.schema_version()?;
         let known = MIGRATIONS.len() as i64;
         if version > known {
             return Err(StoreError::TooNew {
@@ -322,15 +340,9 @@ impl Store {
             });
         }
         if version == 0 {
-            let tables: i64 =
-                conn.query_row("SELECT COUNT(*) FROM sqlite_master", [], |r| r.get(0))?;
-            return Err(if tables == 0 {
-                StoreError::Empty(label)
-            } else {
-                StoreError::Foreign(label)
-            });
+            return Err(StoreError::Empty(label));
         }
-        Ok(Store { conn })
+        Ok(store)
     }
 
     /// Refuse a database of an older schema (what needs the current views).
