@@ -193,6 +193,26 @@ impl SpeedAxis {
         }
     }
 
+    /// The speeds [mm/s] at which a log axis from `xlo` to `xhi` (axis
+    /// units) is labelled: 1, 2 and 5 × 10^k; None for a linear axis, which
+    /// the chart labels itself.
+    pub fn ticks(self, xlo: f64, xhi: f64) -> Option<Vec<f64>> {
+        if self == SpeedAxis::Linear {
+            return None;
+        }
+        let mut out = Vec::new();
+        for k in (xlo.floor() as i32)..=(xhi.ceil() as i32) {
+            for m in [1.0, 2.0, 5.0] {
+                let v = m * 10f64.powi(k);
+                let x = v.log10();
+                if x >= xlo && x <= xhi {
+                    out.push(v);
+                }
+            }
+        }
+        Some(out)
+    }
+
     /// The axis title.
     pub fn description(self) -> &'static str {
         match self {
@@ -260,17 +280,34 @@ pub fn force_velocity(data: &ReportData) -> Result<Option<Plot>, PlotError> {
             .x_label_area_size(55)
             .y_label_area_size(90)
             .build_cartesian_2d(xlo..xhi, lo..hi)?;
-        chart
-            .configure_mesh()
-            .x_desc(axis.description())
+        let ticks = axis.ticks(xlo, xhi);
+        let mut mesh = chart.configure_mesh();
+        mesh.x_desc(axis.description())
             .y_desc(format!("force [{unit}]"))
             .label_style((FONT, 17))
             .axis_desc_style((FONT, 19))
             .light_line_style(WHITE)
             .bold_line_style(LIGHT)
-            .x_label_formatter(&|v| short(axis.speed(*v), 4))
-            .y_label_formatter(&|v| short(*v, 4))
-            .draw()?;
+            .x_label_formatter(&|v| short(*v, 4))
+            .y_label_formatter(&|v| short(*v, 4));
+        if ticks.is_some() {
+            // A log axis gets its ticks at 1, 2, 5 × 10^k mm/s, drawn below.
+            mesh.disable_x_mesh().x_labels(0);
+        }
+        mesh.draw()?;
+        for v in ticks.unwrap_or_default() {
+            let x = axis.at(v);
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(x, lo), (x, hi)],
+                LIGHT.stroke_width(1),
+            )))?;
+            let (px, py) = chart.backend_coord(&(x, lo));
+            main.draw_text(
+                &short(v, 4),
+                &text_style(17, HPos::Center, VPos::Top),
+                (px, py + 8),
+            )?;
+        }
         for (g, numerics) in groups.iter().enumerate() {
             let suffix = if groups.len() > 1 {
                 format!(" ({})", numerics_label(numerics))
@@ -950,5 +987,9 @@ mod tests {
         let (lo, hi) = log.range(&[0.1, 2.7]);
         assert!(lo < -1.0 && hi > 2.7f64.log10(), "{lo} {hi}");
         assert_eq!(SpeedAxis::Linear.range(&[1.0, 2.0]).0, 0.0);
+        assert_eq!(SpeedAxis::Linear.ticks(0.0, 3.0), None);
+        let ticks = log.ticks(lo, hi).unwrap();
+        assert_eq!(ticks.len(), 5, "{ticks:?}");
+        assert!((ticks[0] - 0.1).abs() < 1e-15 && (ticks[4] - 2.0).abs() < 1e-15);
     }
 }
