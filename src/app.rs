@@ -4,13 +4,14 @@ use crate::bench;
 use crate::campaign::runner::{self, RunOptions};
 use crate::campaign::spec::{self, SpecError};
 use crate::cli::{
-    BenchArgs, CheckArgs, Cli, Command, LawName, ReportArgs, ReportFormat, RunArgs, SceneName,
-    SimArgs, StatusArgs,
+    BenchArgs, CheckArgs, Cli, Command, LawName, MergeArgs, ReportArgs, ReportFormat, RunArgs,
+    SceneName, SimArgs, SlurmArgs, StatusArgs,
 };
 use crate::engine::active::SleepThresholds;
 use crate::engine::contact_law::ContactLaw;
 use crate::engine::{packing, EngineError, Scene, SimConfig, Summary, World};
 use crate::report::{self, ReportError, SeriesChoice};
+use crate::store::merge::MergeError;
 use crate::store::Store;
 use anyhow::{Context, Result};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -32,6 +33,8 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Check(args) => check_command(args),
         Command::Status(args) => status_command(args),
         Command::Report(args) => report_command(args),
+        Command::Slurm(args) => slurm_command(args),
+        Command::Merge(args) => merge_command(args),
     }
 }
 
@@ -41,12 +44,20 @@ pub fn run(cli: Cli) -> Result<()> {
 pub struct Interrupted(pub String);
 
 /// The process exit code for an error: 2 for bad input, 3 for an unstable
-/// simulation, 1 otherwise.
+/// simulation, 4 for conflicting results of a merge, 1 otherwise.
 pub fn exit_code(err: &anyhow::Error) -> i32 {
     for cause in err.chain() {
         if cause.downcast_ref::<UsageError>().is_some()
             || cause.downcast_ref::<SpecError>().is_some()
         {
+            return 2;
+        }
+        match cause.downcast_ref::<MergeError>() {
+            Some(MergeError::Refused(_)) => return 2,
+            Some(MergeError::Conflicts(_)) => return 4,
+            _ => {}
+        }
+        if let Some(runner::RunError::OtherShard(_)) = cause.downcast_ref::<runner::RunError>() {
             return 2;
         }
         if cause.downcast_ref::<Interrupted>().is_some() {
@@ -498,6 +509,7 @@ fn run_command(args: RunArgs) -> Result<()> {
         workers,
         lease_seconds: args.lease_seconds,
         retry_failed: args.retry_failed,
+        shard: args.shard,
     };
     let t0 = Instant::now();
     let outcome = runner::run(&spec, &options, &stop).with_context(|| {
@@ -524,8 +536,12 @@ fn run_command(args: RunArgs) -> Result<()> {
         Err(e) => eprintln!("no report: {e}"),
     }
     if outcome.stopped {
+        let shard = args
+            .shard
+            .map(|s| format!(" --shard {s}"))
+            .unwrap_or_default();
         return Err(Interrupted(format!(
-            "interrupted: {} running job(s) were checkpointed; run the same command to resume:\n  grainsweep run {} --db {}",
+            "interrupted: {} running job(s) were checkpointed; run the same command to resume:\n  grainsweep run {}{shard} --db {}",
             outcome.interrupted,
             args.spec.display(),
             args.db.display()
@@ -603,6 +619,15 @@ fn check_command(args: CheckArgs) -> Result<()> {
         .map(|j| j.config.scene.grain_count() as f64 * j.config.step_count() as f64)
         .sum();
     println!("cost: {particle_steps:.3e} particle-steps");
+    if let Some(n) = args.shards {
+        if n == 0 {
+            return Err(UsageError(
+                "--shards: 0 shards cannot hold any job; give 1 or more".into(),
+            )
+            .into());
+        }
+        print!("{}", shard_table(&jobs, n));
+    }
     let from_db = if args.db.exists() {
         Store::open(&args.db)
             .ok()
@@ -693,6 +718,29 @@ fn report_command(args: ReportArgs) -> Result<()> {
 }
 
 fn status_command(args: StatusArgs) -> Result<()> {
+    let mut dbs = Vec::new();
+    for pattern in &args.db {
+        dbs.extend(
+            crate::cluster::expand_pattern(pattern)
+                .map_err(|m| UsageError(format!("--db: {m}")))?,
+        );
+    }
+    if dbs.len() != 1 || dbs[0] != args.db[0] {
+        return status_across_shards(&dbs, args.campaign.as_deref());
+    }
+    status_one(StatusOne {
+        db: dbs.remove(0),
+        campaign: args.campaign,
+    })
+}
+
+/// `status` of a single database.
+struct StatusOne {
+    db: PathBuf,
+    campaign: Option<String>,
+}
+
+fn status_one(args: StatusOne) -> Result<()> {
     if !args.db.exists() {
         return Err(UsageError(format!(
             "--db: {} does not exist; `grainsweep run SPEC --db {}` creates it",
@@ -771,6 +819,277 @@ fn status_command(args: StatusArgs) -> Result<()> {
                 j.state,
                 j.error.unwrap_or_default()
             );
+        }
+    }
+    Ok(())
+}
+
+/// The shards' jobs and cost, as `check --shards N` prints them.
+fn shard_table(jobs: &[crate::campaign::expand::Job], n: usize) -> String {
+    use crate::campaign::shard;
+    let loads = shard::loads(jobs, n);
+    let largest = loads.iter().map(|l| l.1).max().unwrap_or(0);
+    let total: u64 = loads.iter().map(|l| l.1).sum();
+    let mut text = format!(
+        "{n} shard(s) (`run --shard I/{n}`): largest {:.3e} particle-steps, {:.3} of the mean\n",
+        largest as f64,
+        if total > 0 {
+            largest as f64 * n as f64 / total as f64
+        } else {
+            1.0
+        }
+    );
+    for (i, (count, cost)) in loads.iter().enumerate() {
+        text.push_str(&format!(
+            "  shard {i}/{n}: {count} job(s), {:.3e} particle-steps\n",
+            *cost as f64
+        ));
+    }
+    text
+}
+
+fn slurm_command(args: SlurmArgs) -> Result<()> {
+    let spec = spec::load(&args.spec)?;
+    let mut problems = Vec::new();
+    if args.shards == 0 {
+        problems.push("--shards: 0 shards cannot hold any job; give 1 or more".to_string());
+    }
+    if args.cpus_per_task == 0 {
+        problems.push("--cpus-per-task: 0 CPUs cannot run anything; give 1 or more".to_string());
+    }
+    if let Some(t) = &args.time {
+        match crate::cluster::parse_time_limit(t) {
+            Ok(limit) if limit <= args.signal_seconds => problems.push(format!(
+                "--signal-seconds: {} s is not shorter than --time {t}: the task would be told to stop before it starts",
+                args.signal_seconds
+            )),
+            Ok(_) => {}
+            Err(m) => problems.push(format!("--time: {m}")),
+        }
+    }
+    if let Some(p) = &args.partition {
+        if p.is_empty() || p.contains(|c: char| c.is_whitespace()) {
+            problems.push(format!("--partition: '{p}' is not a partition name"));
+        }
+    }
+    if !problems.is_empty() {
+        return Err(UsageError(format!("invalid flags:\n  - {}", problems.join("\n  - "))).into());
+    }
+    let jobs = crate::campaign::expand::expand(&spec);
+    std::fs::create_dir_all(args.out.join("logs"))
+        .with_context(|| format!("creating {}", args.out.join("logs").display()))?;
+    let dir = args
+        .out
+        .canonicalize()
+        .with_context(|| format!("resolving {}", args.out.display()))?;
+    // The tasks run a copy: editing the spec later cannot split one array
+    // over two definitions of the campaign.
+    let spec_copy = dir.join(format!("{}.json", spec.name));
+    let text =
+        std::fs::read(&args.spec).with_context(|| format!("reading {}", args.spec.display()))?;
+    if spec_copy.canonicalize().ok() != args.spec.canonicalize().ok() {
+        std::fs::write(&spec_copy, text)
+            .with_context(|| format!("writing {}", spec_copy.display()))?;
+    }
+    let script = crate::cluster::ArrayScript {
+        campaign: spec.name.clone(),
+        binary: std::env::current_exe().context("locating the grainsweep binary")?,
+        spec: spec_copy,
+        dir: dir.clone(),
+        shards: args.shards,
+        time: args.time.clone(),
+        partition: args.partition.clone(),
+        cpus_per_task: args.cpus_per_task,
+        signal_seconds: args.signal_seconds,
+    };
+    let path = script.path();
+    std::fs::write(&path, script.render())
+        .with_context(|| format!("writing {}", path.display()))?;
+    eprintln!(
+        "campaign '{}': {} jobs in {} shard(s); wrote {}",
+        spec.name,
+        jobs.len(),
+        args.shards,
+        path.display()
+    );
+    if args.shards > jobs.len() {
+        eprintln!(
+            "note: {} shard(s) will have no job ({} jobs for {} shards)",
+            args.shards - jobs.len(),
+            jobs.len(),
+            args.shards
+        );
+    }
+    eprint!("{}", shard_table(&jobs, args.shards));
+    eprintln!(
+        "follow with `grainsweep status --db '{}/shard-*.sqlite'`, then `grainsweep merge {}/{}.sqlite {}/shard-*.sqlite`",
+        dir.display(),
+        dir.display(),
+        spec.name,
+        dir.display()
+    );
+    println!("sbatch {}", path.display());
+    Ok(())
+}
+
+fn merge_command(args: MergeArgs) -> Result<()> {
+    let report = crate::store::merge::merge(&args.out, &args.shards)?;
+    eprintln!(
+        "merged {} shard(s) into {}: {} new campaign(s), {} job(s) new or advanced, {} result(s), {} sample(s), {} checkpoint(s) of unfinished jobs",
+        report.shards,
+        args.out.display(),
+        report.campaigns,
+        report.jobs,
+        report.results,
+        report.samples,
+        report.checkpoints
+    );
+    status_one(StatusOne {
+        db: args.out,
+        campaign: None,
+    })
+}
+
+/// How far a job has come, to count a job found in several databases
+/// once: done, then failed or unstable, then started, then pending.
+fn state_rank(state: &str) -> u8 {
+    match state {
+        "done" => 3,
+        "failed" | "unstable" => 2,
+        "pending" => 0,
+        _ => 1,
+    }
+}
+
+/// `status` over several databases (the shards of a campaign run as a job
+/// array): the states summed, each job counted once at its most advanced
+/// state. Every database is opened read-only.
+fn status_across_shards(dbs: &[PathBuf], campaign: Option<&str>) -> Result<()> {
+    use crate::store::STATES;
+    let mut stores = Vec::new();
+    for db in dbs {
+        let store = Store::open_shard_read_only(db).map_err(|e| match e {
+            crate::store::StoreError::Corrupt(m) => {
+                anyhow::Error::from(UsageError(format!("--db: {m}")))
+            }
+            other => anyhow::Error::from(other).context(format!("opening {}", db.display())),
+        })?;
+        stores.push((db, store));
+    }
+    let mut names: Vec<String> = Vec::new();
+    for (_, store) in &stores {
+        for n in store.campaign_names()? {
+            if !names.contains(&n) && campaign.is_none_or(|c| c == n) {
+                names.push(n);
+            }
+        }
+    }
+    if let Some(c) = campaign {
+        if names.is_empty() {
+            return Err(UsageError(format!(
+                "--campaign: no campaign '{c}' in any of the {} database(s)",
+                dbs.len()
+            ))
+            .into());
+        }
+    }
+    println!(
+        "{} database(s): {}",
+        dbs.len(),
+        dbs.iter()
+            .map(|d| d.display().to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if names.is_empty() {
+        println!("no campaigns yet");
+        return Ok(());
+    }
+    for name in &names {
+        // job id -> (database, job), the most advanced copy.
+        let mut jobs: std::collections::BTreeMap<String, (&PathBuf, crate::store::JobStatus)> =
+            std::collections::BTreeMap::new();
+        let mut per_db = Vec::new();
+        for (db, store) in &stores {
+            let found = store.jobs_in_states(Some(name), &STATES)?;
+            per_db.push((db, found.len()));
+            for j in found {
+                let better = jobs.get(&j.id).is_none_or(|(_, k)| {
+                    (state_rank(&j.state), j.progress_step)
+                        > (state_rank(&k.state), k.progress_step)
+                });
+                if better {
+                    jobs.insert(j.id.clone(), (db, j));
+                }
+            }
+        }
+        let parts: Vec<String> = STATES
+            .iter()
+            .map(|s| {
+                format!(
+                    "{s} {}",
+                    jobs.values().filter(|(_, j)| j.state == *s).count()
+                )
+            })
+            .collect();
+        println!("campaign {name}: {} jobs: {}", jobs.len(), parts.join(", "));
+        let spread: Vec<String> = per_db
+            .iter()
+            .map(|(db, n)| {
+                let done = jobs
+                    .values()
+                    .filter(|(d, j)| *d == **db && j.state == "done")
+                    .count();
+                format!(
+                    "{} {done}/{n}",
+                    db.file_name()
+                        .map(|f| f.to_string_lossy().to_string())
+                        .unwrap_or_default()
+                )
+            })
+            .collect();
+        println!("  done per database: {}", spread.join(", "));
+        let now = crate::store::now_unix();
+        let unfinished: Vec<_> = jobs
+            .values()
+            .filter(|(_, j)| j.state == "running" || j.state == "interrupted")
+            .collect();
+        if !unfinished.is_empty() {
+            println!("  running or interrupted:");
+            for (db, j) in unfinished {
+                let lease = match (j.state.as_str(), j.lease_expires_at) {
+                    ("running", Some(t)) if t >= now => format!("lease for {:.0} s more", t - now),
+                    ("running", _) => "lease expired".to_string(),
+                    _ => "resumes from its checkpoint".to_string(),
+                };
+                println!(
+                    "    {} V0 = {} mm/s seed {}: {} at {:.1} % in {} ({lease})",
+                    j.id,
+                    j.v0 * 1e3,
+                    j.seed,
+                    j.state,
+                    100.0 * j.progress_step as f64 / j.total_steps.max(1) as f64,
+                    db.display()
+                );
+            }
+        }
+        let failures: Vec<_> = jobs
+            .values()
+            .filter(|(_, j)| j.state == "failed" || j.state == "unstable")
+            .collect();
+        if !failures.is_empty() {
+            println!("  failures:");
+            for (db, j) in failures {
+                println!(
+                    "    {} V0 = {} mm/s seed {}: {} in {}: {}",
+                    j.id,
+                    j.v0 * 1e3,
+                    j.seed,
+                    j.state,
+                    db.display(),
+                    j.error.clone().unwrap_or_default()
+                );
+            }
         }
     }
     Ok(())

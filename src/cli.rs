@@ -1,5 +1,6 @@
 //! The command line: subcommands and their flags, nothing else.
 
+use crate::campaign::shard::Shard;
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::path::PathBuf;
 
@@ -28,6 +29,10 @@ pub enum Command {
     /// Report a campaign from the database: the force–velocity table, the
     /// sensitivity map, time series; --out also writes Markdown, SVG plots, CSV and JSON.
     Report(ReportArgs),
+    /// Write a SLURM job-array script that runs a campaign in shards, one database each.
+    Slurm(SlurmArgs),
+    /// Merge shard databases into one (by job id; idempotent; conflicts refused).
+    Merge(MergeArgs),
 }
 
 /// Flags of `grainsweep run`.
@@ -48,6 +53,11 @@ pub struct RunArgs {
     /// Run failed and unstable jobs again.
     #[arg(long)]
     pub retry_failed: bool,
+    /// Run only shard I of N of the campaign's jobs (counted from 0; the
+    /// partition balances the estimated cost), e.g. `--shard
+    /// $SLURM_ARRAY_TASK_ID/8`; give each shard its own --db.
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<Shard>,
 }
 
 /// Flags of `grainsweep check`.
@@ -61,17 +71,57 @@ pub struct CheckArgs {
     /// Where `grainsweep bench` leaves its last figures.
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,
+    /// Also show how `run --shard I/N` splits the jobs into N shards.
+    #[arg(long, value_name = "N")]
+    pub shards: Option<usize>,
 }
 
 /// Flags of `grainsweep status`.
 #[derive(Debug, Args)]
 pub struct StatusArgs {
-    /// The SQLite database.
+    /// The SQLite database; repeat it, or give a pattern such as
+    /// 'shard-*.sqlite' (quoted), to sum the states of shard databases.
     #[arg(long, default_value = "grainsweep.sqlite")]
-    pub db: PathBuf,
+    pub db: Vec<PathBuf>,
     /// Only this campaign.
     #[arg(long)]
     pub campaign: Option<String>,
+}
+
+/// Flags of `grainsweep slurm`.
+#[derive(Debug, Args)]
+pub struct SlurmArgs {
+    /// The campaign spec (JSON); a copy goes next to the script.
+    pub spec: PathBuf,
+    /// Tasks of the job array, one shard and one database each.
+    #[arg(long, value_name = "N")]
+    pub shards: usize,
+    /// Time limit of each task, [D-]HH:MM:SS [default: the partition's].
+    #[arg(long, value_name = "HH:MM:SS")]
+    pub time: Option<String>,
+    /// The SLURM partition [default: the cluster's default].
+    #[arg(long, value_name = "P")]
+    pub partition: Option<String>,
+    /// CPUs of each task; its jobs run side by side on them.
+    #[arg(long, value_name = "C", default_value_t = 1)]
+    pub cpus_per_task: usize,
+    /// Seconds before the time limit at which SLURM sends SIGTERM, on which
+    /// a task checkpoints and exits (SLURM may send it up to 60 s earlier).
+    #[arg(long, value_name = "S", default_value_t = 180)]
+    pub signal_seconds: u64,
+    /// Where the script, the spec's copy, the shard databases and the logs go.
+    #[arg(long, value_name = "DIR", default_value = "slurm")]
+    pub out: PathBuf,
+}
+
+/// Flags of `grainsweep merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// The merged database (created if needed; merging again adds only what is new).
+    pub out: PathBuf,
+    /// The shard databases.
+    #[arg(required = true, value_name = "SHARD")]
+    pub shards: Vec<PathBuf>,
 }
 
 /// What `grainsweep report` prints.

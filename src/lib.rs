@@ -9,6 +9,7 @@ pub mod app;
 pub mod bench;
 pub mod campaign;
 pub mod cli;
+pub mod cluster;
 pub mod engine;
 pub mod report;
 pub mod store;

@@ -45,7 +45,7 @@ fn run_to_end(dir: &Path, spec: &Path) -> String {
 
 /// Every result figure but the wall-clock ones, and every sample, as text
 /// in which equal strings mean equal bits.
-fn fingerprint(db: &Path) -> Vec<String> {
+pub(crate) fn fingerprint(db: &Path) -> Vec<String> {
     let c = Connection::open(db).unwrap();
     let mut rows = Vec::new();
     let mut st = c

@@ -4,6 +4,7 @@ mod active;
 mod campaign;
 mod checkpoint;
 mod cli;
+mod cluster;
 mod common;
 mod contact_law;
 mod network;

@@ -3,4 +3,5 @@
 
 pub mod expand;
 pub mod runner;
+pub mod shard;
 pub mod spec;

@@ -11,6 +11,8 @@
 //! newest checkpoint that decodes. Engine state and checkpoints are exact,
 //! so a resumed job ends with bitwise the results of an uninterrupted one.
 
+use super::expand::Job;
+use super::shard::{self, Shard};
 use super::spec::CampaignSpec;
 use crate::engine::packing::{self, Packing};
 use crate::engine::{EngineError, SimConfig, World};
@@ -40,6 +42,8 @@ pub struct RunOptions {
     pub lease_seconds: f64,
     /// Put failed and unstable jobs back to pending first.
     pub retry_failed: bool,
+    /// Run only this shard of the campaign's jobs (its database holds no other).
+    pub shard: Option<Shard>,
 }
 
 /// What a run did.
@@ -65,6 +69,9 @@ pub enum RunError {
     /// The store failed.
     #[error(transparent)]
     Store(#[from] StoreError),
+    /// The database holds jobs of another shard of the campaign.
+    #[error("{0}")]
+    OtherShard(String),
 }
 
 /// The identity of this process as a lease owner: host, pid and a nonce.
@@ -168,8 +175,22 @@ pub fn run(
     options: &RunOptions,
     stop: &AtomicBool,
 ) -> Result<RunOutcome, RunError> {
-    let jobs = super::expand::expand(spec);
+    let all = super::expand::expand(spec);
     let mut store = Store::open(&options.db)?;
+    let jobs = match options.shard {
+        None => all,
+        Some(s) => {
+            let mine = shard::select(all.clone(), s);
+            refuse_other_shards(&store, &spec.name, &all, &mine, s)?;
+            eprintln!(
+                "shard {s} of campaign '{}': {} of its {} jobs",
+                spec.name,
+                mine.len(),
+                all.len()
+            );
+            mine
+        }
+    };
     let rows: Vec<_> = jobs.iter().map(|j| j.row(&spec.scene.label)).collect();
     let members: Vec<_> = jobs.iter().flat_map(|j| j.roles.iter().cloned()).collect();
     let reg = store.register_campaign(&spec.name, &spec.canonical_json(), &rows, &members)?;
@@ -254,6 +275,33 @@ pub fn run(
     let mut outcome = shared.outcome.into_inner().expect("outcome");
     outcome.stopped = stop.load(Ordering::SeqCst);
     Ok(outcome)
+}
+
+/// A shard's database holds that shard's jobs of the campaign and no
+/// other: members of the campaign that belong to another shard of the same
+/// spec mean the database is another shard's, or the shard count changed.
+fn refuse_other_shards(
+    store: &Store,
+    campaign: &str,
+    all: &[Job],
+    mine: &[Job],
+    shard: Shard,
+) -> Result<(), RunError> {
+    let held = store.campaign_job_ids(campaign)?;
+    let foreign: Vec<&String> = held
+        .iter()
+        .filter(|id| all.iter().any(|j| &j.id == *id) && !mine.iter().any(|j| &j.id == *id))
+        .collect();
+    match foreign.first() {
+        None => Ok(()),
+        Some(id) => Err(RunError::OtherShard(format!(
+            "--db: this database holds {} job(s) of campaign '{}' that are not in shard {shard} (e.g. {id}): \
+             it belongs to another shard, or to a run with another shard count or none. \
+             Give each shard its own --db; a new shard count needs new shard databases",
+            foreign.len(),
+            campaign
+        ))),
+    }
 }
 
 fn worker(shared: &Shared) -> Result<(), StoreError> {

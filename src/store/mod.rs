@@ -6,6 +6,7 @@
 //! `PRAGMA user_version`; pragmas are set outside it. A database written by a
 //! newer grainsweep is refused.
 
+pub mod merge;
 pub mod writer;
 
 use crate::engine::observe::Sample;
