@@ -11,14 +11,15 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-/// Six jobs of about a second or two each (two speeds, so two costs),
+/// Six jobs of half a second or less each (two speeds, so two costs; the
+/// intruder enters the region of interest after 4 mm, so 5 mm give a drag),
 /// checkpoints every 0.1 s of wall time.
 const SPEC: &str = r#"{
   "name": "array-test",
   "scene": "small",
   "travel_mm": 5,
   "numerics": {"checkpoint_seconds": 0.1},
-  "sweep": {"velocities_mm_s": [10, 20], "seeds": [1, 2, 3]}
+  "sweep": {"velocities_mm_s": [30, 60], "seeds": [1, 2, 3]}
 }"#;
 
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
@@ -47,15 +48,27 @@ fn run_shard(spec: &Path, db: &Path, shard: &str) -> (Output, String) {
     (out, stderr)
 }
 
-/// The spec run once, unsharded, into `dir/single.sqlite`: the reference.
-fn one_run(dir: &Path, spec: &Path) -> (PathBuf, Vec<String>) {
+/// The spec run once, unsharded, into `dir/single.sqlite`.
+fn one_run(dir: &Path, spec: &Path) -> PathBuf {
     let single = dir.join("single.sqlite");
     let mut c = grainsweep(&["run", "--jobs", "2", "--db"]);
     c.arg(&single).arg(spec);
     let (out, _, stderr) = output(c);
     assert!(out.status.success(), "{stderr}");
-    let expected = fingerprint(&single);
-    (single, expected)
+    single
+}
+
+/// The fingerprint of one unsharded run of [`SPEC`]: the reference every
+/// sharded run must equal (computed once for all tests).
+fn reference() -> Vec<String> {
+    static REFERENCE: std::sync::OnceLock<Vec<String>> = std::sync::OnceLock::new();
+    REFERENCE
+        .get_or_init(|| {
+            let dir = tempfile::tempdir().unwrap();
+            let spec = write(dir.path(), "spec.json", SPEC);
+            fingerprint(&one_run(dir.path(), &spec))
+        })
+        .clone()
 }
 
 fn ids_in(db: &Path, sql: &str) -> Vec<String> {
@@ -189,7 +202,13 @@ fn shards_merge_to_the_results_of_one_run() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let spec = write(d, "spec.json", SPEC);
-    let (single, expected) = one_run(d, &spec);
+    let single = one_run(d, &spec);
+    let expected = fingerprint(&single);
+    let with_drag = ids_in(
+        &single,
+        "SELECT job_id FROM results WHERE drag_mean IS NOT NULL",
+    );
+    assert_eq!(with_drag.len(), 6, "every job measured a drag");
 
     let shards: Vec<PathBuf> = (0..2)
         .map(|i| d.join(format!("shard-{i}.sqlite")))
@@ -275,21 +294,17 @@ fn shards_merge_to_the_results_of_one_run() {
         "{stderr}"
     );
     assert_eq!(dump(&merged), first, "a second merge changed the database");
-    // The merged file reports like the single run's.
+    // The merged file reports like the single run's, value for value.
     let report = |db: &Path| {
         let mut c = grainsweep(&["report", "--format", "csv", "--db"]);
         c.arg(db);
         let (out, stdout, stderr) = output(c);
         assert!(out.status.success(), "{stderr}");
         stdout
-            .lines()
-            .filter(|l| !l.contains("wall") && !l.contains("per_second"))
-            .map(str::to_string)
-            .collect::<Vec<_>>()
     };
-    let (from_merged, from_single) = (report(&merged), report(&single));
-    assert!(from_merged.len() > 5);
-    assert_eq!(from_merged.len(), from_single.len());
+    let from_merged = report(&merged);
+    assert!(from_merged.contains("# force_velocity"), "{from_merged}");
+    assert_eq!(from_merged, report(&single));
 
     // Refusals: another schema version, another definition of the campaign.
     let refused = |shard: &Path, needle: &str| {
@@ -316,7 +331,7 @@ fn shards_merge_to_the_results_of_one_run() {
     Connection::open(&other_spec)
         .unwrap()
         .execute(
-            "UPDATE campaigns SET spec_json = replace(spec_json, '\"travel\":0.005', '\"travel\":0.006')",
+            "UPDATE campaigns SET spec_json = json_set(spec_json, '$.travel', 0.004)",
             [],
         )
         .unwrap();
@@ -364,7 +379,7 @@ fn a_merged_database_resumes_unfinished_jobs() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let spec = write(d, "spec.json", SPEC);
-    let (_, expected) = one_run(d, &spec);
+    let expected = reference();
     // Shard 0 complete; shard 1 killed inside its third checkpoint.
     let s0 = d.join("shard-0.sqlite");
     let s1 = d.join("shard-1.sqlite");
@@ -482,7 +497,7 @@ fn slurm_job_array_with_cancelled_tasks_merges_to_one_run() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let spec = write(d, "spec.json", SPEC);
-    let (_, expected) = one_run(d, &spec);
+    let expected = reference();
 
     let array = d.join("array");
     let mut c = grainsweep(&["slurm", "--shards", "3", "--time", "00:10:00", "--out"]);
@@ -546,6 +561,8 @@ fn slurm_job_array_with_cancelled_tasks_merges_to_one_run() {
             "shard {i} kept its checkpoint"
         );
     }
+    let log2 = std::fs::read_to_string(array.join("logs/grainsweep-array-test-2.out")).unwrap();
+    eprintln!("task 2 after scancel:\n{log2}");
     let done0 = done_ids(&shard(0));
     assert_eq!(done0.len(), shard_jobs(&spec, 0));
 
