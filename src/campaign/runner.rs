@@ -113,6 +113,18 @@ fn owner_is_dead(owner: &str) -> bool {
     proc_dir.is_dir() && !proc_dir.join(pid).exists()
 }
 
+/// [`owner_is_dead`] for a shard's database, which one array task writes
+/// at a time: an owner on another host is a task that SLURM has ended (a
+/// requeued task may land on another node), so its jobs are taken over at
+/// once rather than after the lease.
+fn shard_owner_is_dead(owner: &str) -> bool {
+    owner
+        .split(':')
+        .next()
+        .is_some_and(|host| host != host_name())
+        || owner_is_dead(owner)
+}
+
 /// Packings by (scene key, seed), each built at most once per process.
 type PackingCache = Mutex<HashMap<(u64, u64), Arc<OnceLock<Result<Packing, String>>>>>;
 
@@ -311,7 +323,11 @@ fn worker(shared: &Shared) -> Result<(), StoreError> {
             shared.campaign_id,
             owner_id(),
             shared.options.lease_seconds,
-            owner_is_dead,
+            if shared.options.shard.is_some() {
+                shard_owner_is_dead
+            } else {
+                owner_is_dead
+            },
         )?
         else {
             break;
@@ -550,4 +566,19 @@ fn record(shared: &Shared, job: &ClaimedJob, end: JobEnd) -> Result<(), StoreErr
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn leases_of_other_hosts_expire_except_in_a_shard() {
+        let elsewhere = "another-host-of-the-cluster:1:abc";
+        assert!(!owner_is_dead(elsewhere));
+        assert!(shard_owner_is_dead(elsewhere));
+        // This process is alive in both.
+        assert!(!owner_is_dead(owner_id()));
+        assert!(!shard_owner_is_dead(owner_id()));
+    }
 }
