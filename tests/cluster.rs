@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-/// Six jobs of half a second or less each (two speeds, so two costs; the
+/// Six jobs of a second or less each (two speeds, so two costs; the
 /// intruder enters the region of interest after 4 mm, so 5 mm give a drag),
 /// checkpoints every 0.1 s of wall time.
 const SPEC: &str = r#"{
@@ -19,7 +19,7 @@ const SPEC: &str = r#"{
   "scene": "small",
   "travel_mm": 5,
   "numerics": {"checkpoint_seconds": 0.1},
-  "sweep": {"velocities_mm_s": [30, 60], "seeds": [1, 2, 3]}
+  "sweep": {"velocities_mm_s": [20, 40], "seeds": [1, 2, 3]}
 }"#;
 
 fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
@@ -476,6 +476,19 @@ fn task_state(task: &str) -> (String, String) {
     (field("JobState="), field("ExitCode="))
 }
 
+/// Cancels a SLURM job when dropped, so that a failing test leaves no
+/// tasks behind (a job that has ended ignores it).
+struct CancelOnDrop(String);
+
+impl Drop for CancelOnDrop {
+    fn drop(&mut self) {
+        let _ = Command::new("scancel")
+            .arg(&self.0)
+            .stderr(Stdio::null())
+            .status();
+    }
+}
+
 fn array_finished(job: &str) -> bool {
     sh("squeue", &["-h", "-j", job, "-o", "%i"]).is_empty()
 }
@@ -523,6 +536,7 @@ fn slurm_job_array_with_cancelled_tasks_merges_to_one_run() {
     let job = sh("sbatch", &["--parsable", script.to_str().unwrap()]);
     let job = job.split(';').next().unwrap().to_string();
     eprintln!("submitted job array {job}");
+    let _cancel = CancelOnDrop(job.clone());
     let shard = |i: usize| array.join(format!("shard-{i}.sqlite"));
     // Task 1: the time limit's SIGTERM to the batch shell, once a job of it
     // has written a checkpoint.
@@ -567,11 +581,23 @@ fn slurm_job_array_with_cancelled_tasks_merges_to_one_run() {
     assert_eq!(done0.len(), shard_jobs(&spec, 0));
 
     // Submit the script again: shards 1 and 2 resume, shard 0 does nothing.
-    let again = sh(
-        "sbatch",
-        &["--parsable", "--wait", script.to_str().unwrap()],
-    );
+    let again = sh("sbatch", &["--parsable", script.to_str().unwrap()]);
+    let again = again.split(';').next().unwrap().to_string();
     eprintln!("resubmitted as {again}");
+    let _cancel_again = CancelOnDrop(again.clone());
+    poll(
+        "the resubmitted array to end",
+        Duration::from_secs(240),
+        || array_finished(&again),
+    );
+    for i in 0..3 {
+        let (state, code) = task_state(&format!("{again}_{i}"));
+        assert_eq!(
+            (state.as_str(), code.as_str()),
+            ("COMPLETED", "0:0"),
+            "task {i}"
+        );
+    }
     for i in 0..3 {
         assert_eq!(done_ids(&shard(i)).len(), shard_jobs(&spec, i), "shard {i}");
         let attempts = ids_in(
