@@ -501,7 +501,11 @@ fn array_finished(job: &str) -> bool {
 #[test]
 fn slurm_job_array_with_cancelled_tasks_merges_to_one_run() {
     if !on_path("sbatch") {
-        eprintln!(
+        // Straight to stderr, past the test harness's capture: a skip is
+        // shown even when the test passes.
+        use std::io::Write;
+        let _ = writeln!(
+            std::io::stderr(),
             "SKIPPED slurm_job_array_with_cancelled_tasks_merges_to_one_run: no sbatch on PATH (.ci/slurm-up.sh starts a single-node cluster)"
         );
         return;
