@@ -193,6 +193,26 @@ fn the_shard_flag_is_validated() {
     let (out, stdout, _) = output(c);
     assert!(out.status.success());
     assert_eq!(stdout.matches("  shard ").count(), 4, "{stdout}");
+    let out_dir = dir.path().join("never");
+    for (flags, needle) in [
+        (&["--shards", "0"][..], "--shards: 0 shards"),
+        (&["--shards", "2", "--time", "1:00"][..], "--time: '1:00'"),
+        (
+            &["--shards", "2", "--time", "00:02:00"][..],
+            "--signal-seconds: 180 s is not shorter than --time 00:02:00",
+        ),
+        (
+            &["--shards", "2", "--cpus-per-task", "0"][..],
+            "--cpus-per-task: 0",
+        ),
+    ] {
+        let mut c = grainsweep(&["slurm"]);
+        c.args(flags).arg("--out").arg(&out_dir).arg(&spec);
+        let (out, _, stderr) = output(c);
+        assert_eq!(out.status.code(), Some(2), "{flags:?}: {stderr}");
+        assert!(stderr.contains(needle), "{flags:?}: {stderr}");
+    }
+    assert!(!out_dir.exists(), "refused flags wrote nothing");
 }
 
 /// Shard runs, then merge: idempotent, equal to one run, refusals and
