@@ -4,6 +4,7 @@
 //! - [`engine`]: the discrete-element engine (MODEL.md), one simulation at a time.
 //! - [`report`]: tables, sensitivity maps and plots of a campaign, from the store.
 //! - [`app`]: the command-line subcommands wired to the engine.
+//! - [`cluster`]: SLURM job arrays of a campaign's shards, one database each.
 
 pub mod app;
 pub mod bench;
