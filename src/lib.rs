@@ -4,11 +4,13 @@
 //! - [`engine`]: the discrete-element engine (docs/model.md), one simulation at a time.
 //! - [`report`]: tables, sensitivity maps and plots of a campaign, from the store.
 //! - [`app`]: the command-line subcommands wired to the engine.
+//! - [`cluster`]: SLURM job arrays of a campaign's shards, one database each.
 
 pub mod app;
 pub mod bench;
 pub mod campaign;
 pub mod cli;
+pub mod cluster;
 pub mod engine;
 pub mod report;
 pub mod store;

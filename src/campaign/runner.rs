@@ -11,6 +11,8 @@
 //! newest checkpoint that decodes. Engine state and checkpoints are exact,
 //! so a resumed job ends with bitwise the results of an uninterrupted one.
 
+use super::expand::Job;
+use super::shard::{self, Shard};
 use super::spec::CampaignSpec;
 use crate::engine::packing::{self, Packing};
 use crate::engine::{EngineError, SimConfig, World};
@@ -43,6 +45,8 @@ pub struct RunOptions {
     /// Wall time between two progress lines when stderr is not a terminal [s]
     /// (0: at every look, for tests).
     pub progress_seconds: f64,
+    /// Run only this shard of the campaign's jobs (its database holds no other).
+    pub shard: Option<Shard>,
 }
 
 /// What a run did.
@@ -68,6 +72,9 @@ pub enum RunError {
     /// The store failed.
     #[error(transparent)]
     Store(#[from] StoreError),
+    /// The database holds jobs of another shard of the campaign.
+    #[error("{0}")]
+    OtherShard(String),
 }
 
 /// The identity of this process as a lease owner: host, pid and a nonce.
@@ -108,6 +115,18 @@ pub fn owner_is_dead(owner: &str) -> bool {
     }
     let proc_dir = Path::new("/proc");
     proc_dir.is_dir() && !proc_dir.join(pid).exists()
+}
+
+/// [`owner_is_dead`] for a shard's database, which one array task writes
+/// at a time: an owner on another host is a task that SLURM has ended (a
+/// requeued task may land on another node), so its jobs are taken over at
+/// once rather than after the lease.
+fn shard_owner_is_dead(owner: &str) -> bool {
+    owner
+        .split(':')
+        .next()
+        .is_some_and(|host| host != host_name())
+        || owner_is_dead(owner)
 }
 
 /// Packings by (scene key, seed), each built at most once per process.
@@ -290,8 +309,22 @@ pub fn run(
     options: &RunOptions,
     stop: &AtomicBool,
 ) -> Result<RunOutcome, RunError> {
-    let jobs = super::expand::expand(spec);
+    let all = super::expand::expand(spec);
     let mut store = Store::open(&options.db)?;
+    let jobs = match options.shard {
+        None => all,
+        Some(s) => {
+            let mine = shard::select(all.clone(), s);
+            refuse_other_shards(&store, &spec.name, &all, &mine, s)?;
+            eprintln!(
+                "shard {s} of campaign '{}': {} of its {} jobs",
+                spec.name,
+                mine.len(),
+                all.len()
+            );
+            mine
+        }
+    };
     let rows: Vec<_> = jobs.iter().map(|j| j.row(&spec.scene.label)).collect();
     let members: Vec<_> = jobs.iter().flat_map(|j| j.roles.iter().cloned()).collect();
     let reg = store.register_campaign(&spec.name, &spec.canonical_json(), &rows, &members)?;
@@ -403,6 +436,33 @@ pub fn run(
     Ok(outcome)
 }
 
+/// A shard's database holds that shard's jobs of the campaign and no
+/// other: members of the campaign that belong to another shard of the same
+/// spec mean the database is another shard's, or the shard count changed.
+fn refuse_other_shards(
+    store: &Store,
+    campaign: &str,
+    all: &[Job],
+    mine: &[Job],
+    shard: Shard,
+) -> Result<(), RunError> {
+    let held = store.campaign_job_ids(campaign)?;
+    let foreign: Vec<&String> = held
+        .iter()
+        .filter(|id| all.iter().any(|j| &j.id == *id) && !mine.iter().any(|j| &j.id == *id))
+        .collect();
+    match foreign.first() {
+        None => Ok(()),
+        Some(id) => Err(RunError::OtherShard(format!(
+            "--db: this database holds {} job(s) of campaign '{}' that are not in shard {shard} (e.g. {id}): \
+             it belongs to another shard, or to a run with another shard count or none. \
+             Give each shard its own --db; a new shard count needs new shard databases",
+            foreign.len(),
+            campaign
+        ))),
+    }
+}
+
 fn worker(shared: &Shared) -> Result<(), StoreError> {
     let reader = Store::open(&shared.options.db)?;
     while !shared.stop.load(Ordering::SeqCst) {
@@ -410,7 +470,11 @@ fn worker(shared: &Shared) -> Result<(), StoreError> {
             shared.campaign_id,
             owner_id(),
             shared.options.lease_seconds,
-            owner_is_dead,
+            if shared.options.shard.is_some() {
+                shard_owner_is_dead
+            } else {
+                owner_is_dead
+            },
         )?
         else {
             break;
@@ -684,5 +748,15 @@ mod tests {
             line,
             "2026-12-15T01:00:00Z campaign 'quick': 3/18 jobs finished, 2 running, 6.000e9 particle-steps left, 3.00e7 particle-steps/s, ETA 3.3 min"
         );
+    }
+
+    #[test]
+    fn leases_of_other_hosts_expire_except_in_a_shard() {
+        let elsewhere = "another-host-of-the-cluster:1:abc";
+        assert!(!owner_is_dead(elsewhere));
+        assert!(shard_owner_is_dead(elsewhere));
+        // This process is alive in both.
+        assert!(!owner_is_dead(owner_id()));
+        assert!(!shard_owner_is_dead(owner_id()));
     }
 }
