@@ -120,6 +120,12 @@ pub fn sim_config(args: &SimArgs) -> Result<SimConfig> {
             ));
             continue;
         };
+        if let Some(option) = key.trim().strip_prefix("model.") {
+            if let Err(m) = config.model.set(option, value.trim()) {
+                problems.push(format!("--set {kv}: {m}"));
+            }
+            continue;
+        }
         match value.trim().parse::<f64>() {
             Ok(v) => {
                 if let Err(m) = config.coefficients.set(key.trim(), v) {

@@ -143,7 +143,8 @@ pub struct SimArgs {
     /// Seed of the initial packing.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Set a model coefficient, e.g. --set mu_gg=0.9 (repeatable; keys of MODEL.md §3).
+    /// Set a model coefficient, e.g. --set mu_gg=0.9 (repeatable; keys of MODEL.md §3),
+    /// or a model variant, e.g. --set model.static_friction=reset (docs/model.md).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// Travel between two stored samples, in mm.

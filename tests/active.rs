@@ -6,7 +6,7 @@ use grainsweep::engine::{packing, Scene, SimConfig, World};
 
 /// Everything a run's results are made of, as bits: observations, samples
 /// and the final state of every grain.
-fn fingerprint(w: &World) -> Vec<u64> {
+pub(crate) fn fingerprint(w: &World) -> Vec<u64> {
     let o = w.observations();
     let mut out: Vec<u64> = vec![o.drag.count, o.drag.mean.to_bits(), o.drag.m2.to_bits()];
     out.extend([o.lift.mean.to_bits(), o.cell_z.mean.to_bits()]);
@@ -28,7 +28,7 @@ fn fingerprint(w: &World) -> Vec<u64> {
     out
 }
 
-fn small_world(config: &SimConfig, cache: &std::path::Path) -> World {
+pub(crate) fn small_world(config: &SimConfig, cache: &std::path::Path) -> World {
     let pk = packing::load_or_build(&config.scene, config.seed, cache).unwrap();
     World::new(config.clone(), &pk).unwrap()
 }

@@ -354,7 +354,10 @@ fn migrations_create_reopen_and_refuse_newer() {
     }
     drop(store);
     let again = grainsweep::store::Store::open(&db).unwrap();
-    assert_eq!(again.schema_version().unwrap(), 1);
+    assert_eq!(
+        again.schema_version().unwrap(),
+        grainsweep::store::MIGRATIONS.len() as i64
+    );
     again
         .connection()
         .pragma_update(None, "user_version", 99)

@@ -65,11 +65,43 @@ fn sim_json_has_the_summary_keys() {
 }
 
 #[test]
+fn sim_takes_model_variants_by_name() {
+    let cache = tempfile::tempdir().unwrap();
+    let out = grainsweep()
+        .args([
+            "sim",
+            "--travel-mm",
+            "0.02",
+            "--set",
+            "model.static_friction=reset",
+            "--set",
+            "model.plate_torque=on",
+            "--json",
+            "--cache-dir",
+        ])
+        .arg(cache.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["steps"].as_u64().unwrap() > 0);
+}
+
+#[test]
 fn bad_values_exit_with_code_2_and_name_the_flag() {
     for (args, needle) in [
         (vec!["sim", "--set", "e_gi=1.5"], "e_gi"),
         (vec!["sim", "--set", "mu_gg"], "KEY=VALUE"),
         (vec!["sim", "--set", "nope=1"], "not a model coefficient"),
+        (vec!["sim", "--set", "model.coulomb=both"], "spring_damping"),
+        (
+            vec!["sim", "--set", "model.colour=red"],
+            "not a model option",
+        ),
         (vec!["sim", "--v0-mm-s", "-1"], "--v0-mm-s"),
         (vec!["sim", "--dt", "0"], "--dt"),
         (vec!["sim", "--travel-mm", "1000"], "--travel-mm"),

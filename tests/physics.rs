@@ -4,13 +4,14 @@
 use crate::common::{frictionless_plate, open_config, world};
 use grainsweep::engine::contact_law::{damping_beta, ContactLaw};
 use grainsweep::engine::packing;
+use grainsweep::engine::variants::ModelVariants;
 use grainsweep::engine::{SimConfig, World};
 
 /// Restitution a spring–dashpot with γ = −β sqrt(5 κ m_c) gives: the damping
 /// ratio is ζ = γ / (2 sqrt(κ m_c)) = −β √5 / 2 (not −β, because of the √5),
 /// and a linear contact that ends when δ returns to 0 leaves with
 /// e = exp(−π ζ / sqrt(1 − ζ²)).
-fn hooke_restitution(e_input: f64) -> f64 {
+pub(crate) fn hooke_restitution(e_input: f64) -> f64 {
     let zeta = -damping_beta(e_input) * 5f64.sqrt() / 2.0;
     (-std::f64::consts::PI * zeta / (1.0 - zeta * zeta).sqrt()).exp()
 }
@@ -19,8 +20,20 @@ fn hooke_restitution(e_input: f64) -> f64 {
 /// with Δt = `dt_fraction` × the critical step; returns the measured
 /// restitution (relative speed after / before).
 fn head_on(law: ContactLaw, e: f64, speed: f64, dt_fraction: f64) -> f64 {
+    head_on_with(ModelVariants::default(), law, e, speed, dt_fraction)
+}
+
+/// [`head_on`] under the model variants `model`.
+pub(crate) fn head_on_with(
+    model: ModelVariants,
+    law: ContactLaw,
+    e: f64,
+    speed: f64,
+    dt_fraction: f64,
+) -> f64 {
     let mut config = open_config(0.1, 2, 0, law);
     frictionless_plate(&mut config);
+    config.model = model;
     config.coefficients.e_gg = e;
     config.coefficients.mu_gg = 0.0;
     config.numerics.skin = 1e-3;
@@ -222,7 +235,7 @@ fn a_launched_grain_stops_after_the_sliding_distance_and_never_reverses() {
 }
 
 /// κ_n of a small grain against a wall under the hooke law [N/m].
-fn wall_stiffness(config: &SimConfig) -> f64 {
+pub(crate) fn wall_stiffness(config: &SimConfig) -> f64 {
     use grainsweep::engine::contact_law::{effective_youngs_modulus, PairGeometry, PairParams};
     let s = &config.scene;
     let geometry = PairGeometry {

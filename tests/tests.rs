@@ -11,3 +11,4 @@ mod packing;
 mod physics;
 mod report;
 mod stability;
+mod variants;

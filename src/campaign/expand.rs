@@ -9,6 +9,7 @@
 use super::spec::CampaignSpec;
 use crate::engine::scene::{Coefficients, SimConfig};
 use crate::engine::snapshot::fnv1a64;
+use crate::engine::variants::ModelVariants;
 use crate::engine::MODEL_VERSION;
 use crate::store::{Membership, NewJob};
 
@@ -39,13 +40,14 @@ pub fn job_id(config_json: &str) -> String {
     format!("{:016x}", z ^ (z >> 31))
 }
 
-/// A coefficient variation of the base point: its role and the values changed.
+/// A variation of the base point: its role, the coefficients changed and the model.
 struct Variation {
     role: &'static str,
     coefficient: String,
     level: Option<f64>,
     grid_point: String,
     changes: Vec<(String, f64)>,
+    model: ModelVariants,
 }
 
 fn variations(spec: &CampaignSpec) -> Vec<Variation> {
@@ -55,6 +57,7 @@ fn variations(spec: &CampaignSpec) -> Vec<Variation> {
         level: None,
         grid_point: String::new(),
         changes: Vec::new(),
+        model: spec.model,
     }];
     for (key, levels) in &spec.sweep.one_at_a_time {
         for &level in levels {
@@ -64,6 +67,7 @@ fn variations(spec: &CampaignSpec) -> Vec<Variation> {
                 level: Some(level),
                 grid_point: String::new(),
                 changes: vec![(key.clone(), level)],
+                model: spec.model,
             });
         }
     }
@@ -93,6 +97,22 @@ fn variations(spec: &CampaignSpec) -> Vec<Variation> {
                 level: None,
                 grid_point: serde_json::Value::Object(json).to_string(),
                 changes: p,
+                model: spec.model,
+            });
+        }
+    }
+    // Each model variant one at a time against the base model.
+    for (key, names) in &spec.sweep.variants {
+        for name in names {
+            let mut model = spec.model;
+            model.set(key, name).expect("validated option");
+            out.push(Variation {
+                role: "variant",
+                coefficient: format!("model.{key}"),
+                level: None,
+                grid_point: name.clone(),
+                changes: Vec::new(),
+                model,
             });
         }
     }
@@ -121,6 +141,7 @@ pub fn expand(spec: &CampaignSpec) -> Vec<Job> {
                             v0,
                             travel: spec.travel,
                             seed,
+                            model: variation.model,
                         };
                         let config_json =
                             serde_json::to_string(&config).expect("a config serialises");

@@ -12,18 +12,23 @@
 //!             "intruder_start_mm": -40, "intruder_end_mm": 40, "roi_half_width_mm": 24},
 //!   "travel_mm": 10,
 //!   "coefficients": {"mu_gg": 1.2, ...},
+//!   "model": {"static_friction": "hold" | "reset", "plate_torque": "off" | "on",
+//!             "tangential_stiffness": "mindlin" | "printed",
+//!             "restitution": "printed" | "linear", "coulomb": "spring" | "spring_damping"},
 //!   "numerics": {"dt": 3.2e-6, "law": "cylinder", "sample_interval_mm": 0.1,
 //!                "skin_mm": 0.5, "checkpoint_seconds": 60,
 //!                "sleep_spin": 0, "wake_force": 0},
 //!   "sweep": {"velocities_mm_s": [1.0, 2.7], "seeds": [1, 2],
 //!             "one_at_a_time": {"mu_gg": [0.6, 1.8]},
 //!             "grid": {"mu_gi": [1.2, 2.4], "e_gi": [0.5, 0.9]},
-//!             "dt": [3.2e-6, 1e-5], "laws": ["cylinder", "hooke"]}
+//!             "dt": [3.2e-6, 1e-5], "laws": ["cylinder", "hooke"],
+//!             "variants": {"static_friction": ["reset"], "plate_torque": ["on"]}}
 //! }
 //! ```
 
 use crate::engine::contact_law::ContactLaw;
 use crate::engine::scene::{coefficient_value_problem, Coefficients, Numerics, Scene, SimConfig};
+use crate::engine::variants::ModelVariants;
 use serde::Serialize;
 use serde_json::{Map, Value};
 
@@ -61,6 +66,9 @@ pub struct CampaignSpec {
     pub coefficients: Coefficients,
     /// Base numerics.
     pub numerics: Numerics,
+    /// The model variants of every job but the `variant` ones (default: MODEL.md's readings).
+    #[serde(skip_serializing_if = "ModelVariants::is_default")]
+    pub model: ModelVariants,
     /// Wall time between two checkpoints of a running job [s].
     pub checkpoint_seconds: f64,
     /// The sweep.
@@ -82,6 +90,9 @@ pub struct Sweep {
     pub dts: Vec<f64>,
     /// Contact laws (the base law alone when not swept).
     pub laws: Vec<ContactLaw>,
+    /// Model variants one at a time against the base: (option key, option names).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub variants: Vec<(String, Vec<String>)>,
 }
 
 /// Default wall time between checkpoints [s].
@@ -259,6 +270,52 @@ fn law(w: &mut Walk, v: &Value, path: &str) -> Option<ContactLaw> {
     }
 }
 
+/// The `model` section: option key → option name.
+fn model(w: &mut Walk, v: &Value) -> ModelVariants {
+    let mut m = ModelVariants::default();
+    if let Some(map) = w.object(v, "model", &ModelVariants::KEYS) {
+        for (key, x) in map {
+            if ModelVariants::options(key).is_none() {
+                continue; // reported as an unknown field
+            }
+            let p = join("model", key);
+            if let Some(name) = w.string(x, &p) {
+                if let Err(e) = m.set(key, name) {
+                    w.problem(&p, e);
+                }
+            }
+        }
+    }
+    m
+}
+
+/// `sweep.variants`: option key → list of option names, each a variant of the base.
+fn variant_axes(w: &mut Walk, v: &Value, path: &str) -> Vec<(String, Vec<String>)> {
+    let Some(map) = w.object(v, path, &ModelVariants::KEYS) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for (key, names) in map {
+        if ModelVariants::options(key).is_none() {
+            continue; // reported as an unknown field
+        }
+        let p = join(path, key);
+        if let Some(list) = w.list(names, &p, "option names", |w, x, p| {
+            let name = w.string(x, p)?;
+            match ModelVariants::default().set(key, name) {
+                Ok(()) => Some(name.to_string()),
+                Err(e) => {
+                    w.problem(p, e);
+                    None
+                }
+            }
+        }) {
+            out.push((key.clone(), list));
+        }
+    }
+    out
+}
+
 fn scene(w: &mut Walk, v: &Value) -> Option<SceneChoice> {
     if let Some(name) = v.as_str() {
         return match name {
@@ -341,6 +398,7 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
         "scene",
         "travel_mm",
         "coefficients",
+        "model",
         "numerics",
         "sweep",
     ];
@@ -396,6 +454,11 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
             }
         }
     }
+
+    let model = root
+        .get("model")
+        .map(|v| model(&mut w, v))
+        .unwrap_or_default();
 
     let mut numerics = Numerics::default();
     let mut checkpoint_seconds = DEFAULT_CHECKPOINT_SECONDS;
@@ -459,6 +522,7 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
         grid: Vec::new(),
         dts: vec![numerics.dt],
         laws: vec![numerics.law],
+        variants: Vec::new(),
     };
     match root.get("sweep") {
         None => w.problem("sweep", "missing: at least velocities_mm_s and seeds"),
@@ -470,6 +534,7 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
                 "grid",
                 "dt",
                 "laws",
+                "variants",
             ];
             if let Some(map) = w.object(v, "sweep", &allowed) {
                 match map.get("velocities_mm_s") {
@@ -530,6 +595,9 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
                         sweep.laws = l;
                     }
                 }
+                if let Some(v) = map.get("variants") {
+                    sweep.variants = variant_axes(&mut w, v, "sweep.variants");
+                }
             }
         }
     }
@@ -571,6 +639,7 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
         travel,
         coefficients,
         numerics,
+        model,
         checkpoint_seconds,
         sweep,
     };
@@ -582,6 +651,7 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
         v0: spec.sweep.velocities[0],
         travel: spec.travel,
         seed: spec.sweep.seeds[0],
+        model: spec.model,
     };
     if let Err(crate::engine::EngineError::InvalidConfig(p)) = base.validate() {
         return Err(fail(p));

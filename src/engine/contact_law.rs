@@ -7,6 +7,7 @@
 //! does not depend on the overlap is folded into [`PairParams`] once, so that
 //! the hot loop only evaluates the overlap-dependent part.
 
+use super::variants::{CoulombTest, ModelVariants, RestitutionMapping, TangentialStiffness};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::fmt;
@@ -123,6 +124,23 @@ pub fn effective_shear_modulus(a: &Material, b: &Material) -> f64 {
     1.0 / (term(a) + term(b))
 }
 
+/// Effective shear modulus as the study prints it, with the signs of ν
+/// swapped inside the products: G_c = [2(2 + ν_i)(1 − ν_i)/E_i + 2(2 + ν_j)(1 − ν_j)/E_j]⁻¹ [Pa]
+/// (the `tangential_stiffness = printed` variant; κ_t/κ_n = 1.8 for two ν = 0.5 grains).
+pub fn printed_shear_modulus(a: &Material, b: &Material) -> f64 {
+    let term =
+        |m: &Material| 2.0 * (2.0 + m.poisson_ratio) * (1.0 - m.poisson_ratio) / m.youngs_modulus;
+    1.0 / (term(a) + term(b))
+}
+
+/// The effective shear modulus of the chosen tangential-stiffness variant [Pa].
+pub fn shear_modulus_of(variant: TangentialStiffness, a: &Material, b: &Material) -> f64 {
+    match variant {
+        TangentialStiffness::Mindlin => effective_shear_modulus(a, b),
+        TangentialStiffness::Printed => printed_shear_modulus(a, b),
+    }
+}
+
 /// β = ln e / sqrt(ln² e + π²) (β ≤ 0) for a restitution coefficient 0 < e ≤ 1.
 pub fn damping_beta(restitution: f64) -> f64 {
     let ln_e = restitution.ln();
@@ -163,17 +181,27 @@ pub struct PairParams {
     pub hertz_prefactor: f64,
     /// κ_t / κ_n = 6 G_c / E_c [-].
     pub tangential_ratio: f64,
-    /// γ_n / sqrt(κ_n) = −β sqrt(5 m_c) [sqrt(kg)].
+    /// γ_n / sqrt(κ_n) [sqrt(kg)]: −β sqrt(5 m_c) as printed, or −2β sqrt(m_c)
+    /// with the `restitution = linear` variant.
     pub normal_damping: f64,
     /// γ_t / sqrt(κ_n) = −2β sqrt(5 (G_c/E_c) m_c) [sqrt(kg)].
     pub tangential_damping: f64,
     /// Sliding friction μ [-].
     pub friction: f64,
+    /// What the Coulomb cap is compared with.
+    pub coulomb: CoulombTest,
 }
 
 impl PairParams {
-    /// Fold a contact's geometry into the constants of `law`.
+    /// Fold a contact's geometry into the constants of `law` (default model).
     pub fn new(law: ContactLaw, g: &PairGeometry) -> PairParams {
+        PairParams::with_variants(law, g, &ModelVariants::default())
+    }
+
+    /// Fold a contact's geometry into the constants of `law` under the model
+    /// variants `model` (the restitution mapping and the Coulomb test; the
+    /// tangential-stiffness variant is already in `g.shear`).
+    pub fn with_variants(law: ContactLaw, g: &PairGeometry, model: &ModelVariants) -> PairParams {
         let beta = damping_beta(g.restitution);
         let shear_ratio = g.shear / g.youngs;
         let cylinder_prefactor = PI * g.youngs * g.thickness;
@@ -184,9 +212,15 @@ impl PairParams {
             hooke_stiffness: cylinder_prefactor * cylinder_f(0.0),
             hertz_prefactor: 4.0 / 3.0 * g.youngs * g.radius.sqrt(),
             tangential_ratio: 6.0 * shear_ratio,
-            normal_damping: -beta * (5.0 * g.mass).sqrt(),
+            normal_damping: match model.restitution {
+                RestitutionMapping::Printed => -beta * (5.0 * g.mass).sqrt(),
+                // ζ = γ_n / (2 sqrt(κ_n m_c)) = −β, and a linear spring–dashpot
+                // that ends at δ = 0 leaves with e = exp(−π ζ / sqrt(1 − ζ²)) = e.
+                RestitutionMapping::Linear => -2.0 * beta * g.mass.sqrt(),
+            },
             tangential_damping: -2.0 * beta * (5.0 * shear_ratio * g.mass).sqrt(),
             friction: g.friction,
+            coulomb: model.coulomb,
         }
     }
 
@@ -237,6 +271,17 @@ pub fn contact_force(
     let mut delta_t = *history + tangential_velocity * dt;
     let cap = p.friction * normal.abs();
     let spring = kt * delta_t;
+    if p.coulomb == CoulombTest::SpringDamping {
+        let damping = p.tangential_damping * sqrt_kn * tangential_velocity;
+        let (tangential, sliding) =
+            cap_trial_force(-spring - damping, damping, cap, kt, &mut delta_t);
+        *history = delta_t;
+        return ContactForce {
+            normal,
+            tangential,
+            sliding,
+        };
+    }
     let (tangential, sliding) = if spring.abs() > cap {
         let s = delta_t.signum();
         delta_t = if kt > 0.0 { cap * s / kt } else { 0.0 };
@@ -253,6 +298,25 @@ pub fn contact_force(
         tangential,
         sliding,
     }
+}
+
+/// The `coulomb = spring_damping` test: the whole trial force −κ_t δ_t − γ_t v_t
+/// against the cap μ |F_n|. A sliding contact exerts the cap along the trial
+/// force and keeps the δ_t whose spring plus damping give it,
+/// δ_t = −(F_t + γ_t v_t)/κ_t (as LAMMPS gran/hooke/history rescales its
+/// shear history). `damping` is γ_t v_t [N]; returns (F_t, sliding).
+#[inline(always)]
+fn cap_trial_force(trial: f64, damping: f64, cap: f64, kt: f64, delta_t: &mut f64) -> (f64, bool) {
+    if trial.abs() <= cap {
+        return (trial, false);
+    }
+    let capped = cap * trial.signum();
+    *delta_t = if kt > 0.0 {
+        -(capped + damping) / kt
+    } else {
+        0.0
+    };
+    (capped, true)
 }
 
 #[cfg(test)]

@@ -16,12 +16,12 @@ pub mod parallel;
 pub mod particles;
 pub mod scene;
 pub mod snapshot;
+pub mod variants;
 
 use active::{ActiveSet, Adjacency, SLEEP_CHECK_STEPS};
 use basal::{half_kick, BasalFriction};
 use contact_law::{
-    effective_shear_modulus, effective_youngs_modulus, Material, PairGeometry, PairParams,
-    FIT_X_MAX,
+    effective_youngs_modulus, shear_modulus_of, Material, PairGeometry, PairParams, FIT_X_MAX,
 };
 use contacts::ContactList;
 use forces::GrainForce;
@@ -189,6 +189,8 @@ pub struct World {
     half: f64,
     tables: ContactTables,
     basal: [BasalFriction; 2],
+    /// Plate friction on spin per species, with `plate_torque = on`.
+    spin_basal: [Option<BasalFriction>; 2],
     intruder_basal_friction: f64,
     contacts: ContactList,
     grid: NeighborGrid,
@@ -256,7 +258,9 @@ impl World {
             dynamic_decel: c.mu_base_dyn_g * s.gravity,
             static_decel: c.mu_base_stat_g * s.gravity,
             v_threshold: c.v_threshold,
+            rule: config.model.static_friction,
         }; 2];
+        let spin_basal = plate_torque(&config);
         let (tables, modes) = contact_tables(&config);
         let small_r = s.small_diameter / 2.0;
         let rayleigh = integrator::rayleigh_time(
@@ -278,6 +282,7 @@ impl World {
             half,
             tables,
             basal,
+            spin_basal,
             contacts: ContactList::default(),
             grid,
             candidates: Candidates::default(),
@@ -549,6 +554,7 @@ impl World {
     fn kick(&mut self, h: f64, first_half: bool) {
         let spin = self.config.numerics.sleep.spin;
         let basal = self.basal;
+        let spin_basal = self.spin_basal;
         let g = &mut self.grains;
         let list = &self.active.awake_list;
         if list.len() == g.len() {
@@ -561,6 +567,7 @@ impl World {
             for i in 0..g.len() {
                 let k = kick_grain(
                     &basal[g.species[i] as usize],
+                    spin_basal[g.species[i] as usize].as_ref(),
                     (g.vx[i], g.vy[i], g.omega[i]),
                     (g.fx[i], g.fy[i], g.torque[i]),
                     (g.mass[i], g.inertia[i]),
@@ -590,6 +597,7 @@ impl World {
             unsafe {
                 let k = kick_grain(
                     &basal[species[i] as usize],
+                    spin_basal[species[i] as usize].as_ref(),
                     (vx.get(i), vy.get(i), omega.get(i)),
                     (fx[i], fy[i], torque[i]),
                     (mass[i], inertia[i]),
@@ -1095,27 +1103,30 @@ fn contact_tables(config: &SimConfig) -> (ContactTables, Vec<ContactMode>) {
     ];
     let names_w = ["small grain-wall", "large grain-wall"];
     let names_i = ["small grain-intruder", "large grain-intruder"];
+    let model = &config.model;
+    let stiffness = model.tangential_stiffness;
     let geometry =
         |r: f64, m: f64, h: f64, a: &Material, b: &Material, mu: f64, e: f64| PairGeometry {
             radius: r,
             mass: m,
             thickness: h,
             youngs: effective_youngs_modulus(a, b),
-            shear: effective_shear_modulus(a, b),
+            shear: shear_modulus_of(stiffness, a, b),
             friction: mu,
             restitution: e,
         };
     let gm = &s.grain_material;
     let mut modes = Vec::new();
     let mut grain_grain =
-        [[PairParams::new(law, &geometry(1.0, 1.0, 1.0, gm, gm, 0.0, 1.0)); 2]; 2];
+        [[PairParams::with_variants(law, &geometry(1.0, 1.0, 1.0, gm, gm, 0.0, 1.0), model); 2]; 2];
     for a in 0..2 {
         for b in 0..2 {
             let rc = radii[a] * radii[b] / (radii[a] + radii[b]);
             let mc = masses[a] * masses[b] / (masses[a] + masses[b]);
-            let p = PairParams::new(
+            let p = PairParams::with_variants(
                 law,
                 &geometry(rc, mc, s.grain_thickness, gm, gm, c.mu_gg, c.e_gg),
+                model,
             );
             grain_grain[a][b] = p;
             if a <= b {
@@ -1135,7 +1146,7 @@ fn contact_tables(config: &SimConfig) -> (ContactTables, Vec<ContactMode>) {
     let mut grain_wall = [grain_grain[0][0]; 2];
     let mut grain_intruder = [grain_grain[0][0]; 2];
     for a in 0..2 {
-        let w = PairParams::new(
+        let w = PairParams::with_variants(
             law,
             &geometry(
                 radii[a],
@@ -1146,12 +1157,14 @@ fn contact_tables(config: &SimConfig) -> (ContactTables, Vec<ContactMode>) {
                 c.mu_gw,
                 c.e_gw,
             ),
+            model,
         );
         let ri = s.intruder_diameter / 2.0;
         let rc = radii[a] * ri / (radii[a] + ri);
-        let i = PairParams::new(
+        let i = PairParams::with_variants(
             law,
             &geometry(rc, masses[a], hi, gm, &s.intruder_material, c.mu_gi, c.e_gi),
+            model,
         );
         grain_wall[a] = w;
         grain_intruder[a] = i;
@@ -1176,6 +1189,29 @@ fn contact_tables(config: &SimConfig) -> (ContactTables, Vec<ContactMode>) {
     )
 }
 
+/// The plate's friction on spin of each species, with `plate_torque = on`:
+/// a flat disk of radius r under the uniform pressure m g / (π r²) feels at
+/// most τ = ∫ μ p r' dA = (2/3) μ m g r, i.e. an angular deceleration
+/// τ / I = (4/3) μ g / r with I = ½ m r²; the spin threshold is ω′ = v′/r,
+/// the spin whose rim speed is v′. Same static/dynamic rule as translation.
+fn plate_torque(config: &SimConfig) -> [Option<BasalFriction>; 2] {
+    if config.model.plate_torque == variants::PlateTorque::Off {
+        return [None; 2];
+    }
+    let s = &config.scene;
+    let c = &config.coefficients;
+    let spin = |r: f64| BasalFriction {
+        dynamic_decel: 4.0 / 3.0 * c.mu_base_dyn_g * s.gravity / r,
+        static_decel: 4.0 / 3.0 * c.mu_base_stat_g * s.gravity / r,
+        v_threshold: c.v_threshold / r,
+        rule: config.model.static_friction,
+    };
+    [
+        Some(spin(s.small_diameter / 2.0)),
+        Some(spin(s.large_diameter / 2.0)),
+    ]
+}
+
 /// A grain's state after a half kick.
 struct KickedGrain {
     vx: f64,
@@ -1192,6 +1228,7 @@ struct KickedGrain {
 #[inline(always)]
 fn kick_grain(
     b: &BasalFriction,
+    spin_b: Option<&BasalFriction>,
     (vx, vy, omega): (f64, f64, f64),
     (fx, fy, torque): (f64, f64, f64),
     (mass, inertia): (f64, f64),
@@ -1200,7 +1237,11 @@ fn kick_grain(
 ) -> KickedGrain {
     let inv_m = 1.0 / mass;
     let k = half_kick(b, vx, vy, fx * inv_m, fy * inv_m, h);
-    let omega1 = omega + torque / inertia * h;
+    let omega1 = match spin_b {
+        None => omega + torque / inertia * h,
+        // Plate torque: the translation rule in one dimension (vy = 0).
+        Some(sb) => half_kick(sb, omega, 0.0, torque / inertia, 0.0, h).vx,
+    };
     let same = k.vx.to_bits() == vx.to_bits()
         && k.vy.to_bits() == vy.to_bits()
         && (omega1.to_bits() == omega.to_bits() || (spin > 0.0 && k.held && omega1.abs() <= spin));
@@ -1210,5 +1251,50 @@ fn kick_grain(
         omega: omega1,
         held: k.held,
         same,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn plate_torque_holds_a_spin_below_its_static_bound_and_not_above() {
+        let mut config = SimConfig::new(Scene::small(), 1e-3, 1);
+        config.model.plate_torque = variants::PlateTorque::On;
+        let spin = plate_torque(&config);
+        let (s, c) = (&config.scene, &config.coefficients);
+        let r = s.small_diameter / 2.0;
+        let m = grain_mass(s, r);
+        let inertia = 0.5 * m * r * r;
+        // A flat disk under uniform pressure: |τ| ≤ (2/3) μ_s m g r at rest.
+        let bound = 2.0 / 3.0 * c.mu_base_stat_g * m * s.gravity * r;
+        let basal = BasalFriction {
+            dynamic_decel: c.mu_base_dyn_g * s.gravity,
+            static_decel: c.mu_base_stat_g * s.gravity,
+            v_threshold: c.v_threshold,
+            rule: variants::StaticFriction::Hold,
+        };
+        let h = 5e-6;
+        let kick = |spin_b: Option<&BasalFriction>, torque: f64| {
+            kick_grain(
+                &basal,
+                spin_b,
+                (0.0, 0.0, 0.0),
+                (0.0, 0.0, torque),
+                (m, inertia),
+                h,
+                0.0,
+            )
+        };
+        let below = kick(spin[0].as_ref(), 0.98 * bound);
+        assert_eq!(below.omega, 0.0);
+        assert!(below.same && below.held);
+        let above = kick(spin[0].as_ref(), 1.02 * bound);
+        let expected = 0.02 * bound / inertia * h;
+        assert!((above.omega - expected).abs() < 1e-9 * expected);
+        // Without plate torque any torque spins the grain.
+        let free = kick(None, 0.5 * bound);
+        assert_eq!(free.omega, 0.5 * bound / inertia * h);
     }
 }

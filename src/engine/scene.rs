@@ -4,6 +4,7 @@
 
 use super::active::SleepThresholds;
 use super::contact_law::{ContactLaw, Material};
+use super::variants::ModelVariants;
 use super::EngineError;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -448,6 +449,10 @@ pub struct SimConfig {
     pub travel: f64,
     /// Seed of the initial packing.
     pub seed: u64,
+    /// The model variants; left out of the JSON while every one is the
+    /// default, so that the ids of jobs of the default model never change.
+    #[serde(default, skip_serializing_if = "ModelVariants::is_default")]
+    pub model: ModelVariants,
 }
 
 impl SimConfig {
@@ -461,6 +466,7 @@ impl SimConfig {
             v0,
             travel,
             seed,
+            model: ModelVariants::default(),
         }
     }
 

@@ -15,8 +15,13 @@ use std::path::Path;
 use std::time::Duration;
 
 /// The migrations, in order; `user_version` is the number applied.
-pub const MIGRATIONS: &[(&str, &str)] =
-    &[("0001_init", include_str!("../../schema/0001_init.sql"))];
+pub const MIGRATIONS: &[(&str, &str)] = &[
+    ("0001_init", include_str!("../../schema/0001_init.sql")),
+    (
+        "0003_model_variants",
+        include_str!("../../schema/0003_model_variants.sql"),
+    ),
+];
 
 /// How long a connection waits for another process's lock [ms].
 const BUSY_TIMEOUT_MS: u64 = 30_000;
@@ -139,13 +144,13 @@ pub struct NewJob {
 pub struct Membership {
     /// The job.
     pub job_id: String,
-    /// 'base', 'one_at_a_time' or 'grid'.
+    /// 'base', 'one_at_a_time', 'grid' or 'variant'.
     pub role: &'static str,
-    /// The coefficient varied ('' unless one_at_a_time).
+    /// The coefficient varied (one_at_a_time), 'model.KEY' (variant), else ''.
     pub coefficient: String,
     /// Its level.
     pub level: Option<f64>,
-    /// JSON of the grid point ('' unless grid).
+    /// JSON of the grid point (grid), the option's name (variant), else ''.
     pub grid_point: String,
 }
 
