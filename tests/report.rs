@@ -956,3 +956,103 @@ fn a_real_small_campaign_agrees_with_the_views() {
     let (svg, _, _) = check_files(&grid_dir);
     assert_eq!(svg, 1 + 1 + 1, "force–velocity, the grid map, one series");
 }
+
+const TINY_VARIANTS: &str = r#"{
+  "name": "tiny-variants",
+  "scene": {"box_side_mm": 80, "roi_half_width_mm": 20},
+  "travel_mm": 0.4,
+  "numerics": {"dt": 1e-5, "sample_interval_mm": 0.1},
+  "sweep": {"velocities_mm_s": [20], "seeds": [1, 2, 3],
+            "variants": {"static_friction": ["reset"], "plate_torque": ["on"]}}
+}"#;
+
+/// Mean and standard error s/√n of `x`.
+fn mean_sem(x: &[f64]) -> (f64, f64) {
+    let n = x.len() as f64;
+    let mean = x.iter().sum::<f64>() / n;
+    let var = x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}
+
+#[test]
+fn a_variant_campaign_reports_each_variant_with_its_seed_noise() {
+    let dir = tempfile::tempdir().unwrap();
+    let db = dir.path().join("variants.sqlite");
+    run_spec(dir.path(), &db, "tiny-variants", TINY_VARIANTS);
+    let out_dir = dir.path().join("report");
+    let out = grainsweep(&["report", "--out", out_dir.to_str().unwrap()], &db);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let c = Connection::open(&db).unwrap();
+    let (h, rows) = csv_rows(&out_dir.join("variants.csv"));
+    let labels: Vec<&str> = rows
+        .iter()
+        .map(|r| r[column(&h, "variant")].as_str())
+        .collect();
+    assert_eq!(
+        labels,
+        ["default", "static_friction = reset", "plate_torque = on"]
+    );
+    let mut base_drag = None;
+    for (row, (role, option, name)) in rows.iter().zip([
+        ("base", "", ""),
+        ("variant", "model.static_friction", "reset"),
+        ("variant", "model.plate_torque", "on"),
+    ]) {
+        // The per-seed figures straight from job_results.
+        let per_seed: Vec<(f64, f64, f64, f64)> = c
+            .prepare(
+                "SELECT drag_mean, drag_std, z_mean, wall_seconds FROM job_results
+                 WHERE campaign = 'tiny-variants' AND role = ?1 AND coefficient = ?2 AND grid_point = ?3",
+            )
+            .unwrap()
+            .query_map(params![role, option, name], |r| {
+                Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?))
+            })
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap();
+        assert_eq!(per_seed.len(), 3, "{role} {option}");
+        assert_eq!(row[column(&h, "seeds [-]")], "3");
+        let close = |key: &str, want: f64| {
+            let got = parse(&row[column(&h, key)]).unwrap();
+            assert!(
+                (got - want).abs() <= 1e-9 * want.abs().max(1e-12),
+                "{option} {key}: {got} vs {want}"
+            );
+            got
+        };
+        let pick =
+            |k: usize| -> Vec<f64> { per_seed.iter().map(|s| [s.0, s.1, s.2, s.3][k]).collect() };
+        for (k, key) in ["drag", "drag_std", "z", "wall_seconds"].iter().enumerate() {
+            let (mean, sem) = mean_sem(&pick(k));
+            let mean_key = match *key {
+                "drag" | "z" => format!("{key}_mean"),
+                other => other.to_string(),
+            };
+            let unit = match *key {
+                "z" => "-",
+                "wall_seconds" => "s",
+                _ => "N",
+            };
+            close(&format!("{mean_key} [{unit}]"), mean);
+            close(&format!("{key}_sem [{unit}]"), sem);
+        }
+        let drag = parse(&row[column(&h, "drag_mean [N]")]).unwrap();
+        match base_drag {
+            None => {
+                assert_eq!(row[column(&h, "relative_change [-]")], "");
+                base_drag = Some(drag);
+            }
+            Some(b) => {
+                close("relative_change [-]", drag / b - 1.0);
+            }
+        }
+    }
+    let md = read(&out_dir.join("report.md"));
+    assert!(md.contains("## Model variants against the default model"));
+    assert!(md.contains("![Model variants"));
+    let texts = svg_texts(&out_dir.join("variants.svg"));
+    for want in ["default", "static_friction: reset", "plate_torque: on"] {
+        assert!(texts.iter().any(|t| t == want), "{want} in {texts:?}");
+    }
+}

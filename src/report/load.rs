@@ -316,6 +316,62 @@ impl Series {
     }
 }
 
+/// A mean over seeds and its standard error (None with one seed).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MeanSem {
+    /// Mean over the finished seeds.
+    pub mean: Option<f64>,
+    /// Standard error of that mean, s / √n (None with one seed).
+    pub sem: Option<f64>,
+}
+
+/// A point of a model-variant comparison: the base model or one variant,
+/// at one speed and numerics, over its finished seeds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VariantRow {
+    /// The option varied, e.g. 'static_friction' ('' for the base model).
+    pub option: String,
+    /// The option's name in this variant ('default' for the base model).
+    pub choice: String,
+    /// Numerics.
+    pub numerics: Numerics,
+    /// Intruder speed [m/s].
+    pub v0: f64,
+    /// Intruder speed [mm/s].
+    pub v0_mm_s: f64,
+    /// Finished seeds with drag statistics.
+    pub seeds: i64,
+    /// Mean drag in the ROI ⟨F⟩ [N].
+    pub drag: MeanSem,
+    /// Mean pull [N].
+    pub pull: MeanSem,
+    /// Standard deviation in time of the drag [N].
+    pub drag_std: MeanSem,
+    /// Mean contact number of the cell [-].
+    pub z: MeanSem,
+    /// Mean anisotropy of the cell [-].
+    pub rho: MeanSem,
+    /// Mean number of non-rattlers of the cell [-].
+    pub nonrattlers: MeanSem,
+    /// Wall time of a job [s] (the cost; on a shared machine, noisy).
+    pub wall_seconds: MeanSem,
+    /// ⟨F⟩ / ⟨F⟩_base − 1 at the same speed and numerics [-] (None for the base).
+    pub relative_change: Option<f64>,
+    /// Whether the change stands out of the noise (see [`noise_verdict`]).
+    pub verdict: Option<Verdict>,
+}
+
+impl VariantRow {
+    /// 'default' or 'static_friction = reset'.
+    pub fn label(&self) -> String {
+        if self.option.is_empty() {
+            self.choice.clone()
+        } else {
+            format!("{} = {}", self.option, self.choice)
+        }
+    }
+}
+
 /// Job counts by state.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StateCount {
@@ -344,6 +400,8 @@ pub struct ReportData {
     pub grid_axes: Vec<String>,
     /// The grid points with results.
     pub grid: Vec<GridRow>,
+    /// The base model and each model variant, when the campaign has variants.
+    pub variants: Vec<VariantRow>,
     /// Points with unfinished seeds.
     pub missing: Vec<MissingPoint>,
     /// Failed and unstable jobs.
@@ -380,6 +438,7 @@ pub fn point_label(role: &str, coefficient: &str, level: Option<f64>, grid_point
             Some(l) => format!("{coefficient} = {l}"),
             None => coefficient.to_string(),
         },
+        "variant" => format!("{coefficient} = {grid_point}"),
         _ => {
             let parts: Vec<String> = parse_grid_point(grid_point)
                 .iter()
@@ -474,6 +533,7 @@ pub fn load(
     let effects = effects(conn, name, &base_values)?;
     let tornado = tornado(&effects);
     let (grid_axes, grid) = grid(conn, name)?;
+    let variants = variants(conn, name)?;
     let missing = missing(conn, campaign_id)?;
     let failures = failures(conn, campaign_id)?;
     let without_roi = without_roi(conn, name)?;
@@ -488,6 +548,7 @@ pub fn load(
         tornado,
         grid_axes,
         grid,
+        variants,
         missing,
         failures,
         without_roi,
@@ -842,6 +903,115 @@ fn grid(conn: &Connection, name: &str) -> Result<(Vec<String>, Vec<GridRow>), Re
     Ok((axes, rows))
 }
 
+/// `AVG(x)` and its standard error over the group, as drag_by_level writes them.
+fn mean_and_sem(x: &str) -> String {
+    format!(
+        "AVG({x}), CASE WHEN COUNT({x}) > 1 THEN sqrt(MAX(SUM({x} * {x}) - COUNT({x}) * AVG({x}) * AVG({x}), 0.0) \
+         / (COUNT({x}) - 1) / COUNT({x})) END"
+    )
+}
+
+/// The base model and its variants (roles 'base' and 'variant'), each at
+/// every speed and numerics, when the campaign has variants: ⟨F⟩ and the
+/// pull as drag_by_level gives them, the other figures' means and standard
+/// errors over seeds from job_results (drag_by_level has no standard error
+/// for them), and ⟨F⟩ against the base at the same speed and numerics.
+fn variants(conn: &Connection, name: &str) -> Result<Vec<VariantRow>, ReportError> {
+    let has_variants: bool = conn.query_row(
+        "SELECT EXISTS (SELECT 1 FROM job_results WHERE campaign = ?1 AND role = 'variant')",
+        [name],
+        |r| r.get(0),
+    )?;
+    if !has_variants {
+        return Ok(Vec::new());
+    }
+    let others = [
+        "drag_std",
+        "z_mean",
+        "rho_mean",
+        "nonrattlers_mean",
+        "wall_seconds",
+    ]
+    .map(mean_and_sem)
+    .join(", ");
+    let sql = format!(
+        "WITH spread AS (
+             SELECT role, coefficient, grid_point, v0, dt, law, {others}
+             FROM job_results
+             WHERE campaign = ?1 AND role IN ('base', 'variant') AND drag_mean IS NOT NULL
+             GROUP BY role, coefficient, grid_point, v0, dt, law)
+         SELECT d.role, d.coefficient, d.grid_point, d.law, d.dt, d.v0, d.v0_mm_s, d.seeds,
+                d.drag_mean, d.drag_sem, d.pull_mean, d.pull_sem, s.*,
+                b.drag_mean, b.drag_sem, d.drag_mean / b.drag_mean - 1.0
+         FROM drag_by_level d
+         JOIN spread s ON s.role = d.role AND s.coefficient = d.coefficient
+              AND s.grid_point = d.grid_point AND s.v0 = d.v0 AND s.dt = d.dt AND s.law = d.law
+         LEFT JOIN drag_by_level b ON b.campaign = d.campaign AND b.role = 'base'
+              AND b.v0 = d.v0 AND b.dt = d.dt AND b.law = d.law
+         WHERE d.campaign = ?1 AND d.role IN ('base', 'variant')"
+    );
+    let mut out: Vec<VariantRow> = query_rows(conn, &sql, [name], |r| {
+        let role: String = r.get(0)?;
+        let base = role == "base";
+        let pair = |at: usize| -> rusqlite::Result<MeanSem> {
+            Ok(MeanSem {
+                mean: r.get(at)?,
+                sem: r.get(at + 1)?,
+            })
+        };
+        let coefficient: String = r.get(1)?;
+        let drag = pair(8)?;
+        // spread's six key columns come first in s.*.
+        let at = 12 + 6;
+        let base_drag: Option<f64> = r.get(at + 10)?;
+        let base_sem: Option<f64> = r.get(at + 11)?;
+        let (relative_change, verdict) = match (base, drag.mean, base_drag) {
+            (false, Some(m), Some(b)) => (
+                r.get::<_, Option<f64>>(at + 12)?,
+                Some(noise_verdict(m, drag.sem, b, base_sem).1),
+            ),
+            _ => (None, None),
+        };
+        Ok(VariantRow {
+            option: coefficient
+                .strip_prefix("model.")
+                .unwrap_or(&coefficient)
+                .to_string(),
+            choice: if base {
+                "default".to_string()
+            } else {
+                r.get(2)?
+            },
+            numerics: numerics_at(r, 3)?,
+            v0: r.get(5)?,
+            v0_mm_s: r.get(6)?,
+            seeds: r.get(7)?,
+            drag,
+            pull: pair(10)?,
+            drag_std: pair(at)?,
+            z: pair(at + 2)?,
+            rho: pair(at + 4)?,
+            nonrattlers: pair(at + 6)?,
+            wall_seconds: pair(at + 8)?,
+            relative_change,
+            verdict,
+        })
+    })?;
+    let option_order = |o: &str| {
+        crate::engine::variants::ModelVariants::KEYS
+            .iter()
+            .position(|k| *k == o)
+            .map_or(0, |p| p + 1)
+    };
+    out.sort_by(|a, b| {
+        cmp_numerics(&a.numerics, &b.numerics)
+            .then(cmp_f64(a.v0, b.v0))
+            .then(option_order(&a.option).cmp(&option_order(&b.option)))
+            .then(a.choice.cmp(&b.choice))
+    });
+    Ok(out)
+}
+
 fn missing(conn: &Connection, campaign_id: i64) -> Result<Vec<MissingPoint>, ReportError> {
     type Key = (String, String, Option<f64>, String, Numerics, f64);
     let rows: Vec<(Key, String, i64)> = query_rows(
@@ -872,7 +1042,8 @@ fn missing(conn: &Connection, campaign_id: i64) -> Result<Vec<MissingPoint>, Rep
     let role_order = |r: &str| match r {
         "base" => 0,
         "one_at_a_time" => 1,
-        _ => 2,
+        "grid" => 2,
+        _ => 3,
     };
     points.sort_by(|(a, _), (b, _)| {
         role_order(&a.0)

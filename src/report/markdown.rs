@@ -259,6 +259,13 @@ pub fn render(data: &ReportData, plots: &[Plot], files: &[String]) -> String {
         }
     }
 
+    if !data.variants.is_empty() {
+        let t = tables::variants(data);
+        out.push_str(&format!("\n## {}\n\n", escape(&t.title)));
+        out.push_str(&table(&t));
+        out.push_str(&figure(plots, "variants.svg"));
+    }
+
     if !data.series.is_empty() && (data.series_asked || !plots.is_empty()) {
         out.push_str("\n## Time series\n\n");
         out.push_str(

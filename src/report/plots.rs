@@ -2,7 +2,7 @@
 //! the sensitivity heat map, the tornado chart, the grid maps and the time
 //! series F(t), ρ(t), Z(t), N(t) with the ROI passage shaded.
 
-use super::load::{Numerics, ReportData, Series, Verdict};
+use super::load::{MeanSem, Numerics, ReportData, Series, VariantRow, Verdict};
 use super::tables::{self, exact, short};
 use super::text::{column_base, column_label, effect_at, effect_columns, effect_rows};
 use plotters::coord::Shift;
@@ -843,6 +843,182 @@ pub fn series(s: &Series) -> Result<Option<Plot>, PlotError> {
     }))
 }
 
+/// Short name of a variant for an axis: 'default', 'static_friction: reset'.
+fn variant_tick(v: &VariantRow) -> String {
+    if v.option.is_empty() {
+        v.choice.clone()
+    } else {
+        format!("{}: {}", v.option, v.choice)
+    }
+}
+
+/// ⟨F⟩, pull, std(F), ⟨Z⟩, ⟨ρ⟩ and N of each model variant, one panel per
+/// figure, one colour per V0 (and numerics), ± standard error over seeds.
+pub fn variants(data: &ReportData) -> Result<Option<Plot>, PlotError> {
+    let rows = &data.variants;
+    if rows.is_empty() {
+        return Ok(None);
+    }
+    let mut ticks: Vec<String> = Vec::new();
+    let mut groups: Vec<(Numerics, f64, f64)> = Vec::new();
+    for v in rows {
+        let t = variant_tick(v);
+        if !ticks.contains(&t) {
+            ticks.push(t);
+        }
+        if !groups
+            .iter()
+            .any(|(n, v0, _)| *n == v.numerics && *v0 == v.v0)
+        {
+            groups.push((v.numerics.clone(), v.v0, v.v0_mm_s));
+        }
+    }
+    let several = data.campaign.numerics.len() > 1;
+    type Pick = fn(&VariantRow) -> &MeanSem;
+    let panels: [(&str, bool, Pick); 6] = [
+        ("<F> drag from the grains", true, |v| &v.drag),
+        ("pull", true, |v| &v.pull),
+        ("std(F) in time", true, |v| &v.drag_std),
+        ("<Z> contact number", false, |v| &v.z),
+        ("<ρ> anisotropy", false, |v| &v.rho),
+        ("N non-rattlers", false, |v| &v.nonrattlers),
+    ];
+    let forces: Vec<f64> = rows
+        .iter()
+        .flat_map(|v| [&v.drag, &v.pull, &v.drag_std])
+        .filter_map(|m| m.mean.map(|x| x.abs() + m.sem.unwrap_or(0.0)))
+        .collect();
+    let (scale, unit) = force_unit(forces.iter().fold(0.0, |m, v| m.max(*v)));
+    let title = format!(
+        "Model variants against the default model, campaign {}",
+        data.campaign.name
+    );
+    let n = ticks.len() as f64;
+    let svg = svg((1260, 860), |root| {
+        let (head, rest) = root.split_vertically(50);
+        let (body, foot) = rest.split_vertically(770);
+        head.draw_text(
+            &title,
+            &text_style(24, HPos::Center, VPos::Center),
+            (630, 28),
+        )?;
+        let (left, right) = body.split_horizontally(420);
+        let (middle, right) = right.split_horizontally(420);
+        let mut cells = Vec::new();
+        for column in [left, middle, right] {
+            let (top, bottom) = column.split_vertically(385);
+            cells.push(top);
+            cells.push(bottom);
+        }
+        // Column-major cells: forces in the top row, the network below.
+        let order = [0, 2, 4, 1, 3, 5];
+        for (k, (name, is_force, pick)) in panels.iter().enumerate() {
+            let area = &cells[order[k]];
+            let factor = if *is_force { scale } else { 1.0 };
+            let values = rows.iter().flat_map(|v| {
+                let m = pick(v);
+                let e = m.sem.unwrap_or(0.0);
+                m.mean
+                    .map(|x| [(x - e) * factor, (x + e) * factor])
+                    .into_iter()
+                    .flatten()
+            });
+            let (lo, hi) = span(values.chain(if *is_force { Some(0.0) } else { None }));
+            let label = if *is_force {
+                format!("{name} [{unit}]")
+            } else {
+                format!("{name} [-]")
+            };
+            let first_column = order[k] < 2;
+            let mut chart = ChartBuilder::on(area)
+                .caption(&label, (FONT, 17))
+                .margin(8)
+                .x_label_area_size(30)
+                .y_label_area_size(if first_column { 170 } else { 12 })
+                .build_cartesian_2d(lo..hi, -0.5..(n - 0.5))?;
+            chart
+                .configure_mesh()
+                .disable_y_mesh()
+                .y_labels(0)
+                .label_style((FONT, 13))
+                .light_line_style(WHITE)
+                .bold_line_style(LIGHT)
+                .x_labels(5)
+                .x_label_formatter(&|v| short(*v, 4))
+                .draw()?;
+            // Categories from the top down.
+            let y_of = |t: &str| n - 1.0 - ticks.iter().position(|x| x == t).unwrap_or(0) as f64;
+            for (i, t) in ticks.iter().enumerate() {
+                let y = n - 1.0 - i as f64;
+                chart.draw_series(std::iter::once(PathElement::new(
+                    vec![(lo, y), (hi, y)],
+                    LIGHT.stroke_width(1),
+                )))?;
+                if first_column {
+                    let (px, py) = chart.as_coord_spec().translate(&(lo, y));
+                    root.draw_text(t, &text_style(13, HPos::Right, VPos::Center), (px - 8, py))?;
+                }
+            }
+            let g_count = groups.len() as f64;
+            for (g, (numerics, v0, _)) in groups.iter().enumerate() {
+                let color = PALETTE[g % PALETTE.len()];
+                let offset = 0.18 * (g as f64 - (g_count - 1.0) / 2.0);
+                let mine = rows
+                    .iter()
+                    .filter(|v| v.numerics == *numerics && v.v0 == *v0);
+                let mut points = Vec::new();
+                for v in mine {
+                    let m = pick(v);
+                    let Some(x) = m.mean else { continue };
+                    let y = y_of(&variant_tick(v)) + offset;
+                    points.push((x * factor, y));
+                    if let Some(e) = m.sem {
+                        let style = color.stroke_width(2);
+                        let (a, b) = ((x - e) * factor, (x + e) * factor);
+                        chart.draw_series([
+                            PathElement::new(vec![(a, y), (b, y)], style),
+                            PathElement::new(vec![(a, y - 0.06), (a, y + 0.06)], style),
+                            PathElement::new(vec![(b, y - 0.06), (b, y + 0.06)], style),
+                        ])?;
+                    }
+                }
+                chart.draw_series(points.iter().map(|&p| Circle::new(p, 5, color.filled())))?;
+            }
+        }
+        foot.draw_text(
+            "points: mean over seeds; bars: ± standard error over seeds (none with one seed)",
+            &text_style(14, HPos::Left, VPos::Center).color(&GREY),
+            (20, 18),
+        )?;
+        let mut x = 700;
+        for (g, (numerics, _, v0_mm_s)) in groups.iter().enumerate() {
+            let color = PALETTE[g % PALETTE.len()];
+            let legend = if several {
+                format!(
+                    "V0 = {} mm/s ({})",
+                    short(*v0_mm_s, 4),
+                    numerics_label(numerics)
+                )
+            } else {
+                format!("V0 = {} mm/s", short(*v0_mm_s, 4))
+            };
+            foot.draw(&Circle::new((x, 18), 5, color.filled()))?;
+            foot.draw_text(
+                &legend,
+                &text_style(14, HPos::Left, VPos::Center),
+                (x + 12, 18),
+            )?;
+            x += text_width(&legend, 14) + 40;
+        }
+        Ok(())
+    })?;
+    Ok(Some(Plot {
+        file: "variants.svg".into(),
+        title,
+        svg,
+    }))
+}
+
 /// Every plot the data allows, in report order.
 pub fn all(data: &ReportData) -> Result<Vec<Plot>, PlotError> {
     let mut out = Vec::new();
@@ -850,6 +1026,7 @@ pub fn all(data: &ReportData) -> Result<Vec<Plot>, PlotError> {
     out.extend(sensitivity(data)?);
     out.extend(tornado(data)?);
     out.extend(grid(data)?);
+    out.extend(variants(data)?);
     for s in &data.series {
         out.extend(series(s)?);
     }

@@ -400,6 +400,85 @@ pub fn sensitivity(data: &ReportData) -> Table {
     }
 }
 
+/// The base model and each model variant: ⟨F⟩, pull, std(F), ⟨Z⟩, ⟨ρ⟩, N
+/// and the cost per job, each ± its standard error over seeds.
+pub fn variants(data: &ReportData) -> Table {
+    let mut columns = numerics_columns();
+    columns.extend([
+        col("v0", "mm/s", "V0 [mm/s]", Kind::Short),
+        col("variant", "", "variant", Kind::Text),
+        col("seeds", "-", "seeds", Kind::Int),
+        col("drag_mean", "N", "<F> [N]", Kind::Force),
+        col("drag_sem", "N", "± SEM [N]", Kind::Force),
+        col("relative_change", "-", "ΔF/F [%]", Kind::Percent),
+        col("verdict", "", "verdict", Kind::Text),
+        col("pull_mean", "N", "pull [N]", Kind::Force),
+        col("pull_sem", "N", "± SEM [N]", Kind::Force),
+        col("drag_std", "N", "std(F) [N]", Kind::Force),
+        col("drag_std_sem", "N", "± SEM [N]", Kind::Force),
+        col("z_mean", "-", "<Z> [-]", Kind::Number),
+        col("z_sem", "-", "± SEM [-]", Kind::Number),
+        col("rho_mean", "-", "<ρ> [-]", Kind::Number),
+        col("rho_sem", "-", "± SEM [-]", Kind::Number),
+        col("nonrattlers_mean", "-", "N [-]", Kind::Number),
+        col("nonrattlers_sem", "-", "± SEM [-]", Kind::Number),
+        col("wall_seconds", "s", "cost [s/job]", Kind::Number),
+        col("wall_seconds_sem", "s", "± SEM [s]", Kind::Number),
+    ]);
+    let rows = data
+        .variants
+        .iter()
+        .map(|v| {
+            let mut row = numerics_values(&v.numerics);
+            row.extend([
+                Value::Real(v.v0_mm_s),
+                Value::Text(v.label()),
+                Value::Int(v.seeds),
+            ]);
+            row.extend([Value::real(v.drag.mean), Value::real(v.drag.sem)]);
+            row.push(Value::real(v.relative_change));
+            row.push(match v.verdict {
+                Some(verdict) => Value::Text(verdict.label().to_string()),
+                None => Value::Blank,
+            });
+            for m in [
+                &v.pull,
+                &v.drag_std,
+                &v.z,
+                &v.rho,
+                &v.nonrattlers,
+                &v.wall_seconds,
+            ] {
+                row.extend([Value::real(m.mean), Value::real(m.sem)]);
+            }
+            row
+        })
+        .collect();
+    let mut notes = vec![
+        "each variant changes one model option from the default (docs/model.md, Variants)".into(),
+        "<F>: drag from the grains, mean in the ROI; pull: <F> + the intruder's plate friction; \
+         std(F): standard deviation in time of the drag; <Z>, <ρ>, N (non-rattlers): whole cell \
+         over the ROI passage; each the mean over seeds ± its standard error (SEM)"
+            .into(),
+        "ΔF/F = <F>_variant / <F>_default − 1 at the same V0 and numerics".into(),
+        noise_rule(),
+        "cost: wall time of one job (mean over seeds ± SEM); the machine is shared, so it \
+         moves by tens of percent from run to run"
+            .into(),
+    ];
+    if let Some(n) = numerics_note(data) {
+        notes.insert(0, n);
+    }
+    Table {
+        name: "variants".into(),
+        title: "Model variants against the default model".into(),
+        notes,
+        columns,
+        rows,
+        footer: Vec::new(),
+    }
+}
+
 /// The coefficients ranked by the size of their effect (tornado order).
 pub fn tornado(data: &ReportData) -> Table {
     let columns = vec![
@@ -717,6 +796,9 @@ pub fn all(data: &ReportData) -> Vec<Table> {
     }
     if !data.grid.is_empty() {
         out.push(grid(data));
+    }
+    if !data.variants.is_empty() {
+        out.push(variants(data));
     }
     if !data.missing.is_empty() {
         out.push(missing(data));

@@ -352,6 +352,9 @@ pub fn render(data: &ReportData) -> String {
             parts.push(maps.trim_end().to_string() + "\n");
         }
     }
+    if !data.variants.is_empty() {
+        parts.push(table(&tables::variants(data)));
+    }
     if data.series_asked {
         for s in &data.series {
             let t = tables::series(s);
