@@ -579,6 +579,7 @@ fn check_command(args: CheckArgs) -> Result<()> {
             let label = match r.role {
                 "base" => "base".to_string(),
                 "one_at_a_time" => format!("{}={}", r.coefficient, r.level.unwrap_or(f64::NAN)),
+                "variant" => format!("{}={}", r.coefficient, r.grid_point),
                 _ => format!("grid {}", r.grid_point),
             };
             match by_role.iter_mut().find(|(l, _)| *l == label) {
