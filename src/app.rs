@@ -167,6 +167,12 @@ pub fn sim_config(args: &SimArgs) -> Result<SimConfig> {
             ));
             continue;
         };
+        if let Some(option) = key.trim().strip_prefix("model.") {
+            if let Err(m) = config.model.set(option, value.trim()) {
+                problems.push(format!("--set {kv}: {m}"));
+            }
+            continue;
+        }
         match value.trim().parse::<f64>() {
             Ok(v) => {
                 if let Err(m) = config.coefficients.set(key.trim(), v) {
@@ -704,6 +710,7 @@ fn check_command(args: CheckArgs) -> Result<()> {
             let label = match r.role {
                 "base" => "base".to_string(),
                 "one_at_a_time" => format!("{}={}", r.coefficient, r.level.unwrap_or(f64::NAN)),
+                "variant" => format!("{}={}", r.coefficient, r.grid_point),
                 _ => format!("grid {}", r.grid_point),
             };
             match by_role.iter_mut().find(|(l, _)| *l == label) {

@@ -13,3 +13,4 @@ mod packing;
 mod physics;
 mod report;
 mod stability;
+mod variants;

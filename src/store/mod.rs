@@ -22,6 +22,10 @@ pub const MIGRATIONS: &[(&str, &str)] = &[
         "0002_core_sql_views_and_units",
         include_str!("../../schema/0002_core_sql_views_and_units.sql"),
     ),
+    (
+        "0003_model_variants",
+        include_str!("../../schema/0003_model_variants.sql"),
+    ),
 ];
 
 /// How long a connection waits for another process's lock [ms].
@@ -209,13 +213,13 @@ pub struct NewJob {
 pub struct Membership {
     /// The job.
     pub job_id: String,
-    /// 'base', 'one_at_a_time' or 'grid'.
+    /// 'base', 'one_at_a_time', 'grid' or 'variant'.
     pub role: &'static str,
-    /// The coefficient varied ('' unless one_at_a_time; stored as NULL).
+    /// The coefficient varied (one_at_a_time) or 'model.KEY' (variant); '' otherwise, stored as NULL.
     pub coefficient: String,
     /// Its level.
     pub level: Option<f64>,
-    /// JSON of the grid point ('' unless grid).
+    /// JSON of the grid point (grid), the option's name (variant), else ''.
     pub grid_point: String,
 }
 
