@@ -176,6 +176,7 @@ fn sim(args: SimArgs) -> Result<()> {
     world.set_active_set(!args.integrate_all);
     let crit = world.critical_step();
     let cfg = world.config();
+    let network = world.network_step();
     eprintln!(
         "{} grains, V0 = {} mm/s, travel {} mm, {} law: dt = {:.3e} s, critical step {:.3e} s ({}), dt/dt_crit = {:.3}, {} steps",
         world.grains.len(),
@@ -187,6 +188,14 @@ fn sim(args: SimArgs) -> Result<()> {
         crit.limited_by,
         cfg.numerics.dt / crit.dt,
         world.total_steps()
+    );
+    eprintln!(
+        "contact network at the start: critical step {:.3e} s (stiffest mode, zeta = {:.2}), bound {:.3e} s; {} contacts, up to {} on one grain",
+        network.dt,
+        network.zeta,
+        network.dt_bound,
+        network.contacts,
+        network.max_coordination
     );
 
     let bar = ProgressBar::new(world.total_steps());

@@ -49,3 +49,143 @@ fn a_large_time_step_stops_with_the_instability_error() {
         other => panic!("expected an instability, got {other:?}"),
     }
 }
+
+use crate::common::{frictionless_plate, open_config, world};
+use grainsweep::engine::integrator::InstabilityKind;
+use grainsweep::engine::{packing, Scene, SimConfig};
+
+/// Two small grains touching at overlap `overlap` [m] in an open cell.
+fn touching_pair(law: ContactLaw, overlap: f64) -> World {
+    let mut config = open_config(0.06, 2, 0, law);
+    frictionless_plate(&mut config);
+    let d = 4e-3 - overlap;
+    world(config, &[(0.0, 0.0, 0), (d, 0.0, 0)])
+}
+
+#[test]
+fn the_network_estimate_of_one_pair_is_the_pair_formula() {
+    for law in ContactLaw::ALL {
+        // The pair formula takes κ at 1 % of the diameter.
+        let w = touching_pair(law, 0.04e-3);
+        let network = w.network_step();
+        let pair = w.critical_step();
+        assert_eq!(network.contacts, 1);
+        assert_eq!(network.max_coordination, 1);
+        let ratio = network.dt / pair.dt;
+        assert!(
+            (ratio - 1.0).abs() < 0.01,
+            "{law}: network {} s against pair {} s",
+            network.dt,
+            pair.dt
+        );
+        assert!(network.dt_bound <= network.dt, "{law}: the bound is below");
+    }
+}
+
+/// A small grain with six small neighbours at overlap 0.04 mm (a hexagon).
+fn hexagon(law: ContactLaw) -> World {
+    let mut config = open_config(0.06, 7, 0, law);
+    frictionless_plate(&mut config);
+    let d = 4e-3 - 0.04e-3;
+    let mut centres = vec![(0.01, 0.0, 0)];
+    for k in 0..6 {
+        let a = std::f64::consts::PI / 3.0 * k as f64;
+        centres.push((0.01 + d * a.cos(), d * a.sin(), 0));
+    }
+    world(config, &centres)
+}
+
+#[test]
+fn more_contacts_on_a_grain_lower_the_critical_step() {
+    let w = hexagon(ContactLaw::Cylinder);
+    let n = w.network_step();
+    assert_eq!(n.max_coordination, 6);
+    // Neighbour contacts too: the ring touches itself.
+    assert_eq!(n.contacts, 12);
+    let pair = w.critical_step().dt;
+    assert!(n.dt < 0.8 * pair, "network {} s, pair {pair} s", n.dt);
+    assert!(n.dt_bound <= n.dt);
+    assert!(n.zeta > 0.0);
+}
+
+fn small_world(dt: f64, cache: &std::path::Path) -> World {
+    let scene = Scene::small();
+    let pk = packing::load_or_build(&scene, 1, cache).unwrap();
+    let mut config = SimConfig::new(scene, 2.7e-3, 1);
+    config.travel = 0.010;
+    config.numerics.dt = dt;
+    World::new(config, &pk).unwrap()
+}
+
+#[test]
+fn a_step_above_the_network_limit_is_stopped_at_once_with_a_safe_step() {
+    let cache = tempfile::tempdir().unwrap();
+    let mut w = small_world(4e-5, cache.path());
+    assert!(w.network_step().dt < 4e-5 && w.critical_step().dt > 4e-5);
+    match w.step() {
+        Err(EngineError::Unstable(info)) => {
+            assert!(matches!(info.kind, InstabilityKind::NetworkMode { .. }));
+            assert_eq!(info.step, 1);
+            assert!(info.safe_dt < info.dt_network && info.dt_network < info.dt);
+            assert!(info.to_string().contains("use dt <="));
+        }
+        other => panic!("expected an instability, got {other:?}"),
+    }
+}
+
+/// Without the predictive guard, the chatter guard alone stops the run
+/// whose drag would otherwise come out too low without any other sign.
+#[test]
+fn the_chatter_guard_catches_the_bounded_instability() {
+    let cache = tempfile::tempdir().unwrap();
+    let mut w = small_world(4e-5, cache.path());
+    w.set_network_guard(false);
+    let out = w.advance(20_000);
+    match out {
+        Err(EngineError::Unstable(info)) => {
+            assert!(
+                matches!(info.kind, InstabilityKind::Chatter { chattering, .. } if chattering > 0),
+                "{info}"
+            );
+            assert!(info.to_string().contains("chatter"));
+        }
+        other => panic!("expected chatter, got {other:?}"),
+    }
+}
+
+/// The study's step and a moderate one run clean, and no contact chatters.
+#[test]
+fn stable_steps_do_not_trip_the_guards() {
+    let cache = tempfile::tempdir().unwrap();
+    for dt in [3.2e-6, 2e-5] {
+        let mut w = small_world(dt, cache.path());
+        w.advance(10_000).unwrap();
+        assert_eq!(w.chatter_fraction(), 0.0, "dt = {dt}");
+        let s = w.summary(1.0);
+        assert!(s.dt_network > dt && s.dt_network_bound < s.dt_network);
+    }
+}
+
+/// The estimate against the measured limit on the small scene: with the
+/// predictive guard off, a step 10 % below the start's estimate runs
+/// clean for 10 000 steps and one 10 % above it chatters.
+#[test]
+fn the_small_scene_fails_just_above_its_estimate_and_not_below() {
+    let cache = tempfile::tempdir().unwrap();
+    let limit = small_world(3.2e-6, cache.path()).network_step().dt;
+    let run = |fraction: f64| {
+        let mut w = small_world(fraction * limit, cache.path());
+        w.set_network_guard(false);
+        w.advance(10_000)
+    };
+    assert!(run(0.9).is_ok());
+    match run(1.1) {
+        Err(EngineError::Unstable(info)) => {
+            assert!(
+                matches!(info.kind, InstabilityKind::Chatter { .. }),
+                "{info}"
+            )
+        }
+        other => panic!("expected an instability, got {other:?}"),
+    }
+}

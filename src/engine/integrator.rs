@@ -40,10 +40,13 @@ pub struct CriticalStep {
 }
 
 impl CriticalStep {
-    /// A Δt [s] well inside the stable range: a tenth of the critical step,
-    /// since a grain with several contacts is stiffer than one pair.
-    pub fn safe_dt(&self) -> f64 {
-        0.1 * self.dt
+    /// A Δt [s] well inside the stable range given the smallest critical
+    /// step of the contact network `dt_network` [s]: half of it (and of
+    /// the pair's). The network's estimate moves by about ±10 % over a run
+    /// as contacts come and go; half leaves room for a mode about 1.5 times
+    /// faster (its damping ratio grows with ω too).
+    pub fn safe_dt(&self, dt_network: f64) -> f64 {
+        0.5 * self.dt.min(dt_network)
     }
 }
 
@@ -101,6 +104,22 @@ pub enum InstabilityKind {
         /// The overlap x = δ r_c / (2 h_m²) [-].
         x: f64,
     },
+    /// The contact network has a mode that Δt cannot resolve: Δt is above
+    /// the network's critical step (see `engine::stability`).
+    NetworkMode {
+        /// The network's critical step at the neighbor rebuild [s].
+        dt_network: f64,
+        /// Largest number of contacts of one grain then.
+        max_coordination: u32,
+    },
+    /// Contacts chatter: their tangential displacement changed sign at
+    /// every step of two chatter windows in a row.
+    Chatter {
+        /// Contacts that chattered in the last window.
+        chattering: usize,
+        /// Frictional contacts touching during that window.
+        touching: usize,
+    },
     /// The grains hold more kinetic energy than they were ever given.
     EnergyGrowth {
         /// Kinetic energy of the grains [J].
@@ -127,9 +146,12 @@ pub struct Instability {
     pub dt: f64,
     /// The law in use.
     pub law: ContactLaw,
-    /// The critical-step estimate [s].
+    /// The critical-step estimate of one isolated pair [s].
     pub dt_critical: f64,
-    /// A Δt that the estimate says is safe [s].
+    /// The smallest critical step of the contact network so far [s].
+    #[serde(default)]
+    pub dt_network: f64,
+    /// A Δt that the estimates say is safe [s].
     pub safe_dt: f64,
 }
 
@@ -141,6 +163,18 @@ impl fmt::Display for Instability {
             InstabilityKind::Overlap { x } => format!(
                 "an overlap reached x = {x:.3}, beyond the fit range of f(x) (x <= {})",
                 super::contact_law::FIT_X_MAX
+            ),
+            InstabilityKind::NetworkMode {
+                dt_network,
+                max_coordination,
+            } => format!(
+                "the contact network (up to {max_coordination} contacts on one grain) has a mode whose critical step is {dt_network:.3e} s, below dt"
+            ),
+            InstabilityKind::Chatter {
+                chattering,
+                touching,
+            } => format!(
+                "{chattering} of {touching} frictional contacts chatter (their tangential displacement changes sign at every step: an unresolved mode, bounded by the Coulomb cap)"
             ),
             InstabilityKind::EnergyGrowth { kinetic, supplied } => format!(
                 "the grains' kinetic energy {kinetic:.3e} J exceeds all energy ever supplied {supplied:.3e} J"
@@ -159,9 +193,10 @@ impl fmt::Display for Instability {
         }
         write!(
             f,
-            "; dt = {:.3e} s is {:.2} x the critical step {:.3e} s of the {} law; use dt <= {:.3e} s",
+            "; dt = {:.3e} s is {:.2} x the critical step {:.3e} s of the contact network ({:.3e} s for one pair) of the {} law; use dt <= {:.3e} s",
             self.dt,
-            self.dt / self.dt_critical,
+            self.dt / self.dt_network,
+            self.dt_network,
             self.dt_critical,
             self.law,
             self.safe_dt

@@ -16,6 +16,7 @@ pub mod parallel;
 pub mod particles;
 pub mod scene;
 pub mod snapshot;
+pub mod stability;
 
 use active::{ActiveSet, Adjacency, SLEEP_CHECK_STEPS};
 use basal::{half_kick, BasalFriction};
@@ -33,6 +34,7 @@ use parallel::{Slots, Threads};
 use particles::{Intruder, Particles};
 pub use scene::{Coefficients, Numerics, Scene, SimConfig};
 use serde::{Deserialize, Serialize};
+use stability::{ChatterCount, ChatterGuard, NetworkEstimator, NetworkStep};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
@@ -156,6 +158,19 @@ pub struct Summary {
     pub dt_over_critical: f64,
     /// Rayleigh time of the small grains [s].
     pub dt_rayleigh: f64,
+    /// Critical step of the stiffest mode of the contact network, smallest
+    /// over the neighbor rebuilds of the run [s] (see `engine::stability`).
+    #[serde(default)]
+    pub dt_network: f64,
+    /// Gershgorin bound of the network's critical step, smallest over the run [s].
+    #[serde(default)]
+    pub dt_network_bound: f64,
+    /// Largest number of contacts of one grain at a neighbor rebuild.
+    #[serde(default)]
+    pub max_coordination: u32,
+    /// Largest fraction of the frictional contacts that chattered in one window.
+    #[serde(default)]
+    pub chatter_fraction: f64,
     /// Contact law.
     pub law: contact_law::ContactLaw,
     /// Intruder speed [m/s].
@@ -214,6 +229,32 @@ pub struct World {
     /// Scratch: fx, fy and torque before a force evaluation.
     previous_force: [Vec<f64>; 3],
     threads: Threads,
+    /// Critical step of the contact network, refreshed at neighbor rebuilds.
+    stability: StabilityWatch,
+}
+
+/// What the run knows about its stability on the actual contact network.
+#[derive(Debug, Clone, Default)]
+struct StabilityWatch {
+    estimator: NetworkEstimator,
+    /// The estimate at the start of the run.
+    initial: Option<NetworkStep>,
+    /// The estimate at the last neighbor rebuild.
+    last: Option<NetworkStep>,
+    /// Smallest `dt` and `dt_bound` over the run [s], largest coordination.
+    smallest_dt: f64,
+    smallest_bound: f64,
+    max_coordination: u32,
+    chatter: ChatterGuard,
+    /// Largest fraction of chattering contacts in a window.
+    chatter_fraction: f64,
+    /// Windows in a row that found chattering contacts.
+    chatter_windows: u32,
+    /// Whether a Δt above the network's critical step stops the run (the
+    /// default); off only to measure where the integration really fails.
+    predictive_off: bool,
+    /// The first neighbor rebuild whose network Δt cannot resolve.
+    exceeded: Option<NetworkStep>,
 }
 
 impl World {
@@ -299,6 +340,11 @@ impl World {
             woken: vec![false; n],
             previous_force: Default::default(),
             threads: Threads::default(),
+            stability: StabilityWatch {
+                smallest_dt: f64::INFINITY,
+                smallest_bound: f64::INFINITY,
+                ..StabilityWatch::default()
+            },
         };
         world.check_inside()?;
         world.rebuild_neighbors();
@@ -504,6 +550,7 @@ impl World {
         self.work += self.last_force.drag * self.config.v0 * dt;
         self.observe();
         self.check_energy()?;
+        self.check_stability()?;
         let t5 = Instant::now();
 
         let tm = &mut self.timings;
@@ -542,6 +589,114 @@ impl World {
         self.active.wake_all(g.len());
         self.active.refresh(&self.adjacency, &self.contacts);
         self.sleeping_displacement = 0.0;
+        self.refresh_stability();
+    }
+
+    /// The critical step of the contact network as it is now, and the
+    /// chatter window restarted (the contact lists changed).
+    fn refresh_stability(&mut self) {
+        let w = &mut self.stability;
+        let estimate = w.estimator.estimate(
+            &self.grains,
+            &self.contacts,
+            &self.tables,
+            self.half,
+            &self.intruder,
+        );
+        w.smallest_dt = w.smallest_dt.min(estimate.dt);
+        w.smallest_bound = w.smallest_bound.min(estimate.dt_bound);
+        w.max_coordination = w.max_coordination.max(estimate.max_coordination);
+        if w.initial.is_none() {
+            w.initial = Some(estimate.clone());
+        }
+        tracing::debug!(
+            step = self.step,
+            dt = estimate.dt,
+            dt_bound = estimate.dt_bound,
+            zeta = estimate.zeta,
+            contacts = estimate.contacts,
+            max_coordination = estimate.max_coordination,
+            "network critical step"
+        );
+        if self.config.numerics.dt > estimate.dt && w.exceeded.is_none() {
+            w.exceeded = Some(estimate.clone());
+        }
+        w.last = Some(estimate);
+        w.chatter.reset();
+    }
+
+    /// The critical step of the contact network at the start of the run
+    /// (see [`stability`]).
+    pub fn network_step(&self) -> &NetworkStep {
+        self.stability
+            .initial
+            .as_ref()
+            .expect("estimated when the world was built")
+    }
+
+    /// Whether a Δt above the contact network's critical step stops the
+    /// run (default: yes). Off, only the guards that watch the integration
+    /// itself (chatter, overlap, NaN, escape, energy) remain: for measuring
+    /// where the integration really fails, as `grainsweep stability` does.
+    pub fn set_network_guard(&mut self, enabled: bool) {
+        self.stability.predictive_off = !enabled;
+    }
+
+    /// Largest fraction of the frictional contacts that chattered in one
+    /// window so far.
+    pub fn chatter_fraction(&self) -> f64 {
+        self.stability.chatter_fraction
+    }
+
+    /// The stability guards of [`stability`], at one place in the step: a
+    /// Δt above the critical step of the contact network at a neighbor
+    /// rebuild, and contacts that chatter in two windows in a row.
+    fn check_stability(&mut self) -> Result<(), EngineError> {
+        if let Some(e) = self
+            .stability
+            .exceeded
+            .as_ref()
+            .filter(|_| !self.stability.predictive_off)
+        {
+            let kind = InstabilityKind::NetworkMode {
+                dt_network: e.dt,
+                max_coordination: e.max_coordination,
+            };
+            return Err(self.instability(kind, Some(e.grain)));
+        }
+        let w = &mut self.stability;
+        let Some(count) = w.chatter.observe(
+            self.step,
+            &self.grains,
+            &self.contacts,
+            &self.tables,
+            self.half,
+            &self.intruder,
+        ) else {
+            return Ok(());
+        };
+        let ChatterCount {
+            chattering,
+            touching,
+            grain,
+        } = count;
+        tracing::debug!(step = self.step, chattering, touching, "chatter window");
+        if touching > 0 {
+            w.chatter_fraction = w.chatter_fraction.max(chattering as f64 / touching as f64);
+        }
+        w.chatter_windows = if chattering > 0 {
+            w.chatter_windows + 1
+        } else {
+            0
+        };
+        if w.chatter_windows >= 2 {
+            let kind = InstabilityKind::Chatter {
+                chattering,
+                touching,
+            };
+            return Err(self.instability(kind, grain));
+        }
+        Ok(())
     }
 
     /// Velocity half kick of length `h` [s] with plate friction for the awake
@@ -930,7 +1085,8 @@ impl World {
             dt: self.config.numerics.dt,
             law: self.config.numerics.law,
             dt_critical: self.critical.dt,
-            safe_dt: self.critical.safe_dt(),
+            dt_network: self.stability.smallest_dt,
+            safe_dt: self.critical.safe_dt(self.stability.smallest_dt),
         }))
     }
 
@@ -1060,6 +1216,10 @@ impl World {
             dt_critical: self.critical.dt,
             dt_over_critical: dt / self.critical.dt,
             dt_rayleigh: self.critical.rayleigh_time,
+            dt_network: self.stability.smallest_dt,
+            dt_network_bound: self.stability.smallest_bound,
+            max_coordination: self.stability.max_coordination,
+            chatter_fraction: self.stability.chatter_fraction,
             law: self.config.numerics.law,
             v0: self.config.v0,
             travel: self.travel(),
