@@ -28,6 +28,38 @@ pub enum Command {
     /// Report a campaign from the database: the force–velocity table, the
     /// sensitivity map, time series; --out also writes Markdown, SVG plots, CSV and JSON.
     Report(ReportArgs),
+    /// The stability map: for each contact law, restitution and friction,
+    /// the largest stable time step found by bisection next to its estimate.
+    Stability(StabilityArgs),
+}
+
+/// Flags of `grainsweep stability`.
+#[derive(Debug, Args)]
+pub struct StabilityArgs {
+    /// Also write stability.csv, stability.json, stability.svg and README.md here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print the map as JSON on stdout instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Steps of each trial run on the test scene.
+    #[arg(long, default_value_t = 5000)]
+    pub steps: u64,
+    /// Bisection halvings per point (each one halves the bracket in log dt).
+    #[arg(long, default_value_t = 6)]
+    pub halvings: u32,
+    /// Restitution coefficients (comma separated, 0 < e <= 1).
+    #[arg(long, value_delimiter = ',', default_value = "0.05,0.1,0.3,0.5,0.7,1")]
+    pub e: Vec<f64>,
+    /// Friction coefficients (comma separated, mu >= 0).
+    #[arg(long, value_delimiter = ',', default_value = "0,0.4,1.2,2")]
+    pub mu: Vec<f64>,
+    /// Laws (comma separated) [default: all].
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub law: Vec<LawName>,
+    /// Where initial packings are cached.
+    #[arg(long, value_name = "DIR")]
+    pub cache_dir: Option<PathBuf>,
 }
 
 /// Flags of `grainsweep run`.

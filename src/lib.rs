@@ -3,6 +3,7 @@
 //!
 //! - [`engine`]: the discrete-element engine (MODEL.md), one simulation at a time.
 //! - [`report`]: tables, sensitivity maps and plots of a campaign, from the store.
+//! - [`stability_map`]: the largest stable time step by law, e and μ, against its estimate.
 //! - [`app`]: the command-line subcommands wired to the engine.
 
 pub mod app;
@@ -11,4 +12,5 @@ pub mod campaign;
 pub mod cli;
 pub mod engine;
 pub mod report;
+pub mod stability_map;
 pub mod store;

@@ -189,3 +189,40 @@ fn the_small_scene_fails_just_above_its_estimate_and_not_below() {
         other => panic!("expected an instability, got {other:?}"),
     }
 }
+
+/// One point of the stability map: the bisection brackets the measured
+/// limit, and on the cylinder law with friction the network estimate
+/// lies within 10 % of it (the map in reports/stability has them all).
+#[test]
+fn the_map_brackets_the_limit_next_to_its_estimate() {
+    use grainsweep::stability_map::{point, MapOptions};
+    let cache = tempfile::tempdir().unwrap();
+    let pk = packing::load_or_build(&Scene::small(), 1, cache.path()).unwrap();
+    let options = MapOptions {
+        steps: 5000,
+        halvings: 4,
+        ..MapOptions::default()
+    };
+    let p = point(ContactLaw::Cylinder, 0.3, 1.2, &options, &pk).unwrap();
+    assert!(p.dt_stable < p.dt_unstable && p.dt_unstable.is_finite());
+    assert!(p.dt_unstable / p.dt_stable < 1.1);
+    assert!(
+        (0.9..1.1).contains(&p.measured_over_estimate),
+        "measured {} s, estimate {} s",
+        p.dt_stable,
+        p.dt_network
+    );
+    assert_eq!(p.failure, "chatter");
+    assert!(p.dt_network_bound < p.dt_network && p.dt_network < p.dt_pair);
+}
+
+#[test]
+fn the_stability_command_refuses_e_zero() {
+    let out = assert_cmd::Command::cargo_bin("grainsweep")
+        .unwrap()
+        .args(["stability", "--e", "0", "--mu", "1"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--e"));
+}

@@ -10,7 +10,9 @@
 //! stiffness, with a_n = (n, 0, −n, 0) and a_t = (t, −r_i, −t, −r_j) on
 //! (x_i, y_i, θ_i, x_j, y_j, θ_j): the relative normal and tangential
 //! displacements of MODEL.md §4.2–4.3. κ_n is the tangent stiffness
-//! d(κ(δ)δ)/dδ of the normal law at the contact's overlap, κ_t = κ_t(δ).
+//! d(κ(δ)δ)/dδ of the normal law at the contact's overlap, κ_t = κ_t(δ),
+//! with δ at least the pair estimate's reference overlap (1 % of the
+//! diameter): the run's loads will press a relaxed packing's contacts.
 //! Walls and the kinematic intruder are fixed. The highest frequency of the
 //! network is ω² = λ_max(M^-½ K M^-½), M = diag(m, m, I). Velocity Verlet
 //! is stable for ω Δt < 2(sqrt(1 + ζ²) − ζ), with ζ the mode's damping
@@ -67,6 +69,9 @@ struct Touch {
     n: (f64, f64),
     /// Overlap δ_n [m].
     overlap: f64,
+    /// The overlap at which the critical step of one pair takes κ: 1 % of
+    /// the smaller diameter [m].
+    reference_overlap: f64,
     /// Index into the contact's history list, and which list.
     history: (ListKind, usize),
 }
@@ -104,6 +109,7 @@ fn touching<'a>(
                         j: Some(j),
                         n: (dx / d, dy / d),
                         overlap,
+                        reference_overlap: 0.02 * g.radius[i].min(g.radius[j]),
                         history: (ListKind::Pair, p),
                     },
                     &tables.grain_grain[g.species[i] as usize][g.species[j] as usize],
@@ -124,6 +130,7 @@ fn touching<'a>(
                         j: None,
                         n: WALL_NORMALS[w as usize],
                         overlap,
+                        reference_overlap: 0.02 * g.radius[i],
                         history: (ListKind::Wall, k),
                     },
                     &tables.grain_wall[g.species[i] as usize],
@@ -146,6 +153,7 @@ fn touching<'a>(
                         j: None,
                         n: (dx / d, dy / d),
                         overlap,
+                        reference_overlap: 0.02 * g.radius[i],
                         history: (ListKind::Intruder, k),
                     },
                     &tables.grain_intruder[g.species[i] as usize],
@@ -207,8 +215,13 @@ fn springs(
     let mut out = Vec::new();
     let mut coordination = vec![0u32; g.len()];
     for (c, p) in touching(g, contacts, tables, half, intruder) {
-        let kn_secant = p.normal_stiffness(c.overlap);
-        let kn = normal_tangent_stiffness(p, c.overlap);
+        // A relaxed packing has next to no overlap, but the loads of the
+        // run will press the contacts: κ is never taken below its value at
+        // the pair estimate's reference overlap (this matters for laws
+        // whose stiffness vanishes with the overlap, such as hertz).
+        let overlap = c.overlap.max(c.reference_overlap);
+        let kn_secant = p.normal_stiffness(overlap);
+        let kn = normal_tangent_stiffness(p, overlap);
         let sqrt_kn = kn_secant.sqrt();
         let (nx, ny) = c.n;
         let (tx, ty) = (-ny, nx);

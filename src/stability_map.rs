@@ -1,0 +1,384 @@
+//! The stability map: for each contact law and across restitution e and
+//! friction μ, the largest Δt at which the integration of a test scene
+//! really holds, found by bisection, next to the estimates of
+//! `engine::stability` (the network's stiffest mode and its Gershgorin
+//! bound) and the isolated pair's critical step.
+//!
+//! The test scene is the small scene (seed 1, V0 = 2.7 mm/s) over its first
+//! [`MapOptions::steps`] steps, with e and μ set on every grain contact
+//! (grain–grain, grain–intruder, grain–wall). A Δt counts as stable when no
+//! guard that watches the integration itself fires (chatter, overlap beyond
+//! the fit, NaN, escape, energy growth); the predictive network guard is
+//! off, since it is what the map checks.
+
+use crate::engine::contact_law::ContactLaw;
+use crate::engine::{packing, EngineError, Scene, SimConfig, World};
+use plotters::prelude::*;
+use serde::Serialize;
+use std::path::Path;
+
+/// What the map shows, for its README.
+pub const DESCRIPTION: &str = "The test scene is the small scene (307 grains, seed 1, V0 = 2.7 mm/s) over \
+its first steps, with e and mu set on every grain contact. For each point, `dt_stable` is the largest \
+time step found by bisection (in log dt) at which no guard that watches the integration fired \
+(chatter, overlap beyond the fit range, NaN, escape, energy growth), `dt_unstable` the smallest at \
+which one did; `dt_network` is the critical step of the stiffest mode of the contact network at the \
+start (power iteration, with the mode's damping ratio), `dt_network_bound` its Gershgorin bound, \
+`dt_pair` the critical step of one isolated pair. The SVG draws dt_stable (solid) and dt_network \
+(dashed) against e, one colour per mu, and the pair's step (grey).\n";
+
+/// What the map covers.
+#[derive(Debug, Clone)]
+pub struct MapOptions {
+    /// Laws.
+    pub laws: Vec<ContactLaw>,
+    /// Restitution coefficients (0 < e ≤ 1).
+    pub restitutions: Vec<f64>,
+    /// Friction coefficients (μ ≥ 0).
+    pub frictions: Vec<f64>,
+    /// Steps of each trial run.
+    pub steps: u64,
+    /// Bisection halvings of the bracket (in log Δt).
+    pub halvings: u32,
+}
+
+impl Default for MapOptions {
+    fn default() -> Self {
+        MapOptions {
+            laws: ContactLaw::ALL.to_vec(),
+            restitutions: vec![0.05, 0.1, 0.3, 0.5, 0.7, 1.0],
+            frictions: vec![0.0, 0.4, 1.2, 2.0],
+            steps: 5000,
+            halvings: 6,
+        }
+    }
+}
+
+/// One point of the map.
+#[derive(Debug, Clone, Serialize)]
+pub struct MapPoint {
+    /// Contact law.
+    pub law: ContactLaw,
+    /// Restitution of every grain contact.
+    pub e: f64,
+    /// Friction of every grain contact.
+    pub mu: f64,
+    /// Critical step of one isolated pair [s].
+    pub dt_pair: f64,
+    /// Critical step of the contact network at the start [s].
+    pub dt_network: f64,
+    /// Its Gershgorin bound [s].
+    pub dt_network_bound: f64,
+    /// Largest Δt found stable [s].
+    pub dt_stable: f64,
+    /// Smallest Δt found unstable [s] (infinite if none was).
+    pub dt_unstable: f64,
+    /// What stopped the run at `dt_unstable`.
+    pub failure: String,
+    /// dt_stable / dt_network.
+    pub measured_over_estimate: f64,
+    /// Trial runs made.
+    pub trials: u32,
+}
+
+/// The test world of one point at step `dt` [s].
+fn trial_world(
+    law: ContactLaw,
+    e: f64,
+    mu: f64,
+    dt: f64,
+    pk: &packing::Packing,
+) -> Result<World, EngineError> {
+    let scene = Scene::small();
+    let mut config = SimConfig::new(scene, 2.7e-3, 1);
+    config.travel = 0.010;
+    config.numerics.law = law;
+    config.numerics.dt = dt;
+    let c = &mut config.coefficients;
+    (c.e_gg, c.e_gi, c.e_gw) = (e, e, e);
+    (c.mu_gg, c.mu_gi, c.mu_gw) = (mu, mu, mu);
+    let mut w = World::new(config, pk)?;
+    w.set_network_guard(false);
+    Ok(w)
+}
+
+/// Whether `steps` steps at `dt` run clean; the failure's kind if not.
+fn trial(
+    law: ContactLaw,
+    e: f64,
+    mu: f64,
+    dt: f64,
+    steps: u64,
+    pk: &packing::Packing,
+) -> Result<Option<String>, EngineError> {
+    let mut w = trial_world(law, e, mu, dt, pk)?;
+    match w.advance(steps) {
+        Ok(()) => Ok(None),
+        Err(EngineError::Unstable(info)) => Ok(Some(failure_name(&info.kind))),
+        Err(other) => Err(other),
+    }
+}
+
+fn failure_name(kind: &crate::engine::integrator::InstabilityKind) -> String {
+    use crate::engine::integrator::InstabilityKind as K;
+    match kind {
+        K::NotFinite => "not finite",
+        K::Escaped => "escape",
+        K::Overlap { .. } => "overlap",
+        K::NetworkMode { .. } => "network mode",
+        K::Chatter { .. } => "chatter",
+        K::EnergyGrowth { .. } => "energy",
+    }
+    .to_string()
+}
+
+/// One point: the estimates, then a bracket [stable, unstable] around the
+/// network estimate widened until it holds, then bisection in log Δt.
+pub fn point(
+    law: ContactLaw,
+    e: f64,
+    mu: f64,
+    options: &MapOptions,
+    pk: &packing::Packing,
+) -> Result<MapPoint, EngineError> {
+    let probe = trial_world(law, e, mu, 3.2e-6, pk)?;
+    let estimate = probe.network_step().clone();
+    let dt_pair = probe.critical_step().dt;
+    let start = estimate.dt.min(dt_pair);
+    let mut trials = 0;
+    let mut run = |dt: f64| {
+        trials += 1;
+        trial(law, e, mu, dt, options.steps, pk)
+    };
+    let (mut lo, mut hi, mut failure) = (0.5 * start, 2.0 * start, String::new());
+    while let Some(f) = run(lo)? {
+        hi = lo;
+        failure = f;
+        lo *= 0.5;
+        if lo < 1e-3 * start {
+            break;
+        }
+    }
+    if failure.is_empty() {
+        loop {
+            match run(hi)? {
+                Some(f) => {
+                    failure = f;
+                    break;
+                }
+                None if hi > 16.0 * start => {
+                    hi = f64::INFINITY;
+                    break;
+                }
+                None => {
+                    lo = hi;
+                    hi *= 2.0;
+                }
+            }
+        }
+    }
+    if hi.is_finite() {
+        for _ in 0..options.halvings {
+            let mid = (lo * hi).sqrt();
+            match run(mid)? {
+                Some(f) => {
+                    hi = mid;
+                    failure = f;
+                }
+                None => lo = mid,
+            }
+        }
+    }
+    Ok(MapPoint {
+        law,
+        e,
+        mu,
+        dt_pair,
+        dt_network: estimate.dt,
+        dt_network_bound: estimate.dt_bound,
+        dt_stable: lo,
+        dt_unstable: hi,
+        failure,
+        measured_over_estimate: lo / estimate.dt,
+        trials,
+    })
+}
+
+/// The whole map, point by point (`progress` is told each one).
+pub fn map(
+    options: &MapOptions,
+    cache: &Path,
+    mut progress: impl FnMut(&MapPoint),
+) -> Result<Vec<MapPoint>, EngineError> {
+    let pk = packing::load_or_build(&Scene::small(), 1, cache)?;
+    let mut out = Vec::new();
+    for &law in &options.laws {
+        for &mu in &options.frictions {
+            for &e in &options.restitutions {
+                let p = point(law, e, mu, options, &pk)?;
+                progress(&p);
+                out.push(p);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The map as CSV, one row per point.
+pub fn csv(points: &[MapPoint]) -> String {
+    let mut out = String::from(
+        "law,e,mu,dt_pair,dt_network,dt_network_bound,dt_stable,dt_unstable,failure,measured_over_estimate,trials\n",
+    );
+    for p in points {
+        out.push_str(&format!(
+            "{},{},{},{:e},{:e},{:e},{:e},{:e},{},{:.4},{}\n",
+            p.law,
+            p.e,
+            p.mu,
+            p.dt_pair,
+            p.dt_network,
+            p.dt_network_bound,
+            p.dt_stable,
+            p.dt_unstable,
+            p.failure,
+            p.measured_over_estimate,
+            p.trials
+        ));
+    }
+    out
+}
+
+/// The map as aligned text.
+pub fn text(points: &[MapPoint]) -> String {
+    let mut out = format!(
+        "{:<9} {:>5} {:>4} {:>11} {:>11} {:>11} {:>11} {:>11} {:>8}  failure\n",
+        "law", "e", "mu", "pair s", "network s", "bound s", "stable s", "unstable s", "meas/est"
+    );
+    for p in points {
+        out.push_str(&format!(
+            "{:<9} {:>5} {:>4} {:>11.3e} {:>11.3e} {:>11.3e} {:>11.3e} {:>11.3e} {:>8.3}  {}\n",
+            p.law.name(),
+            p.e,
+            p.mu,
+            p.dt_pair,
+            p.dt_network,
+            p.dt_network_bound,
+            p.dt_stable,
+            p.dt_unstable,
+            p.measured_over_estimate,
+            p.failure
+        ));
+    }
+    out
+}
+
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 119, 180),
+    RGBColor(230, 120, 20),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+];
+
+/// One panel per law: the largest stable Δt against e, one colour per μ
+/// (solid, dots), the network estimate (dashed) and the pair's (grey).
+pub fn svg(points: &[MapPoint]) -> Result<String, String> {
+    let mut laws: Vec<ContactLaw> = Vec::new();
+    for p in points {
+        if !laws.contains(&p.law) {
+            laws.push(p.law);
+        }
+    }
+    let mut frictions: Vec<f64> = Vec::new();
+    for p in points {
+        if !frictions.contains(&p.mu) {
+            frictions.push(p.mu);
+        }
+    }
+    let values = points
+        .iter()
+        .flat_map(|p| [p.dt_stable, p.dt_network, p.dt_pair])
+        .filter(|v| v.is_finite() && *v > 0.0);
+    let (lo, hi) = values.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+    if !(lo.is_finite() && hi > 0.0) {
+        return Err("no finite steps to draw".into());
+    }
+    let (y0, y1) = (lo * 0.8 * 1e6, hi * 1.25 * 1e6);
+    let mut buf = String::new();
+    {
+        let width = 420 * laws.len().max(1) as u32;
+        let root = SVGBackend::with_string(&mut buf, (width, 420)).into_drawing_area();
+        let err = |e: DrawingAreaErrorKind<std::io::Error>| e.to_string();
+        root.fill(&WHITE).map_err(err)?;
+        let panels = root.split_evenly((1, laws.len().max(1)));
+        for (area, &law) in panels.iter().zip(&laws) {
+            let mut chart = ChartBuilder::on(area)
+                .caption(format!("{law} law: largest stable dt"), ("sans-serif", 16))
+                .margin(10)
+                .x_label_area_size(35)
+                .y_label_area_size(55)
+                .build_cartesian_2d(0.0..1.05f64, (y0..y1).log_scale())
+                .map_err(err)?;
+            chart
+                .configure_mesh()
+                .x_desc("restitution e")
+                .y_desc("dt [µs]")
+                .draw()
+                .map_err(err)?;
+            for (k, &mu) in frictions.iter().enumerate() {
+                let color = PALETTE[k % PALETTE.len()];
+                let mut row: Vec<&MapPoint> = points
+                    .iter()
+                    .filter(|p| p.law == law && p.mu == mu)
+                    .collect();
+                row.sort_by(|a, b| a.e.total_cmp(&b.e));
+                let measured: Vec<(f64, f64)> =
+                    row.iter().map(|p| (p.e, p.dt_stable * 1e6)).collect();
+                chart
+                    .draw_series(LineSeries::new(measured.clone(), color.stroke_width(2)))
+                    .map_err(err)?
+                    .label(format!("mu = {mu} measured"))
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
+                    });
+                chart
+                    .draw_series(
+                        measured
+                            .iter()
+                            .map(|&(x, y)| Circle::new((x, y), 3, color.filled())),
+                    )
+                    .map_err(err)?;
+                let estimate: Vec<(f64, f64)> =
+                    row.iter().map(|p| (p.e, p.dt_network * 1e6)).collect();
+                chart
+                    .draw_series(DashedLineSeries::new(estimate, 4, 3, color.stroke_width(1)))
+                    .map_err(err)?;
+            }
+            let mut pair: Vec<(f64, f64)> = points
+                .iter()
+                .filter(|p| p.law == law && p.mu == frictions[frictions.len() - 1])
+                .map(|p| (p.e, p.dt_pair * 1e6))
+                .collect();
+            pair.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let grey = RGBColor(120, 120, 120);
+            chart
+                .draw_series(LineSeries::new(pair, grey.stroke_width(1)))
+                .map_err(err)?
+                .label("one pair (dashed: network estimate)")
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 16, y)], grey.stroke_width(1))
+                });
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 11))
+                .position(SeriesLabelPosition::LowerRight)
+                .draw()
+                .map_err(err)?;
+        }
+        root.present().map_err(err)?;
+    }
+    Ok(buf)
+}
