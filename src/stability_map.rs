@@ -13,6 +13,7 @@
 
 use crate::engine::contact_law::ContactLaw;
 use crate::engine::{packing, EngineError, Scene, SimConfig, World};
+use crate::report::plots::PALETTE;
 use plotters::prelude::*;
 use serde::Serialize;
 use std::path::Path;
@@ -271,15 +272,6 @@ pub fn text(points: &[MapPoint]) -> String {
     }
     out
 }
-
-const PALETTE: [RGBColor; 6] = [
-    RGBColor(31, 119, 180),
-    RGBColor(230, 120, 20),
-    RGBColor(44, 160, 44),
-    RGBColor(214, 39, 40),
-    RGBColor(148, 103, 189),
-    RGBColor(140, 86, 75),
-];
 
 /// One panel per law: the largest stable Δt against e, one colour per μ
 /// (solid, dots), the network estimate (dashed) and the pair's (grey).

@@ -6,6 +6,7 @@ mod checkpoint;
 mod cli;
 mod common;
 mod contact_law;
+mod edge_cases;
 mod network;
 mod packing;
 mod physics;

@@ -193,13 +193,21 @@ impl fmt::Display for Instability {
         }
         write!(
             f,
-            "; dt = {:.3e} s is {:.2} x the critical step {:.3e} s of the contact network ({:.3e} s for one pair) of the {} law; use dt <= {:.3e} s",
+            "; dt = {:.3e} s is {:.2} x the critical step {:.3e} s of the contact network ({:.3e} s for one pair) of the {} law",
             self.dt,
             self.dt / self.dt_network,
             self.dt_network,
             self.dt_critical,
             self.law,
-            self.safe_dt
-        )
+        )?;
+        if matches!(self.kind, InstabilityKind::Overlap { .. }) && self.dt <= self.safe_dt {
+            // The step is already safe: the load pressed the contact past the law.
+            write!(
+                f,
+                "; dt is already within the safe range, so the overlap comes from the load (intruder speed, or grains made too soft), not from the time step"
+            )
+        } else {
+            write!(f, "; use dt <= {:.3e} s", self.safe_dt)
+        }
     }
 }
