@@ -113,6 +113,8 @@ pub fn sim_config(args: &SimArgs) -> Result<SimConfig> {
     config.numerics.sample_interval = args.sample_mm * 1e-3;
     config.numerics.sleep.spin = args.sleep_spin;
     config.numerics.sleep.wake_force = args.wake_force;
+    config.numerics.stiffness_scale = args.stiffness_scale;
+    config.numerics.inertia_scale = args.inertia_scale;
     let mut problems = Vec::new();
     for kv in &args.set {
         let Some((key, value)) = kv.split_once('=') else {
@@ -137,6 +139,8 @@ pub fn sim_config(args: &SimArgs) -> Result<SimConfig> {
             Some(("dt", rest)) => format!("--dt:{rest}"),
             Some(("sleep.spin", rest)) => format!("--sleep-spin:{rest}"),
             Some(("sleep.wake_force", rest)) => format!("--wake-force:{rest}"),
+            Some(("stiffness_scale", rest)) => format!("--stiffness-scale:{rest}"),
+            Some(("inertia_scale", rest)) => format!("--inertia-scale:{rest}"),
             _ => m,
         }));
     }

@@ -197,6 +197,12 @@ pub struct SimArgs {
     /// Wake a sleeping grain only when its force changed by more than this, in N (0: exact).
     #[arg(long, value_name = "N", default_value_t = 0.0)]
     pub wake_force: f64,
+    /// Scale the grains' Young's modulus by this factor (1: unscaled).
+    #[arg(long, value_name = "FACTOR", default_value_t = 1.0)]
+    pub stiffness_scale: f64,
+    /// Scale every mass by this factor and gravity by its inverse (1: unscaled).
+    #[arg(long, value_name = "FACTOR", default_value_t = 1.0)]
+    pub inertia_scale: f64,
     /// Print one JSON object with the summary on stdout.
     #[arg(long)]
     pub json: bool,

@@ -11,4 +11,5 @@ mod network;
 mod packing;
 mod physics;
 mod report;
+mod scaling;
 mod stability;

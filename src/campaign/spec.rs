@@ -14,7 +14,8 @@
 //!   "coefficients": {"mu_gg": 1.2, ...},
 //!   "numerics": {"dt": 3.2e-6, "law": "cylinder", "sample_interval_mm": 0.1,
 //!                "skin_mm": 0.5, "checkpoint_seconds": 60,
-//!                "sleep_spin": 0, "wake_force": 0},
+//!                "sleep_spin": 0, "wake_force": 0,
+//!                "stiffness_scale": 1, "inertia_scale": 1},
 //!   "sweep": {"velocities_mm_s": [1.0, 2.7], "seeds": [1, 2],
 //!             "one_at_a_time": {"mu_gg": [0.6, 1.8]},
 //!             "grid": {"mu_gi": [1.2, 2.4], "e_gi": [0.5, 0.9]},
@@ -408,8 +409,28 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
             "checkpoint_seconds",
             "sleep_spin",
             "wake_force",
+            "stiffness_scale",
+            "inertia_scale",
         ];
         if let Some(map) = w.object(v, "numerics", &allowed) {
+            if let Some(x) = map.get("stiffness_scale").and_then(|x| {
+                w.positive(
+                    x,
+                    "numerics.stiffness_scale",
+                    "factor on the grains' E; 1 is unscaled",
+                )
+            }) {
+                numerics.stiffness_scale = x;
+            }
+            if let Some(x) = map.get("inertia_scale").and_then(|x| {
+                w.positive(
+                    x,
+                    "numerics.inertia_scale",
+                    "factor on the masses, g / it; 1 is unscaled",
+                )
+            }) {
+                numerics.inertia_scale = x;
+            }
             if let Some(x) = map
                 .get("dt")
                 .and_then(|x| w.positive(x, "numerics.dt", "s"))

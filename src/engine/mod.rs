@@ -277,9 +277,15 @@ impl World {
 
     /// A world with hand-placed grains (velocities included), for tests and
     /// special scenes; the scene's grain counts are not checked.
-    pub fn with_grains(config: SimConfig, grains: Particles) -> Result<World, EngineError> {
+    pub fn with_grains(config: SimConfig, mut grains: Particles) -> Result<World, EngineError> {
         config.validate()?;
-        let s = config.scene.clone();
+        let s = config.simulated_scene();
+        let inertia_scale = config.numerics.inertia_scale;
+        if inertia_scale != 1.0 {
+            // The grains were made with the scene's density.
+            grains.mass.iter_mut().for_each(|m| *m *= inertia_scale);
+            grains.inertia.iter_mut().for_each(|i| *i *= inertia_scale);
+        }
         let half = s.box_side() / 2.0;
         let ri = s.intruder_diameter / 2.0;
         let intruder_mass =
@@ -1244,7 +1250,7 @@ fn grain_mass(s: &Scene, r: f64) -> f64 {
 
 /// The constants of every contact kind, and the modes for the critical step.
 fn contact_tables(config: &SimConfig) -> (ContactTables, Vec<ContactMode>) {
-    let s = &config.scene;
+    let s = &config.simulated_scene();
     let c = &config.coefficients;
     let law = config.numerics.law;
     let radii = [s.small_diameter / 2.0, s.large_diameter / 2.0];

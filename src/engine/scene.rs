@@ -389,6 +389,25 @@ pub struct Numerics {
     pub energy_check_steps: u64,
     /// When grains may sleep (default: zero thresholds, exact).
     pub sleep: SleepThresholds,
+    /// Grain stiffness scaling s: the grains' Young's modulus is E × s
+    /// (default 1; s < 1 allows a longer Δt, as the study did for steel).
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub stiffness_scale: f64,
+    /// Inertia scaling at fixed weight s: every density × s and g / s, so
+    /// that the plate's friction forces μ m g stay the same while the
+    /// bodies respond s times more slowly (default 1).
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub inertia_scale: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// Whether a scale is the default 1: then it is left out of the JSON, so
+/// that a job without scaling keeps the identity it had before scalings existed.
+fn is_one(x: &f64) -> bool {
+    *x == 1.0
 }
 
 impl Default for Numerics {
@@ -400,6 +419,8 @@ impl Default for Numerics {
             sample_interval: 0.1e-3,
             energy_check_steps: 1000,
             sleep: SleepThresholds::default(),
+            stiffness_scale: 1.0,
+            inertia_scale: 1.0,
         }
     }
 }
@@ -422,6 +443,16 @@ impl Numerics {
                 "sample_interval: {} must be a positive travel in m",
                 self.sample_interval
             ));
+        }
+        for (name, v) in [
+            ("stiffness_scale", self.stiffness_scale),
+            ("inertia_scale", self.inertia_scale),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                out.push(format!(
+                    "{name}: {v} must be a positive factor (1: unscaled)"
+                ));
+            }
         }
         if self.energy_check_steps == 0 {
             out.push("energy_check_steps: must be at least 1".into());
@@ -484,6 +515,28 @@ impl SimConfig {
         } else {
             Err(EngineError::InvalidConfig(out))
         }
+    }
+
+    /// The scene as simulated: the grains' Young's modulus × the stiffness
+    /// scale, every density × the inertia scale and gravity / it (MODEL.md
+    /// §2 and §5 with the numerics' scalings; the scene itself when both are 1).
+    pub fn simulated_scene(&self) -> Scene {
+        let mut s = self.scene.clone();
+        let n = &self.numerics;
+        if n.stiffness_scale != 1.0 {
+            s.grain_material.youngs_modulus *= n.stiffness_scale;
+        }
+        if n.inertia_scale != 1.0 {
+            for m in [
+                &mut s.grain_material,
+                &mut s.intruder_material,
+                &mut s.wall_material,
+            ] {
+                m.density *= n.inertia_scale;
+            }
+            s.gravity /= n.inertia_scale;
+        }
+        s
     }
 
     /// Number of steps the travel takes at Δt.
