@@ -804,6 +804,13 @@ fn stability_command(args: StabilityArgs) -> Result<()> {
             problems.push(format!("--mu: {m}"));
         }
     }
+    for &scale in &args.stiffness_scale {
+        if !(scale.is_finite() && scale > 0.0) {
+            problems.push(format!(
+                "--stiffness-scale: {scale} must be a positive factor"
+            ));
+        }
+    }
     if args.steps == 0 {
         problems.push("--steps: a trial needs at least one step".into());
     }
@@ -818,18 +825,22 @@ fn stability_command(args: StabilityArgs) -> Result<()> {
         },
         restitutions: args.e.clone(),
         frictions: args.mu.clone(),
+        stiffness_scales: args.stiffness_scale.clone(),
         steps: args.steps,
         halvings: args.halvings,
     };
     let cache = args.cache_dir.clone().unwrap_or_else(default_cache_dir);
-    let total = options.laws.len() * options.restitutions.len() * options.frictions.len();
+    let total = options.laws.len()
+        * options.restitutions.len()
+        * options.frictions.len()
+        * options.stiffness_scales.len();
     let mut done = 0;
     let t0 = Instant::now();
     let points = stability_map::map(&options, &cache, |p| {
         done += 1;
         eprintln!(
-            "[{done}/{total}] {} e = {} mu = {}: stable up to {:.3e} s (estimate {:.3e} s), {} trials",
-            p.law, p.e, p.mu, p.dt_stable, p.dt_network, p.trials
+            "[{done}/{total}] {} e = {} mu = {} E x {}: stable up to {:.3e} s (estimate {:.3e} s), {} trials",
+            p.law, p.e, p.mu, p.stiffness_scale, p.dt_stable, p.dt_network, p.trials
         );
     })?;
     eprintln!("map done in {:.0} s", t0.elapsed().as_secs_f64());

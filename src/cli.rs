@@ -57,6 +57,9 @@ pub struct StabilityArgs {
     /// Laws (comma separated) [default: all].
     #[arg(long, value_enum, value_delimiter = ',')]
     pub law: Vec<LawName>,
+    /// Grain stiffness scalings E x s (comma separated, s > 0).
+    #[arg(long, value_delimiter = ',', default_value = "1")]
+    pub stiffness_scale: Vec<f64>,
     /// Where initial packings are cached.
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,

@@ -25,8 +25,9 @@ time step found by bisection (in log dt) at which no guard that watches the inte
 (chatter, overlap beyond the fit range, NaN, escape, energy growth), `dt_unstable` the smallest at \
 which one did; `dt_network` is the critical step of the stiffest mode of the contact network at the \
 start (power iteration, with the mode's damping ratio), `dt_network_bound` its Gershgorin bound, \
-`dt_pair` the critical step of one isolated pair. The SVG draws dt_stable (solid) and dt_network \
-(dashed) against e, one colour per mu, and the pair's step (grey).\n";
+`dt_network_in_run` the smallest estimate at the neighbor rebuilds of the run at dt_stable (what the \
+predictive guard checks in a run), `dt_pair` the critical step of one isolated pair. The SVG draws dt_stable (solid) and dt_network \
+(dashed) against e, one colour per mu, and the pair's step (grey), for the first stiffness scaling; the table has them all.\n";
 
 /// What the map covers.
 #[derive(Debug, Clone)]
@@ -37,6 +38,8 @@ pub struct MapOptions {
     pub restitutions: Vec<f64>,
     /// Friction coefficients (μ ≥ 0).
     pub frictions: Vec<f64>,
+    /// Grain stiffness scalings (E × s, see `Numerics::stiffness_scale`).
+    pub stiffness_scales: Vec<f64>,
     /// Steps of each trial run.
     pub steps: u64,
     /// Bisection halvings of the bracket (in log Δt).
@@ -49,6 +52,7 @@ impl Default for MapOptions {
             laws: ContactLaw::ALL.to_vec(),
             restitutions: vec![0.05, 0.1, 0.3, 0.5, 0.7, 1.0],
             frictions: vec![0.0, 0.4, 1.2, 2.0],
+            stiffness_scales: vec![1.0],
             steps: 5000,
             halvings: 6,
         }
@@ -64,12 +68,17 @@ pub struct MapPoint {
     pub e: f64,
     /// Friction of every grain contact.
     pub mu: f64,
+    /// Grain stiffness scaling.
+    pub stiffness_scale: f64,
     /// Critical step of one isolated pair [s].
     pub dt_pair: f64,
     /// Critical step of the contact network at the start [s].
     pub dt_network: f64,
     /// Its Gershgorin bound [s].
     pub dt_network_bound: f64,
+    /// The smallest network estimate at the neighbor rebuilds of the run at
+    /// `dt_stable`, i.e. what the predictive guard checks in a run [s].
+    pub dt_network_in_run: f64,
     /// Largest Δt found stable [s].
     pub dt_stable: f64,
     /// Smallest Δt found unstable [s] (infinite if none was).
@@ -82,19 +91,28 @@ pub struct MapPoint {
     pub trials: u32,
 }
 
+/// Where a point of the map is: law, e, μ, stiffness scale.
+#[derive(Debug, Clone, Copy)]
+pub struct MapCoordinates {
+    /// Contact law.
+    pub law: ContactLaw,
+    /// Restitution of every grain contact.
+    pub e: f64,
+    /// Friction of every grain contact.
+    pub mu: f64,
+    /// Grain stiffness scaling.
+    pub stiffness_scale: f64,
+}
+
 /// The test world of one point at step `dt` [s].
-fn trial_world(
-    law: ContactLaw,
-    e: f64,
-    mu: f64,
-    dt: f64,
-    pk: &packing::Packing,
-) -> Result<World, EngineError> {
+fn trial_world(at: MapCoordinates, dt: f64, pk: &packing::Packing) -> Result<World, EngineError> {
+    let MapCoordinates { law, e, mu, .. } = at;
     let scene = Scene::small();
     let mut config = SimConfig::new(scene, 2.7e-3, 1);
     config.travel = 0.010;
     config.numerics.law = law;
     config.numerics.dt = dt;
+    config.numerics.stiffness_scale = at.stiffness_scale;
     let c = &mut config.coefficients;
     (c.e_gg, c.e_gi, c.e_gw) = (e, e, e);
     (c.mu_gg, c.mu_gi, c.mu_gw) = (mu, mu, mu);
@@ -105,14 +123,12 @@ fn trial_world(
 
 /// Whether `steps` steps at `dt` run clean; the failure's kind if not.
 fn trial(
-    law: ContactLaw,
-    e: f64,
-    mu: f64,
+    at: MapCoordinates,
     dt: f64,
     steps: u64,
     pk: &packing::Packing,
 ) -> Result<Option<String>, EngineError> {
-    let mut w = trial_world(law, e, mu, dt, pk)?;
+    let mut w = trial_world(at, dt, pk)?;
     match w.advance(steps) {
         Ok(()) => Ok(None),
         Err(EngineError::Unstable(info)) => Ok(Some(failure_name(&info.kind))),
@@ -136,20 +152,18 @@ fn failure_name(kind: &crate::engine::integrator::InstabilityKind) -> String {
 /// One point: the estimates, then a bracket [stable, unstable] around the
 /// network estimate widened until it holds, then bisection in log Δt.
 pub fn point(
-    law: ContactLaw,
-    e: f64,
-    mu: f64,
+    at: MapCoordinates,
     options: &MapOptions,
     pk: &packing::Packing,
 ) -> Result<MapPoint, EngineError> {
-    let probe = trial_world(law, e, mu, 3.2e-6, pk)?;
+    let probe = trial_world(at, 3.2e-6, pk)?;
     let estimate = probe.network_step().clone();
     let dt_pair = probe.critical_step().dt;
     let start = estimate.dt.min(dt_pair);
     let mut trials = 0;
     let mut run = |dt: f64| {
         trials += 1;
-        trial(law, e, mu, dt, options.steps, pk)
+        trial(at, dt, options.steps, pk)
     };
     let (mut lo, mut hi, mut failure) = (0.5 * start, 2.0 * start, String::new());
     while let Some(f) = run(lo)? {
@@ -190,10 +204,15 @@ pub fn point(
             }
         }
     }
+    let mut stable = trial_world(at, lo, pk)?;
+    stable.advance(options.steps)?;
+    let dt_network_in_run = stable.summary(0.0).dt_network;
     Ok(MapPoint {
-        law,
-        e,
-        mu,
+        dt_network_in_run,
+        law: at.law,
+        e: at.e,
+        mu: at.mu,
+        stiffness_scale: at.stiffness_scale,
         dt_pair,
         dt_network: estimate.dt,
         dt_network_bound: estimate.dt_bound,
@@ -213,12 +232,20 @@ pub fn map(
 ) -> Result<Vec<MapPoint>, EngineError> {
     let pk = packing::load_or_build(&Scene::small(), 1, cache)?;
     let mut out = Vec::new();
-    for &law in &options.laws {
-        for &mu in &options.frictions {
-            for &e in &options.restitutions {
-                let p = point(law, e, mu, options, &pk)?;
-                progress(&p);
-                out.push(p);
+    for &stiffness_scale in &options.stiffness_scales {
+        for &law in &options.laws {
+            for &mu in &options.frictions {
+                for &e in &options.restitutions {
+                    let at = MapCoordinates {
+                        law,
+                        e,
+                        mu,
+                        stiffness_scale,
+                    };
+                    let p = point(at, options, &pk)?;
+                    progress(&p);
+                    out.push(p);
+                }
             }
         }
     }
@@ -228,17 +255,19 @@ pub fn map(
 /// The map as CSV, one row per point.
 pub fn csv(points: &[MapPoint]) -> String {
     let mut out = String::from(
-        "law,e,mu,dt_pair,dt_network,dt_network_bound,dt_stable,dt_unstable,failure,measured_over_estimate,trials\n",
+        "law,e,mu,stiffness_scale,dt_pair,dt_network,dt_network_bound,dt_network_in_run,dt_stable,dt_unstable,failure,measured_over_estimate,trials\n",
     );
     for p in points {
         out.push_str(&format!(
-            "{},{},{},{:e},{:e},{:e},{:e},{:e},{},{:.4},{}\n",
+            "{},{},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{},{:.4},{}\n",
             p.law,
             p.e,
             p.mu,
+            p.stiffness_scale,
             p.dt_pair,
             p.dt_network,
             p.dt_network_bound,
+            p.dt_network_in_run,
             p.dt_stable,
             p.dt_unstable,
             p.failure,
@@ -252,18 +281,30 @@ pub fn csv(points: &[MapPoint]) -> String {
 /// The map as aligned text.
 pub fn text(points: &[MapPoint]) -> String {
     let mut out = format!(
-        "{:<9} {:>5} {:>4} {:>11} {:>11} {:>11} {:>11} {:>11} {:>8}  failure\n",
-        "law", "e", "mu", "pair s", "network s", "bound s", "stable s", "unstable s", "meas/est"
+        "{:<9} {:>5} {:>4} {:>6} {:>11} {:>11} {:>11} {:>11} {:>11} {:>11} {:>8}  failure\n",
+        "law",
+        "e",
+        "mu",
+        "E x",
+        "pair s",
+        "network s",
+        "bound s",
+        "in run s",
+        "stable s",
+        "unstable s",
+        "meas/est"
     );
     for p in points {
         out.push_str(&format!(
-            "{:<9} {:>5} {:>4} {:>11.3e} {:>11.3e} {:>11.3e} {:>11.3e} {:>11.3e} {:>8.3}  {}\n",
+            "{:<9} {:>5} {:>4} {:>6} {:>11.3e} {:>11.3e} {:>11.3e} {:>11.3e} {:>11.3e} {:>11.3e} {:>8.3}  {}\n",
             p.law.name(),
             p.e,
             p.mu,
+            p.stiffness_scale,
             p.dt_pair,
             p.dt_network,
             p.dt_network_bound,
+            p.dt_network_in_run,
             p.dt_stable,
             p.dt_unstable,
             p.measured_over_estimate,
@@ -274,8 +315,16 @@ pub fn text(points: &[MapPoint]) -> String {
 }
 
 /// One panel per law: the largest stable Δt against e, one colour per μ
-/// (solid, dots), the network estimate (dashed) and the pair's (grey).
+/// (solid, dots), the network estimate (dashed) and the pair's (grey), for
+/// the first stiffness scaling of the map.
 pub fn svg(points: &[MapPoint]) -> Result<String, String> {
+    let first = points.first().map_or(1.0, |p| p.stiffness_scale);
+    let points: Vec<MapPoint> = points
+        .iter()
+        .filter(|p| p.stiffness_scale == first)
+        .cloned()
+        .collect();
+    let points = &points[..];
     let mut laws: Vec<ContactLaw> = Vec::new();
     for p in points {
         if !laws.contains(&p.law) {

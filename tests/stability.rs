@@ -195,7 +195,7 @@ fn the_small_scene_fails_just_above_its_estimate_and_not_below() {
 /// lies within 10 % of it (the map in reports/stability has them all).
 #[test]
 fn the_map_brackets_the_limit_next_to_its_estimate() {
-    use grainsweep::stability_map::{point, MapOptions};
+    use grainsweep::stability_map::{point, MapCoordinates, MapOptions};
     let cache = tempfile::tempdir().unwrap();
     let pk = packing::load_or_build(&Scene::small(), 1, cache.path()).unwrap();
     let options = MapOptions {
@@ -203,7 +203,13 @@ fn the_map_brackets_the_limit_next_to_its_estimate() {
         halvings: 4,
         ..MapOptions::default()
     };
-    let p = point(ContactLaw::Cylinder, 0.3, 1.2, &options, &pk).unwrap();
+    let at = MapCoordinates {
+        law: ContactLaw::Cylinder,
+        e: 0.3,
+        mu: 1.2,
+        stiffness_scale: 1.0,
+    };
+    let p = point(at, &options, &pk).unwrap();
     assert!(p.dt_stable < p.dt_unstable && p.dt_unstable.is_finite());
     assert!(p.dt_unstable / p.dt_stable < 1.1);
     assert!(
