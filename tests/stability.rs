@@ -232,3 +232,24 @@ fn the_stability_command_refuses_e_zero() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--e"));
 }
+
+/// The network estimate depends on the state alone: a run resumed from a
+/// checkpoint stops at the very step where the uninterrupted one does
+/// (3e-5 s on the small scene passes the start's estimate and trips at a
+/// rebuild some 87 000 steps later).
+#[test]
+fn a_resumed_run_trips_the_guard_at_the_same_step() {
+    let cache = tempfile::tempdir().unwrap();
+    let trip = |w: &mut World| match w.advance(200_000) {
+        Err(EngineError::Unstable(info)) => (info.step, info.kind.clone()),
+        other => panic!("expected an instability, got {:?}", other.err()),
+    };
+    let mut straight = small_world(3e-5, cache.path());
+    let (step, kind) = trip(&mut straight);
+    assert!(step > 20_000, "tripped at {step}");
+    let mut first = small_world(3e-5, cache.path());
+    first.advance(20_000).unwrap();
+    let pk = packing::load_or_build(&Scene::small(), 1, cache.path()).unwrap();
+    let mut resumed = World::restore(first.config().clone(), &pk, &first.snapshot()).unwrap();
+    assert_eq!(trip(&mut resumed), (step, kind));
+}

@@ -601,6 +601,7 @@ impl World {
     /// The critical step of the contact network as it is now, and the
     /// chatter window restarted (the contact lists changed).
     fn refresh_stability(&mut self) {
+        let started = Instant::now();
         let w = &mut self.stability;
         let estimate = w.estimator.estimate(
             &self.grains,
@@ -622,6 +623,7 @@ impl World {
             zeta = estimate.zeta,
             contacts = estimate.contacts,
             max_coordination = estimate.max_coordination,
+            seconds = started.elapsed().as_secs_f64(),
             "network critical step"
         );
         if self.config.numerics.dt > estimate.dt && w.exceeded.is_none() {

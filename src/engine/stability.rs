@@ -44,10 +44,11 @@ use super::particles::{Intruder, Particles};
 use super::ContactTables;
 use serde::{Deserialize, Serialize};
 
-/// Power iterations from scratch (at the start of a run).
-const POWER_ITERATIONS_COLD: usize = 200;
-/// Power iterations from the previous mode (at a neighbor rebuild).
-const POWER_ITERATIONS_WARM: usize = 40;
+/// Power iterations of every estimate, always from the same start vector:
+/// the estimate is then a function of the state alone, so that a run
+/// resumed from a checkpoint trips the guard exactly where the
+/// uninterrupted run does.
+const POWER_ITERATIONS: usize = 200;
 
 /// Steps between the starts of two chatter windows.
 pub const CHATTER_CHECK_STEPS: u64 = 1000;
@@ -205,15 +206,27 @@ impl Spring {
 
 /// The springs of every touching contact: a normal one, and a tangential
 /// one when the contact has friction (μ = 0: no tangential force at all).
+/// Only grains that touch something have degrees of freedom (the others
+/// have none in the network): grain `touched[k]` owns dofs 3k, 3k+1, 3k+2.
+/// Returns the springs, each grain's number of contacts and `touched`.
 fn springs(
     g: &Particles,
     contacts: &ContactList,
     tables: &ContactTables,
     half: f64,
     intruder: &Intruder,
-) -> (Vec<Spring>, Vec<u32>) {
+) -> (Vec<Spring>, Vec<u32>, Vec<u32>) {
     let mut out = Vec::new();
     let mut coordination = vec![0u32; g.len()];
+    let mut compact = vec![u32::MAX; g.len()];
+    let mut touched: Vec<u32> = Vec::new();
+    let mut base_of = |i: usize| {
+        if compact[i] == u32::MAX {
+            compact[i] = touched.len() as u32;
+            touched.push(i as u32);
+        }
+        3 * compact[i]
+    };
     for (c, p) in touching(g, contacts, tables, half, intruder) {
         // A relaxed packing has next to no overlap, but the loads of the
         // run will press the contacts: κ is never taken below its value at
@@ -227,7 +240,7 @@ fn springs(
         let (tx, ty) = (-ny, nx);
         let i = c.i;
         let (si, ri) = (1.0 / g.mass[i].sqrt(), g.radius[i] / g.inertia[i].sqrt());
-        let base = 3 * i as u32;
+        let base = base_of(i);
         coordination[i] += 1;
         let mut normal = Spring {
             stiffness: kn,
@@ -246,7 +259,7 @@ fn springs(
         if let Some(j) = c.j {
             coordination[j] += 1;
             let (sj, rj) = (1.0 / g.mass[j].sqrt(), g.radius[j] / g.inertia[j].sqrt());
-            let b = 3 * j as u32;
+            let b = base_of(j);
             normal.dofs[2..4].copy_from_slice(&[b, b + 1]);
             normal.coefficients[2..4].copy_from_slice(&[-nx * sj, -ny * sj]);
             normal.len = 4;
@@ -259,7 +272,7 @@ fn springs(
             out.push(tangential);
         }
     }
-    (out, coordination)
+    (out, coordination, touched)
 }
 
 /// The critical step of the current contact network.
@@ -281,16 +294,15 @@ pub struct NetworkStep {
     pub grain: usize,
 }
 
-/// The network estimate with the mode it found, to start the next one from.
+/// The network estimate, with its work vector kept between calls.
 #[derive(Debug, Clone, Default)]
 pub struct NetworkEstimator {
     mode: Vec<f64>,
 }
 
 impl NetworkEstimator {
-    /// The critical step of the network of touching contacts now. The
-    /// first call iterates from a fixed start vector, later ones from the
-    /// previous mode (the network changes little between two rebuilds).
+    /// The critical step of the network of touching contacts now, by
+    /// [`POWER_ITERATIONS`] power iterations from a fixed start vector.
     pub(crate) fn estimate(
         &mut self,
         g: &Particles,
@@ -299,8 +311,8 @@ impl NetworkEstimator {
         half: f64,
         intruder: &Intruder,
     ) -> NetworkStep {
-        let (springs, coordination) = springs(g, contacts, tables, half, intruder);
-        let dofs = 3 * g.len();
+        let (springs, coordination, touched) = springs(g, contacts, tables, half, intruder);
+        let dofs = 3 * touched.len();
         let max_coordination = coordination.iter().copied().max().unwrap_or(0);
         if springs.is_empty() {
             return NetworkStep {
@@ -330,22 +342,18 @@ impl NetworkEstimator {
         let dt_bound = stable_omega_dt(zeta_bound) / omega_bound;
 
         // Power iteration on M^-½ K M^-½.
-        let iterations = if self.mode.len() == dofs {
-            POWER_ITERATIONS_WARM
-        } else {
-            self.mode = (0..dofs)
-                .map(|k| {
-                    // A fixed, irregular start with every kind of motion in it.
-                    let phase = (k as f64 * 0.618_033_988_749_895).fract();
-                    if k % 2 == 0 {
-                        phase - 0.3
-                    } else {
-                        0.7 - phase
-                    }
-                })
-                .collect();
-            POWER_ITERATIONS_COLD
-        };
+        self.mode.clear();
+        self.mode.extend((0..dofs).map(|k| {
+            // A fixed, irregular start with every kind of motion in it,
+            // by the grain's id (so the same state gives the same start).
+            let k = 3 * touched[k / 3] as usize + k % 3;
+            let phase = (k as f64 * 0.618_033_988_749_895).fract();
+            if k.is_multiple_of(2) {
+                phase - 0.3
+            } else {
+                0.7 - phase
+            }
+        }));
         let apply = |v: &[f64], out: &mut Vec<f64>, stiffness: bool| {
             out.clear();
             out.resize(v.len(), 0.0);
@@ -360,7 +368,7 @@ impl NetworkEstimator {
         v.iter_mut().for_each(|x| *x /= n0);
         let mut w = Vec::with_capacity(dofs);
         let mut lambda = 0.0;
-        for _ in 0..iterations {
+        for _ in 0..POWER_ITERATIONS {
             apply(&v, &mut w, true);
             lambda = v.iter().zip(&w).map(|(a, b)| a * b).sum::<f64>();
             let nw = norm(&w);
@@ -381,12 +389,12 @@ impl NetworkEstimator {
         } else {
             0.0
         };
-        let grain = (0..g.len())
+        let grain = (0..touched.len())
             .max_by(|&a, &b| {
-                let e = |i: usize| v[3 * i].powi(2) + v[3 * i + 1].powi(2) + v[3 * i + 2].powi(2);
+                let e = |k: usize| v[3 * k].powi(2) + v[3 * k + 1].powi(2) + v[3 * k + 2].powi(2);
                 e(a).total_cmp(&e(b))
             })
-            .unwrap_or(0);
+            .map_or(0, |k| touched[k] as usize);
         self.mode = v;
         NetworkStep {
             dt: if omega > 0.0 {
