@@ -283,6 +283,16 @@ pub fn summary_text(s: &Summary) -> String {
         ),
     );
     line(
+        "contact network",
+        format!(
+            "critical step {:.3e} s (smallest at the rebuilds; bound {:.3e} s), up to {} contacts on a grain, {:.2} % chattering at most",
+            s.dt_network,
+            s.dt_network_bound,
+            s.max_coordination,
+            100.0 * s.chatter_fraction
+        ),
+    );
+    line(
         "cost",
         format!(
             "{} steps x {} grains in {:.2} s = {:.3e} particle-steps/s ({} neighbor rebuilds)",
