@@ -5,7 +5,7 @@ use crate::campaign::runner::{self, RunError, RunOptions};
 use crate::campaign::spec::{self, SpecError};
 use crate::cli::{
     BenchArgs, CheckArgs, Cli, Command, ForgetArgs, LawName, MergeArgs, ReportArgs, ReportFormat,
-    ResetFailedArgs, RunArgs, SceneName, SeriesX, SimArgs, SlurmArgs, StatusArgs,
+    ResetFailedArgs, RunArgs, SceneName, SeriesX, SimArgs, SlurmArgs, StabilityArgs, StatusArgs,
 };
 use crate::engine::active::SleepThresholds;
 use crate::engine::contact_law::ContactLaw;
@@ -38,6 +38,7 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::ResetFailed(args) => reset_failed_command(args),
         Command::Slurm(args) => slurm_command(args),
         Command::Merge(args) => merge_command(args),
+        Command::Stability(args) => stability_command(args),
     }
 }
 
@@ -159,6 +160,8 @@ pub fn sim_config(args: &SimArgs) -> Result<SimConfig> {
     config.numerics.sample_interval = args.sample_mm * 1e-3;
     config.numerics.sleep.spin = args.sleep_spin;
     config.numerics.sleep.wake_force = args.wake_force;
+    config.numerics.stiffness_scale = args.stiffness_scale;
+    config.numerics.inertia_scale = args.inertia_scale;
     let mut problems = Vec::new();
     for kv in &args.set {
         let Some((key, value)) = kv.split_once('=') else {
@@ -197,6 +200,8 @@ pub fn sim_config(args: &SimArgs) -> Result<SimConfig> {
             Some(("dt", rest)) => format!("--dt:{rest}"),
             Some(("sleep.spin", rest)) => format!("--sleep-spin:{rest}"),
             Some(("sleep.wake_force", rest)) => format!("--wake-force:{rest}"),
+            Some(("stiffness_scale", rest)) => format!("--stiffness-scale:{rest}"),
+            Some(("inertia_scale", rest)) => format!("--inertia-scale:{rest}"),
             _ => m,
         }));
     }
@@ -258,6 +263,7 @@ fn sim(args: SimArgs) -> Result<()> {
     world.set_active_set(!args.integrate_all);
     let crit = world.critical_step();
     let cfg = world.config();
+    let network = world.network_step();
     eprintln!(
         "{} grains, V0 = {} mm/s, travel {} mm, {} law: dt = {:.3e} s, critical step {:.3e} s ({}), dt/dt_crit = {:.3}, {} steps",
         world.grains.len(),
@@ -269,6 +275,14 @@ fn sim(args: SimArgs) -> Result<()> {
         crit.limited_by,
         cfg.numerics.dt / crit.dt,
         world.total_steps()
+    );
+    eprintln!(
+        "contact network at the start: critical step {:.3e} s (stiffest mode, zeta = {:.2}), bound {:.3e} s; {} contacts, up to {} on one grain",
+        network.dt,
+        network.zeta,
+        network.dt_bound,
+        network.contacts,
+        network.max_coordination
     );
 
     let bar = ProgressBar::new(world.total_steps());
@@ -373,6 +387,16 @@ pub fn summary_text(s: &Summary) -> String {
             s.dt_over_critical,
             s.dt_critical,
             s.dt / s.dt_rayleigh
+        ),
+    );
+    line(
+        "contact network",
+        format!(
+            "critical step {:.3e} s (smallest at the rebuilds; bound {:.3e} s), up to {} contacts on a grain, {:.2} % chattering at most",
+            s.dt_network,
+            s.dt_network_bound,
+            s.max_coordination,
+            100.0 * s.chatter_fraction
         ),
     );
     line(
@@ -1300,6 +1324,91 @@ fn status_across_shards(dbs: &[PathBuf], campaign: Option<&str>) -> Result<()> {
                 );
             }
         }
+    }
+    Ok(())
+}
+
+fn stability_command(args: StabilityArgs) -> Result<()> {
+    use crate::engine::scene::{coefficient_value_problem, CoefficientKind};
+    use crate::stability_map::{self, MapOptions};
+    let mut problems = Vec::new();
+    for &e in &args.e {
+        if let Some(m) = coefficient_value_problem(CoefficientKind::Restitution, e) {
+            problems.push(format!("--e: {m}"));
+        }
+    }
+    for &mu in &args.mu {
+        if let Some(m) = coefficient_value_problem(CoefficientKind::Friction, mu) {
+            problems.push(format!("--mu: {m}"));
+        }
+    }
+    for &scale in &args.stiffness_scale {
+        if !(scale.is_finite() && scale > 0.0) {
+            problems.push(format!(
+                "--stiffness-scale: {scale} must be a positive factor"
+            ));
+        }
+    }
+    if args.steps == 0 {
+        problems.push("--steps: a trial needs at least one step".into());
+    }
+    if !problems.is_empty() {
+        return Err(UsageError(format!("invalid flags:\n  - {}", problems.join("\n  - "))).into());
+    }
+    let options = MapOptions {
+        laws: if args.law.is_empty() {
+            ContactLaw::ALL.to_vec()
+        } else {
+            args.law.iter().map(|&l| l.into()).collect()
+        },
+        restitutions: args.e.clone(),
+        frictions: args.mu.clone(),
+        stiffness_scales: args.stiffness_scale.clone(),
+        steps: args.steps,
+        halvings: args.halvings,
+    };
+    let cache = args.cache_dir.clone().unwrap_or_else(default_cache_dir);
+    let total = options.laws.len()
+        * options.restitutions.len()
+        * options.frictions.len()
+        * options.stiffness_scales.len();
+    let mut done = 0;
+    let t0 = Instant::now();
+    let points = stability_map::map(&options, &cache, |p| {
+        done += 1;
+        eprintln!(
+            "[{done}/{total}] {} e = {} mu = {} E x {}: stable up to {:.3e} s (estimate {:.3e} s), {} trials",
+            p.law, p.e, p.mu, p.stiffness_scale, p.dt_stable, p.dt_network, p.trials
+        );
+    })?;
+    eprintln!("map done in {:.0} s", t0.elapsed().as_secs_f64());
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&points)?);
+    } else {
+        print!("{}", stability_map::text(&points));
+    }
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let svg = stability_map::svg(&points).map_err(anyhow::Error::msg)?;
+        let command = std::iter::once("grainsweep".to_string())
+            .chain(std::env::args().skip(1))
+            .collect::<Vec<_>>()
+            .join(" ");
+        let readme = format!(
+            "# Stability map\n\nRegenerate with:\n\n    {command}\n\n{}\n![largest stable dt](stability.svg)\n\n```\n{}```\n",
+            stability_map::DESCRIPTION,
+            stability_map::text(&points)
+        );
+        for (name, body) in [
+            ("stability.csv", stability_map::csv(&points)),
+            ("stability.json", serde_json::to_string_pretty(&points)?),
+            ("stability.svg", svg),
+            ("README.md", readme),
+        ] {
+            let path = dir.join(name);
+            std::fs::write(&path, body).with_context(|| format!("writing {}", path.display()))?;
+        }
+        eprintln!("wrote the map to {}", dir.display());
     }
     Ok(())
 }

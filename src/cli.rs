@@ -55,6 +55,9 @@ pub enum Command {
     Slurm(SlurmArgs),
     /// Merge shard databases into one (by job id; idempotent; conflicts refused).
     Merge(MergeArgs),
+    /// The stability map: for each contact law, restitution and friction,
+    /// the largest stable time step found by bisection next to its estimate.
+    Stability(StabilityArgs),
 }
 
 /// Flags of `grainsweep forget`.
@@ -76,6 +79,38 @@ pub struct ResetFailedArgs {
     /// Only the jobs of this campaign [default: every campaign].
     #[arg(long)]
     pub campaign: Option<String>,
+}
+
+/// Flags of `grainsweep stability`.
+#[derive(Debug, Args)]
+pub struct StabilityArgs {
+    /// Also write stability.csv, stability.json, stability.svg and README.md here.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Print the map as JSON on stdout instead of a table.
+    #[arg(long)]
+    pub json: bool,
+    /// Steps of each trial run on the test scene.
+    #[arg(long, default_value_t = 5000)]
+    pub steps: u64,
+    /// Bisection halvings per point (each one halves the bracket in log dt).
+    #[arg(long, default_value_t = 6)]
+    pub halvings: u32,
+    /// Restitution coefficients (comma separated, 0 < e <= 1).
+    #[arg(long, value_delimiter = ',', default_value = "0.05,0.1,0.3,0.5,0.7,1")]
+    pub e: Vec<f64>,
+    /// Friction coefficients (comma separated, mu >= 0).
+    #[arg(long, value_delimiter = ',', default_value = "0,0.4,1.2,2")]
+    pub mu: Vec<f64>,
+    /// Laws (comma separated) [default: all].
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub law: Vec<LawName>,
+    /// Grain stiffness scalings E x s (comma separated, s > 0).
+    #[arg(long, value_delimiter = ',', default_value = "1")]
+    pub stiffness_scale: Vec<f64>,
+    /// Where initial packings are cached.
+    #[arg(long, value_name = "DIR")]
+    pub cache_dir: Option<PathBuf>,
 }
 
 /// Flags of `grainsweep run`.
@@ -287,6 +322,12 @@ pub struct SimArgs {
     /// Wake a sleeping grain only when its force changed by more than this, in N (0: exact).
     #[arg(long, value_name = "N", default_value_t = 0.0)]
     pub wake_force: f64,
+    /// Scale the grains' Young's modulus by this factor (1: unscaled).
+    #[arg(long, value_name = "FACTOR", default_value_t = 1.0)]
+    pub stiffness_scale: f64,
+    /// Scale every mass by this factor and gravity by its inverse (1: unscaled).
+    #[arg(long, value_name = "FACTOR", default_value_t = 1.0)]
+    pub inertia_scale: f64,
     /// Print one JSON object with the summary on stdout.
     #[arg(long)]
     pub json: bool,

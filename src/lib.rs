@@ -3,6 +3,7 @@
 //!
 //! - [`engine`]: the discrete-element engine (docs/model.md), one simulation at a time.
 //! - [`report`]: tables, sensitivity maps and plots of a campaign, from the store.
+//! - [`stability_map`]: the largest stable time step by law, e and μ, against its estimate.
 //! - [`app`]: the command-line subcommands wired to the engine.
 //! - [`cluster`]: SLURM job arrays of a campaign's shards, one database each.
 
@@ -13,4 +14,5 @@ pub mod cli;
 pub mod cluster;
 pub mod engine;
 pub mod report;
+pub mod stability_map;
 pub mod store;
