@@ -112,6 +112,7 @@ pub fn sim_config(args: &SimArgs) -> Result<SimConfig> {
     config.numerics.sample_interval = args.sample_mm * 1e-3;
     config.numerics.sleep.spin = args.sleep_spin;
     config.numerics.sleep.wake_force = args.wake_force;
+    config.numerics.full_travel = args.full_travel;
     let mut problems = Vec::new();
     for kv in &args.set {
         let Some((key, value)) = kv.split_once('=') else {
@@ -346,6 +347,27 @@ fn bench_command(args: BenchArgs) -> Result<()> {
             args.paper_steps,
             args.repeats,
         )?);
+        let moving =
+            bench::paper_driven_world(ContactLaw::Cylinder, &cache).context("paper scene")?;
+        for (threads, lists) in [(1, false), (2, false), (1, true)] {
+            eprintln!(
+                "paper scene, every grain moving, {threads} thread(s){}: {} steps x {} repeats",
+                if lists { ", awake grains' lists" } else { "" },
+                args.paper_driven_steps,
+                args.repeats
+            );
+            let mut w = moving.clone();
+            w.set_active_set(false);
+            w.set_threads(threads)?;
+            w.set_lists_always(lists);
+            let name = if lists { "paper-lists" } else { "paper-moving" };
+            figures.push(bench::measure(
+                name,
+                &w,
+                args.paper_driven_steps,
+                args.repeats,
+            )?);
+        }
     }
     for law in ContactLaw::ALL {
         eprintln!(
@@ -373,8 +395,29 @@ fn bench_command(args: BenchArgs) -> Result<()> {
             let _ = std::fs::write(throughput_file(&cache), record.to_string());
         }
     }
+    let peer = match &args.peer {
+        Some(script) if lammps_installed() => {
+            let out = args.peer_out.clone().unwrap_or_else(|| cache.join("peer"));
+            eprintln!(
+                "peer (LAMMPS): {} {} steps x {} repeats on 1 and 2 ranks, output in {}",
+                args.peer_vars,
+                args.peer_steps,
+                args.repeats,
+                out.display()
+            );
+            Some(
+                bench::peer(script, &out, args.peer_steps, args.repeats, &args.peer_vars)
+                    .map_err(anyhow::Error::msg)?,
+            )
+        }
+        Some(_) => {
+            eprintln!("peer: LAMMPS (lmp) is not installed; skipped");
+            None
+        }
+        None => None,
+    };
     if args.json {
-        let all = serde_json::json!({"throughput": figures, "active_set": active});
+        let all = serde_json::json!({"throughput": figures, "active_set": active, "peer": peer});
         println!("{}", serde_json::to_string_pretty(&all)?);
         return Ok(());
     }
@@ -419,13 +462,13 @@ fn bench_command(args: BenchArgs) -> Result<()> {
         println!();
     }
     println!(
-        "{:<9} {:<9} {:>6} {:>7} {:>7} {:>14} {:>23}  ns per particle-step: predict / neighbors / forces / kick / observe",
+        "{:<12} {:<9} {:>6} {:>7} {:>7} {:>14} {:>23}  ns per particle-step: predict / neighbors / forces / kick / observe",
         "scene", "law", "grains", "threads", "steps", "p-steps/s", "range"
     );
     for f in &figures {
         let c = f.stage_ns_per_particle_step;
         println!(
-            "{:<9} {:<9} {:>6} {:>7} {:>7} {:>14.3e} {:>11.3e}-{:<11.3e}  {:.1} / {:.1} / {:.1} / {:.1} / {:.1}",
+            "{:<12} {:<9} {:>6} {:>7} {:>7} {:>14.3e} {:>11.3e}-{:<11.3e}  {:.1} / {:.1} / {:.1} / {:.1} / {:.1}",
             f.scene,
             f.law.name(),
             f.grains,
@@ -442,7 +485,36 @@ fn bench_command(args: BenchArgs) -> Result<()> {
         );
     }
     println!("(medians of {} repeats)", args.repeats);
+    if let Some(p) = &peer {
+        let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3e}"));
+        println!(
+            "peer (LAMMPS, {}, {} steps, median of {}): 1 rank {} p-steps/s, 2 ranks {} p-steps/s",
+            p.variables,
+            p.steps,
+            p.repeats,
+            show(p.one_rank),
+            show(p.two_ranks)
+        );
+        if let Some(ours) = figures.iter().find(|f| f.scene == "paper-moving") {
+            if let Some(one) = p.one_rank {
+                println!(
+                    "  paper-moving on one thread / peer on one rank: {:.2}x",
+                    ours.particle_steps_per_second / one
+                );
+            }
+        }
+    }
     Ok(())
+}
+
+/// Whether the peer's code (LAMMPS, `lmp`) is on the PATH.
+fn lammps_installed() -> bool {
+    std::process::Command::new("lmp")
+        .arg("-h")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok()
 }
 
 /// One line per stretch of travel of an active-set run.
@@ -600,9 +672,19 @@ fn check_command(args: CheckArgs) -> Result<()> {
     }
     let particle_steps: f64 = jobs
         .iter()
+        .map(|j| j.config.scene.grain_count() as f64 * j.config.run_steps() as f64)
+        .sum();
+    let whole_travel: f64 = jobs
+        .iter()
         .map(|j| j.config.scene.grain_count() as f64 * j.config.step_count() as f64)
         .sum();
     println!("cost: {particle_steps:.3e} particle-steps");
+    if whole_travel > particle_steps {
+        println!(
+            "  jobs end when the intruder leaves the region of interest: {:.1} % fewer than the whole travel's {whole_travel:.3e} (numerics.full_travel: true runs it all)",
+            100.0 * (1.0 - particle_steps / whole_travel)
+        );
+    }
     let from_db = if args.db.exists() {
         Store::open(&args.db)
             .ok()

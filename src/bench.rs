@@ -273,7 +273,7 @@ pub fn active_set(
             })
         }
     };
-    let full_travel_steps = config.step_count();
+    let full_travel_steps = config.run_steps();
     let per_step = segments
         .last()
         .map_or(f64::NAN, |s| s.wall_seconds / s.steps as f64);
@@ -315,10 +315,31 @@ pub fn driven_world(law: ContactLaw, cache: &Path) -> Result<World, EngineError>
     let packing = packing::load_or_build(&scene, 1, cache)?;
     let mut config = SimConfig::new(scene, 2.7e-3, 1);
     config.numerics.law = law;
+    moving_everywhere(config, &packing)
+}
+
+/// The paper scene (7924 grains) with every grain moving, as
+/// [`driven_world`] makes the small one: the figure that counts for the
+/// plain path, since its data no longer fit in the fastest cache.
+pub fn paper_driven_world(law: ContactLaw, cache: &Path) -> Result<World, EngineError> {
+    let scene = Scene::paper();
+    let packing = packing::load_or_build(&scene, 1, cache)?;
+    let mut config = SimConfig::new(scene, 2.7e-3, 1);
+    config.numerics.law = law;
+    moving_everywhere(config, &packing)
+}
+
+/// A world on `packing` without plate friction, every grain given 5 mm/s
+/// in a random direction, so that no grain is held and every grain is
+/// integrated and moves throughout.
+fn moving_everywhere(
+    mut config: SimConfig,
+    packing: &packing::Packing,
+) -> Result<World, EngineError> {
     config.coefficients.mu_base_dyn_g = 0.0;
     config.coefficients.mu_base_stat_g = 0.0;
     config.coefficients.v_threshold = 1e-9;
-    let mut world = World::new(config, &packing)?;
+    let mut world = World::new(config, packing)?;
     let mut rng = Rng::new(7);
     let g = &mut world.grains;
     for i in 0..g.len() {
@@ -327,4 +348,67 @@ pub fn driven_world(law: ContactLaw, cache: &Path) -> Result<World, EngineError>
         g.vy[i] = 5e-3 * angle.sin();
     }
     Ok(world)
+}
+
+/// The peer's (LAMMPS) figures from one run of its benchmark script.
+#[derive(Debug, Clone, Serialize)]
+pub struct PeerFigures {
+    /// The script's `-var` settings of the timed runs.
+    pub variables: String,
+    /// Steps per repeat.
+    pub steps: u64,
+    /// Repeats.
+    pub repeats: usize,
+    /// Median particle-steps/s on one MPI rank [1/s].
+    pub one_rank: Option<f64>,
+    /// Median particle-steps/s on two MPI ranks [1/s].
+    pub two_ranks: Option<f64>,
+    /// The script's summary lines, as it printed them.
+    pub summary: Vec<String>,
+}
+
+/// Run the peer's benchmark script `script` (its `bench.sh`) with its
+/// output in `out`, `steps` steps, `repeats` repeats and the extra LAMMPS
+/// variables `variables` (e.g. "-var V0 0.27"); reads its results file.
+pub fn peer(
+    script: &Path,
+    out: &Path,
+    steps: u64,
+    repeats: usize,
+    variables: &str,
+) -> Result<PeerFigures, String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let status = std::process::Command::new("bash")
+        .arg(script)
+        .env("OUT", out)
+        .env("NSTEPS", steps.to_string())
+        .env("REPEATS", repeats.to_string())
+        .env("LMPVARS", variables)
+        .stdout(std::process::Stdio::null())
+        .status()
+        .map_err(|e| format!("cannot run {}: {e}", script.display()))?;
+    if !status.success() {
+        return Err(format!("{} failed: {status}", script.display()));
+    }
+    let results = out.join("results.txt");
+    let text =
+        std::fs::read_to_string(&results).map_err(|e| format!("{}: {e}", results.display()))?;
+    let median_of = |label: &str| {
+        text.lines()
+            .find_map(|l| l.strip_prefix(&format!("{label}: median ")))
+            .and_then(|rest| rest.split_whitespace().next())
+            .and_then(|v| v.parse::<f64>().ok())
+    };
+    Ok(PeerFigures {
+        variables: variables.to_string(),
+        steps,
+        repeats,
+        one_rank: median_of("np1"),
+        two_ranks: median_of("np2"),
+        summary: text
+            .lines()
+            .filter(|l| !l.contains(" rep "))
+            .map(str::to_string)
+            .collect(),
+    })
 }

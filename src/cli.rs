@@ -159,6 +159,10 @@ pub struct SimArgs {
     /// (the same result, slower: for comparisons).
     #[arg(long)]
     pub integrate_all: bool,
+    /// Run the whole travel, even after the intruder has left the region of
+    /// interest (by default the run ends there: nothing can change any more).
+    #[arg(long)]
+    pub full_travel: bool,
     /// Let held grains spinning slower than this sleep, in rad/s (0: exact).
     #[arg(long, value_name = "RAD_PER_S", default_value_t = 0.0)]
     pub sleep_spin: f64,
@@ -209,9 +213,28 @@ pub struct BenchArgs {
     /// Steps per repeat on the driven scene.
     #[arg(long, default_value_t = 5000)]
     pub driven_steps: u64,
+    /// Steps per repeat of the paper scene with every grain moving (plain
+    /// loops on one and two threads, and the awake grains' lists).
+    #[arg(long, default_value_t = 400)]
+    pub paper_driven_steps: u64,
     /// Skip the paper scene (its packing takes a while the first time).
     #[arg(long)]
     pub skip_paper: bool,
+    /// The peer's benchmark script (LAMMPS, `bench.sh`), run after our
+    /// figures, side by side on the same machine, if `lmp` is installed.
+    #[arg(long, value_name = "SCRIPT")]
+    pub peer: Option<PathBuf>,
+    /// Steps per repeat of the peer's runs.
+    #[arg(long, default_value_t = 20000)]
+    pub peer_steps: u64,
+    /// LAMMPS variables of the peer's timed runs (default: its dynamic
+    /// variant, V0 x 100, in which every grain moves).
+    #[arg(long, value_name = "VARS", default_value = "-var V0 0.27")]
+    pub peer_vars: String,
+    /// Writable folder for the peer's packing, logs and results [default:
+    /// `peer` in the cache folder].
+    #[arg(long, value_name = "DIR")]
+    pub peer_out: Option<PathBuf>,
     /// Where initial packings are cached.
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,

@@ -4,7 +4,7 @@
 use crate::common::{frictionless_plate, open_config, world};
 use grainsweep::engine::contact_law::{damping_beta, ContactLaw};
 use grainsweep::engine::packing;
-use grainsweep::engine::{SimConfig, World};
+use grainsweep::engine::{Scene, SimConfig, World};
 
 /// Restitution a spring–dashpot with γ = −β sqrt(5 κ m_c) gives: the damping
 /// ratio is ζ = γ / (2 sqrt(κ m_c)) = −β √5 / 2 (not −β, because of the √5),
@@ -342,4 +342,60 @@ fn identical_inputs_give_bitwise_identical_runs() {
         serde_json::to_string(&sa).unwrap(),
         serde_json::to_string(&sb).unwrap()
     );
+}
+
+#[test]
+fn a_run_ends_when_the_intruder_leaves_the_region_of_interest_with_the_same_statistics() {
+    let cache = tempfile::tempdir().unwrap();
+    // The small scene's whole travel, fast: the intruder leaves the region
+    // of interest 4 mm before the end of its travel.
+    let mut config = SimConfig::new(Scene::small(), 0.3, 2);
+    let pk = packing::load_or_build(&config.scene, config.seed, cache.path()).unwrap();
+    let run = |config: &SimConfig| {
+        let mut w = World::new(config.clone(), &pk).unwrap();
+        w.advance(u64::MAX).unwrap();
+        w
+    };
+    let early = run(&config);
+    config.numerics.full_travel = true;
+    let full = run(&config);
+    let (e, f) = (early.summary(1.0), full.summary(1.0));
+    let exit = config.roi_exit_step().unwrap();
+    assert_eq!(e.steps, exit);
+    assert_eq!(f.steps, config.step_count());
+    assert!(e.steps < f.steps, "{} against {} steps", e.steps, f.steps);
+    let roi = config.scene.roi_half_width;
+    let last = early.observations().samples.last().unwrap();
+    assert!(last.intruder_x > roi, "the last sample is past the ROI");
+    assert!(e.samples > 0);
+    let bits = |s: &grainsweep::engine::Summary| {
+        [
+            s.samples as f64,
+            s.drag_mean,
+            s.drag_std,
+            s.drag_min,
+            s.drag_max,
+            s.lift_mean,
+            s.pull_mean,
+            s.z_mean,
+            s.rho_mean,
+            s.nonrattlers_mean,
+            s.rattlers_mean,
+            s.roi_z_mean,
+            s.roi_rho_mean,
+            s.roi_nonrattlers_mean,
+            s.roi_rattlers_mean,
+        ]
+        .map(f64::to_bits)
+    };
+    assert_eq!(bits(&e), bits(&f));
+    // Every sample of the shorter run is a sample of the whole run.
+    let n = early.observations().samples.len() - 1;
+    for (a, b) in early.observations().samples[..n]
+        .iter()
+        .zip(&full.observations().samples)
+    {
+        assert_eq!(a.drag.to_bits(), b.drag.to_bits());
+        assert_eq!(a.time.to_bits(), b.time.to_bits());
+    }
 }

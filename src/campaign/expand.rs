@@ -172,7 +172,7 @@ impl Job {
             dt: c.numerics.dt,
             law: c.numerics.law.name().to_string(),
             coefficients,
-            total_steps: c.step_count(),
+            total_steps: c.run_steps(),
         }
     }
 }

@@ -14,7 +14,7 @@
 //!   "coefficients": {"mu_gg": 1.2, ...},
 //!   "numerics": {"dt": 3.2e-6, "law": "cylinder", "sample_interval_mm": 0.1,
 //!                "skin_mm": 0.5, "checkpoint_seconds": 60,
-//!                "sleep_spin": 0, "wake_force": 0},
+//!                "sleep_spin": 0, "wake_force": 0, "full_travel": false},
 //!   "sweep": {"velocities_mm_s": [1.0, 2.7], "seeds": [1, 2],
 //!             "one_at_a_time": {"mu_gg": [0.6, 1.8]},
 //!             "grid": {"mu_gi": [1.2, 2.4], "e_gi": [0.5, 0.9]},
@@ -408,6 +408,7 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
             "checkpoint_seconds",
             "sleep_spin",
             "wake_force",
+            "full_travel",
         ];
         if let Some(map) = w.object(v, "numerics", &allowed) {
             if let Some(x) = map
@@ -442,6 +443,15 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
                 .and_then(|x| w.non_negative(x, "numerics.wake_force", "N; 0 is exact"))
             {
                 numerics.sleep.wake_force = x;
+            }
+            if let Some(v) = map.get("full_travel") {
+                match v.as_bool() {
+                    Some(b) => numerics.full_travel = b,
+                    None => w.problem(
+                        "numerics.full_travel",
+                        format!("expected true or false, found {}", kind(v)),
+                    ),
+                }
             }
             if let Some(x) = map
                 .get("checkpoint_seconds")

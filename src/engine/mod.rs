@@ -214,6 +214,9 @@ pub struct World {
     /// Scratch: fx, fy and torque before a force evaluation.
     previous_force: [Vec<f64>; 3],
     threads: Threads,
+    /// Run every step on the awake grains' lists even when every grain is
+    /// awake (for benchmarks and tests of the list path).
+    lists_always: bool,
 }
 
 impl World {
@@ -269,7 +272,7 @@ impl World {
         let max_r = s.small_diameter.max(s.large_diameter) / 2.0;
         let grid = NeighborGrid::new(half, 2.0 * max_r + config.numerics.skin);
         let n = grains.len();
-        let total_steps = config.step_count();
+        let total_steps = config.run_steps();
         let mut world = World {
             intruder_basal_friction: c.mu_base_dyn_i * intruder_mass * s.gravity,
             config,
@@ -299,6 +302,7 @@ impl World {
             woken: vec![false; n],
             previous_force: Default::default(),
             threads: Threads::default(),
+            lists_always: false,
         };
         world.check_inside()?;
         world.rebuild_neighbors();
@@ -320,7 +324,8 @@ impl World {
         self.step
     }
 
-    /// Steps the configured travel takes.
+    /// Steps the run takes: the configured travel, or up to the first step
+    /// beyond the region of interest (see [`SimConfig::run_steps`]).
     pub fn total_steps(&self) -> u64 {
         self.total_steps
     }
@@ -388,6 +393,17 @@ impl World {
     /// on one thread). The results do not depend on it.
     pub fn set_thread_split(&mut self, min_items: usize) {
         self.threads.split_from(min_items);
+    }
+
+    /// Take the awake grains' list path even when every grain is awake
+    /// (default off: then plain loops run). The results do not depend on it.
+    pub fn set_lists_always(&mut self, on: bool) {
+        self.lists_always = on;
+    }
+
+    /// Whether this step runs the plain loops over every grain.
+    fn plain_path(&self) -> bool {
+        !self.lists_always && self.active.awake_list.len() == self.grains.len()
     }
 
     /// Threads a step runs on.
@@ -475,7 +491,7 @@ impl World {
             return Err(self.instability(kind, Some(i)));
         }
         let t1 = Instant::now();
-        let everyone = self.active.awake_list.len() == self.grains.len();
+        let everyone = self.plain_path();
         let (x, y) = (&self.grains.x, &self.grains.y);
         let skin = self.config.numerics.skin;
         let rebuild = if everyone {
@@ -549,9 +565,10 @@ impl World {
     fn kick(&mut self, h: f64, first_half: bool) {
         let spin = self.config.numerics.sleep.spin;
         let basal = self.basal;
+        let plain = self.plain_path();
         let g = &mut self.grains;
         let list = &self.active.awake_list;
-        if list.len() == g.len() {
+        if plain {
             // Every grain: plain loops on this thread. Split over threads
             // they were slower here: waking the pool for each stage of each
             // step costs more than the stage.
@@ -609,8 +626,9 @@ impl World {
     /// the cell (or whose position is no longer a number), if any.
     fn drift(&mut self, dt: f64) -> Option<usize> {
         let half = self.half;
+        let plain = self.plain_path();
         let g = &mut self.grains;
-        if self.active.awake_list.len() == g.len() {
+        if plain {
             // Every grain: a plain loop on this thread (see `kick`); whether grains are
             // quiet is only needed when this step ends with a sleep check.
             let track = self.active.enabled && (self.step + 1).is_multiple_of(SLEEP_CHECK_STEPS);
@@ -678,18 +696,17 @@ impl World {
     /// changed wakes. Drag on the intruder.
     fn compute_forces(&mut self) -> Result<(), EngineError> {
         self.active.refresh(&self.adjacency, &self.contacts);
-        let ((drag, lift), (max_x, max_x_grain)) =
-            if self.active.awake_list.len() == self.grains.len() {
-                self.evaluate_everything_in_order()
-            } else {
-                let forces = self.evaluate_awake_contacts();
-                let overlap = forces::largest_overlap(
-                    &self.contacts,
-                    &self.active.pair_list,
-                    &self.active.wall_list,
-                );
-                (forces, overlap)
-            };
+        let ((drag, lift), (max_x, max_x_grain)) = if self.plain_path() {
+            self.evaluate_everything_in_order()
+        } else {
+            let forces = self.evaluate_awake_contacts();
+            let overlap = forces::largest_overlap(
+                &self.contacts,
+                &self.active.pair_list,
+                &self.active.wall_list,
+            );
+            (forces, overlap)
+        };
         let report = ForceReport {
             drag,
             lift,

@@ -389,6 +389,11 @@ pub struct Numerics {
     pub energy_check_steps: u64,
     /// When grains may sleep (default: zero thresholds, exact).
     pub sleep: SleepThresholds,
+    /// Run the whole travel even after the intruder has left the region of
+    /// interest (default false: the run ends at the first step beyond it,
+    /// when no drag statistic can change any more; its last sample is
+    /// stored there).
+    pub full_travel: bool,
 }
 
 impl Default for Numerics {
@@ -400,6 +405,7 @@ impl Default for Numerics {
             sample_interval: 0.1e-3,
             energy_check_steps: 1000,
             sleep: SleepThresholds::default(),
+            full_travel: false,
         }
     }
 }
@@ -489,6 +495,38 @@ impl SimConfig {
     /// Number of steps the travel takes at Δt.
     pub fn step_count(&self) -> u64 {
         (self.travel / self.v0 / self.numerics.dt).ceil() as u64
+    }
+
+    /// Steps the run takes: [`SimConfig::step_count`], or fewer if the
+    /// intruder leaves the region of interest before the end of the travel
+    /// and the whole travel was not asked for ([`Numerics::full_travel`]).
+    pub fn run_steps(&self) -> u64 {
+        let steps = self.step_count();
+        match self.roi_exit_step() {
+            Some(exit) if !self.numerics.full_travel => steps.min(exit),
+            _ => steps,
+        }
+    }
+
+    /// The first step at which the intruder is beyond the region of
+    /// interest, having started before its far edge; the intruder's x at
+    /// step s is computed as the engine does.
+    pub fn roi_exit_step(&self) -> Option<u64> {
+        let roi = self.scene.roi_half_width;
+        let start = self.scene.intruder_start_x;
+        let dt = self.numerics.dt;
+        let x_at = |s: u64| start + self.v0 * (s as f64 * dt);
+        if !(start <= roi && self.v0 > 0.0) {
+            return None;
+        }
+        let mut s = ((roi - start) / (self.v0 * dt)).floor().max(0.0) as u64;
+        while s > 0 && x_at(s - 1) > roi {
+            s -= 1;
+        }
+        while x_at(s) <= roi {
+            s += 1;
+        }
+        Some(s)
     }
 }
 
