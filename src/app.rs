@@ -4,8 +4,8 @@ use crate::bench;
 use crate::campaign::runner::{self, RunOptions};
 use crate::campaign::spec::{self, SpecError};
 use crate::cli::{
-    BenchArgs, CheckArgs, Cli, Command, LawName, ReportArgs, ReportFormat, RunArgs, SceneName,
-    SimArgs, StatusArgs,
+    BenchArgs, CheckArgs, Cli, Command, LawName, MovingPath, ReportArgs, ReportFormat, RunArgs,
+    SceneName, SimArgs, StatusArgs,
 };
 use crate::engine::active::SleepThresholds;
 use crate::engine::contact_law::ContactLaw;
@@ -300,6 +300,22 @@ fn bench_command(args: BenchArgs) -> Result<()> {
     let cache = args.cache_dir.clone().unwrap_or_else(default_cache_dir);
     let mut figures = Vec::new();
     let mut active = None;
+    let paths = [
+        (MovingPath::Plain, 1, false),
+        (MovingPath::Two, 2, false),
+        (MovingPath::Lists, 1, true),
+    ];
+    if let Some(only) = args.only {
+        let moving =
+            bench::paper_driven_world(ContactLaw::Cylinder, &cache).context("paper scene")?;
+        let (_, threads, lists) = paths.into_iter().find(|p| p.0 == only).expect("listed");
+        let f = measure_moving(&moving, threads, lists, &args)?;
+        println!(
+            "paper scene, every grain moving, {threads} thread(s), lists {lists}: {:.3e} p-steps/s (median of {}, {} steps)",
+            f.particle_steps_per_second, f.repeats, f.steps
+        );
+        return Ok(());
+    }
     if !args.skip_paper {
         let world = bench::paper_world(ContactLaw::Cylinder, SleepThresholds::default(), &cache)
             .context("paper scene")?;
@@ -349,24 +365,8 @@ fn bench_command(args: BenchArgs) -> Result<()> {
         )?);
         let moving =
             bench::paper_driven_world(ContactLaw::Cylinder, &cache).context("paper scene")?;
-        for (threads, lists) in [(1, false), (2, false), (1, true)] {
-            eprintln!(
-                "paper scene, every grain moving, {threads} thread(s){}: {} steps x {} repeats",
-                if lists { ", awake grains' lists" } else { "" },
-                args.paper_driven_steps,
-                args.repeats
-            );
-            let mut w = moving.clone();
-            w.set_active_set(false);
-            w.set_threads(threads)?;
-            w.set_lists_always(lists);
-            let name = if lists { "paper-lists" } else { "paper-moving" };
-            figures.push(bench::measure(
-                name,
-                &w,
-                args.paper_driven_steps,
-                args.repeats,
-            )?);
+        for (_, threads, lists) in paths {
+            figures.push(measure_moving(&moving, threads, lists, &args)?);
         }
     }
     for law in ContactLaw::ALL {
@@ -505,6 +505,33 @@ fn bench_command(args: BenchArgs) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The paper scene with every grain moving on `threads` threads, on the
+/// awake grains' lists or not.
+fn measure_moving(
+    moving: &World,
+    threads: usize,
+    lists: bool,
+    args: &BenchArgs,
+) -> Result<bench::BenchFigure> {
+    eprintln!(
+        "paper scene, every grain moving, {threads} thread(s){}: {} steps x {} repeats",
+        if lists { ", awake grains' lists" } else { "" },
+        args.paper_driven_steps,
+        args.repeats
+    );
+    let mut w = moving.clone();
+    w.set_active_set(false);
+    w.set_threads(threads)?;
+    w.set_lists_always(lists);
+    let name = if lists { "paper-lists" } else { "paper-moving" };
+    Ok(bench::measure(
+        name,
+        &w,
+        args.paper_driven_steps,
+        args.repeats,
+    )?)
 }
 
 /// Whether the peer's code (LAMMPS, `lmp`) is on the PATH.

@@ -185,6 +185,17 @@ pub enum LawName {
     Hertz,
 }
 
+/// One way of stepping the paper scene with every grain moving.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum MovingPath {
+    /// Plain loops, one thread.
+    Plain,
+    /// Two threads.
+    Two,
+    /// The awake grains' lists, one thread.
+    Lists,
+}
+
 /// Flags of `grainsweep bench`.
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -220,6 +231,10 @@ pub struct BenchArgs {
     /// Skip the paper scene (its packing takes a while the first time).
     #[arg(long)]
     pub skip_paper: bool,
+    /// Only the paper scene with every grain moving, on this path (for
+    /// profiles and A/B timing of one path).
+    #[arg(long, value_enum, value_name = "PATH")]
+    pub only: Option<MovingPath>,
     /// The peer's benchmark script (LAMMPS, `bench.sh`), run after our
     /// figures, side by side on the same machine, if `lmp` is installed.
     #[arg(long, value_name = "SCRIPT")]

@@ -128,3 +128,36 @@ fn thread_count_changes_nothing() {
         );
     }
 }
+
+#[test]
+fn production_crowding_limits_and_the_list_path_change_nothing() {
+    let cache = tempfile::tempdir().unwrap();
+    // The study's slow drive: most grains rest, and the neighbor lists are
+    // rebuilt while they sleep.
+    let mut config = SimConfig::new(Scene::small(), 0.0027, 6);
+    config.travel = 0.0012;
+    let mut all = small_world(&config, cache.path());
+    all.set_active_set(false);
+    all.advance(u64::MAX).unwrap();
+    // The crowding limits a campaign runs with (the defaults).
+    let mut active = small_world(&config, cache.path());
+    active.advance(u64::MAX).unwrap();
+    // Every grain integrated, but on the awake grains' lists, split over threads.
+    let mut lists = small_world(&config, cache.path());
+    lists.set_active_set(false);
+    lists.set_lists_always(true);
+    lists.set_threads(2).unwrap();
+    lists.set_thread_split(8);
+    lists.advance(u64::MAX).unwrap();
+    let s = active.summary(1.0);
+    // In the small cell most grains move; some still sleep.
+    assert!(
+        s.awake_fraction < 1.0,
+        "awake fraction {}",
+        s.awake_fraction
+    );
+    // Two builds come with the start; the others happened on the way.
+    assert!(s.neighbor_rebuilds > 3, "{} rebuilds", s.neighbor_rebuilds);
+    assert!(fingerprint(&all) == fingerprint(&active));
+    assert!(fingerprint(&all) == fingerprint(&lists));
+}

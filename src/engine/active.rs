@@ -21,14 +21,15 @@ use serde::{Deserialize, Serialize};
 /// awake work from being rebuilt at every step.
 pub const SLEEP_CHECK_STEPS: u64 = 50;
 
-/// Integrating every grain in plain loops costs about a third of what the
-/// awake grains' lists cost per grain: with more than this fraction of the
+/// Integrating every grain in plain loops costs about 0.6 of what the awake
+/// grains' lists cost per grain (`grainsweep bench`, paper scene, every
+/// grain moving: plain against lists): with more than this fraction of the
 /// grains awake, everyone is woken, and grains fall asleep again only when
 /// at most [`SLEEP_BELOW`] of them would stay awake. Both are exact.
-pub const WAKE_ALL_ABOVE: f64 = 1.0 / 3.0;
+pub const WAKE_ALL_ABOVE: f64 = 0.6;
 
 /// See [`WAKE_ALL_ABOVE`].
-pub const SLEEP_BELOW: f64 = 1.0 / 4.0;
+pub const SLEEP_BELOW: f64 = 0.5;
 
 /// When a grain may sleep and when a sleeping one wakes. Zero (the
 /// default) means exact: no approximation at all.
@@ -227,10 +228,24 @@ impl ActiveSet {
         }
     }
 
-    /// Wake every grain (after a neighbor-list rebuild, or when disabled).
+    /// Wake every grain (when disabled, or when too many are awake).
     pub fn wake_all(&mut self, n: usize) {
         self.awake.clear();
         self.awake.resize(n, true);
+        self.dirty = true;
+    }
+
+    /// Wake grain `b` before the next refresh of the lists.
+    pub fn mark_awake(&mut self, b: usize) {
+        if !self.awake[b] {
+            self.awake[b] = true;
+            self.quiet[b] = false;
+            self.dirty = true;
+        }
+    }
+
+    /// The work lists must be rebuilt (the contact lists changed).
+    pub fn mark_lists_stale(&mut self) {
         self.dirty = true;
     }
 

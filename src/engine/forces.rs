@@ -361,3 +361,35 @@ pub fn largest_overlap(contacts: &ContactList, pairs: &[u32], walls: &[u32]) -> 
     }
     best
 }
+
+/// After a neighbor-list rebuild: the records of the contacts between two
+/// sleeping grains (`awake` false for both), and of sleeping grains with a
+/// wall, evaluated from the state the grains sleep in. Their δ_t is left as
+/// it is: a sleeping grain's contacts kept their history when it fell
+/// asleep, so these records are the ones it summed then.
+pub(crate) fn evaluate_sleeping(
+    g: &Particles,
+    contacts: &mut ContactList,
+    tables: &ContactTables,
+    awake: &[bool],
+    (half, dt): (f64, f64),
+) {
+    for (p, &(i, j)) in contacts.pairs.iter().enumerate() {
+        let (i, j) = (i as usize, j as usize);
+        if awake[i] || awake[j] {
+            continue;
+        }
+        let mut h = contacts.pair_history[p];
+        contacts.pair_records[p] = pair_record(g, tables, i, j, &mut h, dt);
+        contacts.pair_moved[p] = h.to_bits() != contacts.pair_history[p].to_bits();
+    }
+    for (k, &(i, w)) in contacts.walls.iter().enumerate() {
+        let i = i as usize;
+        if awake[i] {
+            continue;
+        }
+        let mut h = contacts.wall_history[k];
+        contacts.wall_records[k] = wall_record(g, tables, half, i, w as usize, &mut h, dt);
+        contacts.wall_moved[k] = h.to_bits() != contacts.wall_history[k].to_bits();
+    }
+}

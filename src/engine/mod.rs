@@ -553,11 +553,34 @@ impl World {
         self.contacts.rebuild(&self.candidates);
         self.reference.record(&g.x, &g.y, self.intruder.x);
         self.timings.rebuilds += 1;
-        // New contact lists, new records: every grain evaluates them once.
         self.adjacency = Adjacency::build(g.len(), &self.contacts);
-        self.active.wake_all(g.len());
+        if self.active.enabled && self.active.awake_count() < g.len() {
+            self.keep_sleepers_asleep();
+        } else {
+            self.active.wake_all(g.len());
+        }
         self.active.refresh(&self.adjacency, &self.contacts);
         self.sleeping_displacement = 0.0;
+    }
+
+    /// After a rebuild, the sleeping grains (which have not moved) sleep on:
+    /// the records of their contacts with each other are evaluated again,
+    /// so that each sums what it fell asleep with and wakes, as always, only
+    /// when that sum changes; the new records of contacts with an awake
+    /// grain are evaluated by the step. A sleeping grain the intruder now
+    /// reaches wakes (no grain near the intruder sleeps).
+    fn keep_sleepers_asleep(&mut self) {
+        for &i in &self.contacts.intruder {
+            self.active.mark_awake(i as usize);
+        }
+        forces::evaluate_sleeping(
+            &self.grains,
+            &mut self.contacts,
+            &self.tables,
+            &self.active.awake,
+            (self.half, self.config.numerics.dt),
+        );
+        self.active.mark_lists_stale();
     }
 
     /// Velocity half kick of length `h` [s] with plate friction for the awake
