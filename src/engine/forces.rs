@@ -39,6 +39,35 @@ pub struct GrainForce {
     pub torque: f64,
 }
 
+/// The grain state a contact reads, as slices of one length (the grain
+/// count), so that one check of a grain index covers every array.
+#[derive(Clone, Copy)]
+struct GrainView<'a> {
+    x: &'a [f64],
+    y: &'a [f64],
+    vx: &'a [f64],
+    vy: &'a [f64],
+    omega: &'a [f64],
+    radius: &'a [f64],
+    species: &'a [u8],
+}
+
+impl<'a> GrainView<'a> {
+    #[inline(always)]
+    fn of(g: &'a Particles) -> GrainView<'a> {
+        let n = g.len();
+        GrainView {
+            x: &g.x[..n],
+            y: &g.y[..n],
+            vx: &g.vx[..n],
+            vy: &g.vy[..n],
+            omega: &g.omega[..n],
+            radius: &g.radius[..n],
+            species: &g.species[..n],
+        }
+    }
+}
+
 /// Evaluate the contacts `list` (indices into one contact list) with
 /// `evaluate(k, δ_t)`, which returns contact k's record and advances its
 /// δ_t: each contact's record, δ_t, and whether δ_t changed.
@@ -82,20 +111,30 @@ pub(crate) fn evaluate_pairs(
         &mut contacts.pair_records[..],
         &mut contacts.pair_moved[..],
     );
+    let view = GrainView::of(g);
     evaluate_listed(list, slots, threads, |p, h| {
-        pair_record(g, tables, pairs[p].0 as usize, pairs[p].1 as usize, h, dt)
+        pair_record(
+            &view,
+            tables,
+            pairs[p].0 as usize,
+            pairs[p].1 as usize,
+            h,
+            dt,
+        )
     });
 }
 
 #[inline(always)]
 fn pair_record(
-    g: &Particles,
+    g: &GrainView,
     tables: &ContactTables,
     i: usize,
     j: usize,
     history: &mut f64,
     dt: f64,
 ) -> ContactRecord {
+    let n = g.x.len();
+    assert!(i < n && j < n, "grain pair ({i}, {j}) of {n} grains");
     let dx = g.x[i] - g.x[j];
     let dy = g.y[i] - g.y[j];
     let reach = g.radius[i] + g.radius[j];
@@ -251,27 +290,53 @@ pub(crate) fn evaluate_all_in_order(
     g.fx.fill(0.0);
     g.fy.fill(0.0);
     g.torque.fill(0.0);
-    for p in 0..contacts.pairs.len() {
-        let (i, j) = (contacts.pairs[p].0 as usize, contacts.pairs[p].1 as usize);
-        let before = contacts.pair_history[p];
-        let mut h = before;
-        let r = pair_record(g, tables, i, j, &mut h, dt);
-        contacts.pair_history[p] = h;
-        if keep_records {
-            contacts.pair_moved[p] = h.to_bits() != before.to_bits();
-            contacts.pair_records[p] = r;
+    {
+        let n = g.len();
+        let Particles {
+            x,
+            y,
+            vx,
+            vy,
+            omega,
+            radius,
+            species,
+            fx,
+            fy,
+            torque,
+            ..
+        } = &mut *g;
+        let view = GrainView {
+            x: &x[..n],
+            y: &y[..n],
+            vx: &vx[..n],
+            vy: &vy[..n],
+            omega: &omega[..n],
+            radius: &radius[..n],
+            species: &species[..n],
+        };
+        let (fx, fy, torque) = (&mut fx[..n], &mut fy[..n], &mut torque[..n]);
+        let pairs = &contacts.pairs;
+        let history = &mut contacts.pair_history[..pairs.len()];
+        for (p, (&(i, j), h)) in pairs.iter().zip(history.iter_mut()).enumerate() {
+            let (i, j) = (i as usize, j as usize);
+            let before = *h;
+            let r = pair_record(&view, tables, i, j, h, dt);
+            if keep_records {
+                contacts.pair_moved[p] = h.to_bits() != before.to_bits();
+                contacts.pair_records[p] = r;
+            }
+            if r.x == 0.0 {
+                // Apart: the record is all zeros, and adding zeros changes nothing.
+                continue;
+            }
+            note(r.x, i);
+            fx[i] += r.fx;
+            fy[i] += r.fy;
+            torque[i] -= r.arm_i;
+            fx[j] -= r.fx;
+            fy[j] -= r.fy;
+            torque[j] -= r.arm_j;
         }
-        if r.x == 0.0 {
-            // Apart: the record is all zeros, and adding zeros changes nothing.
-            continue;
-        }
-        note(r.x, i);
-        g.fx[i] += r.fx;
-        g.fy[i] += r.fy;
-        g.torque[i] -= r.arm_i;
-        g.fx[j] -= r.fx;
-        g.fy[j] -= r.fy;
-        g.torque[j] -= r.arm_j;
     }
     for k in 0..contacts.walls.len() {
         let (i, w) = (contacts.walls[k].0 as usize, contacts.walls[k].1 as usize);
@@ -380,7 +445,7 @@ pub(crate) fn evaluate_sleeping(
             continue;
         }
         let mut h = contacts.pair_history[p];
-        contacts.pair_records[p] = pair_record(g, tables, i, j, &mut h, dt);
+        contacts.pair_records[p] = pair_record(&GrainView::of(g), tables, i, j, &mut h, dt);
         contacts.pair_moved[p] = h.to_bits() != contacts.pair_history[p].to_bits();
     }
     for (k, &(i, w)) in contacts.walls.iter().enumerate() {

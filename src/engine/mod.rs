@@ -598,23 +598,12 @@ impl World {
             // whether grains are quiet is only needed before a sleep check.
             let ending = self.step + u64::from(first_half);
             let track = self.active.enabled && ending.is_multiple_of(SLEEP_CHECK_STEPS);
-            for i in 0..g.len() {
-                let k = kick_grain(
-                    &basal[g.species[i] as usize],
-                    (g.vx[i], g.vy[i], g.omega[i]),
-                    (g.fx[i], g.fy[i], g.torque[i]),
-                    (g.mass[i], g.inertia[i]),
-                    h,
-                    spin,
-                );
-                g.vx[i] = k.vx;
-                g.vy[i] = k.vy;
-                g.omega[i] = k.omega;
-                self.held[i] = k.held;
-                if track {
-                    let quiet = &mut self.active.quiet[i];
-                    *quiet = k.same && (first_half || *quiet);
-                }
+            let quiet = &mut self.active.quiet;
+            let args = (&basal, h, spin, first_half);
+            if track {
+                kick_every_grain::<true>(g, &mut self.held, quiet, args);
+            } else {
+                kick_every_grain::<false>(g, &mut self.held, quiet, args);
             }
             return;
         }
@@ -655,6 +644,9 @@ impl World {
             // Every grain: a plain loop on this thread (see `kick`); whether grains are
             // quiet is only needed when this step ends with a sleep check.
             let track = self.active.enabled && (self.step + 1).is_multiple_of(SLEEP_CHECK_STEPS);
+            if !track {
+                return drift_every_grain(g, dt, half);
+            }
             let mut bad = None;
             for i in 0..g.len() {
                 let (x0, y0) = (g.x[i], g.y[i]);
@@ -1214,6 +1206,62 @@ fn contact_tables(config: &SimConfig) -> (ContactTables, Vec<ContactMode>) {
         },
         modes,
     )
+}
+
+/// Drift every grain by Δt [s] in a loop without branches (one the
+/// compiler can vectorise); returns the lowest grain outside the cell of
+/// half side `half` [m] (or whose position is not a number), if any.
+fn drift_every_grain(g: &mut Particles, dt: f64, half: f64) -> Option<usize> {
+    let n = g.len();
+    let (x, y) = (&mut g.x[..n], &mut g.y[..n]);
+    let (vx, vy) = (&g.vx[..n], &g.vy[..n]);
+    let mut inside = true;
+    for i in 0..n {
+        let (x1, y1) = (x[i] + vx[i] * dt, y[i] + vy[i] * dt);
+        x[i] = x1;
+        y[i] = y1;
+        // Written so that NaN fails the test too.
+        inside &= (x1.abs() < half) & (y1.abs() < half);
+    }
+    if inside {
+        return None;
+    }
+    (0..n).find(|&i| !(x[i].abs() < half && y[i].abs() < half))
+}
+
+/// Half kick of every grain, in a loop whose slices all have the grain
+/// count as length (so that indexing needs no checks); with `TRACK`, notes
+/// in `quiet` which grains the step left exactly as they were.
+#[inline(always)]
+fn kick_every_grain<const TRACK: bool>(
+    g: &mut Particles,
+    held: &mut [bool],
+    quiet: &mut [bool],
+    (basal, h, spin, first_half): (&[BasalFriction; 2], f64, f64, bool),
+) {
+    let n = g.len();
+    let (vx, vy, omega) = (&mut g.vx[..n], &mut g.vy[..n], &mut g.omega[..n]);
+    let (fx, fy, torque) = (&g.fx[..n], &g.fy[..n], &g.torque[..n]);
+    let (mass, inertia, species) = (&g.mass[..n], &g.inertia[..n], &g.species[..n]);
+    let held = &mut held[..n];
+    let quiet = &mut quiet[..n];
+    for i in 0..n {
+        let k = kick_grain(
+            &basal[species[i] as usize],
+            (vx[i], vy[i], omega[i]),
+            (fx[i], fy[i], torque[i]),
+            (mass[i], inertia[i]),
+            h,
+            spin,
+        );
+        vx[i] = k.vx;
+        vy[i] = k.vy;
+        omega[i] = k.omega;
+        held[i] = k.held;
+        if TRACK {
+            quiet[i] = k.same && (first_half || quiet[i]);
+        }
+    }
 }
 
 /// A grain's state after a half kick.
