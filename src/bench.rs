@@ -82,9 +82,7 @@ pub fn measure(
     for _ in 0..repeats {
         let mut w = start.clone();
         let t0 = Instant::now();
-        for _ in 0..steps {
-            w.step()?;
-        }
+        w.advance(steps)?;
         let wall = t0.elapsed().as_secs_f64();
         runs.push((wall, *w.timings()));
     }

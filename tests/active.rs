@@ -106,7 +106,7 @@ fn an_avalanche_far_from_the_intruder_wakes_the_grains_it_reaches() {
 fn thread_count_changes_nothing() {
     let cache = tempfile::tempdir().unwrap();
     let mut config = SimConfig::new(Scene::small(), 0.015, 5);
-    config.travel = 0.003;
+    config.travel = 0.0012;
     let run = |threads: usize, active: bool| {
         let mut w = small_world(&config, cache.path());
         w.set_threads(threads).unwrap();
@@ -121,7 +121,9 @@ fn thread_count_changes_nothing() {
         fingerprint(&w)
     };
     let reference = run(1, false);
-    for (threads, active) in [(3, false), (1, true), (2, true), (3, true)] {
+    // Every grain integrated on 2 and 3 threads: the split steps of
+    // persistent workers.
+    for (threads, active) in [(2, false), (3, false), (1, true), (2, true), (3, true)] {
         assert!(
             run(threads, active) == reference,
             "{threads} threads, active set {active}"

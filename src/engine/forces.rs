@@ -42,14 +42,14 @@ pub struct GrainForce {
 /// The grain state a contact reads, as slices of one length (the grain
 /// count), so that one check of a grain index covers every array.
 #[derive(Clone, Copy)]
-struct GrainView<'a> {
-    x: &'a [f64],
-    y: &'a [f64],
-    vx: &'a [f64],
-    vy: &'a [f64],
-    omega: &'a [f64],
-    radius: &'a [f64],
-    species: &'a [u8],
+pub(crate) struct GrainView<'a> {
+    pub x: &'a [f64],
+    pub y: &'a [f64],
+    pub vx: &'a [f64],
+    pub vy: &'a [f64],
+    pub omega: &'a [f64],
+    pub radius: &'a [f64],
+    pub species: &'a [u8],
 }
 
 impl<'a> GrainView<'a> {
@@ -125,7 +125,7 @@ pub(crate) fn evaluate_pairs(
 }
 
 #[inline(always)]
-fn pair_record(
+pub(crate) fn pair_record(
     g: &GrainView,
     tables: &ContactTables,
     i: usize,
@@ -177,9 +177,10 @@ pub(crate) fn evaluate_walls(
         &mut contacts.wall_records[..],
         &mut contacts.wall_moved[..],
     );
+    let view = GrainView::of(g);
     evaluate_listed(list, slots, threads, |k, h| {
         wall_record(
-            g,
+            &view,
             tables,
             half,
             walls[k].0 as usize,
@@ -191,8 +192,8 @@ pub(crate) fn evaluate_walls(
 }
 
 #[inline(always)]
-fn wall_record(
-    g: &Particles,
+pub(crate) fn wall_record(
+    g: &GrainView,
     tables: &ContactTables,
     half: f64,
     i: usize,
@@ -342,7 +343,7 @@ pub(crate) fn evaluate_all_in_order(
         let (i, w) = (contacts.walls[k].0 as usize, contacts.walls[k].1 as usize);
         let before = contacts.wall_history[k];
         let mut h = before;
-        let r = wall_record(g, tables, half, i, w, &mut h, dt);
+        let r = wall_record(&GrainView::of(g), tables, half, i, w, &mut h, dt);
         contacts.wall_history[k] = h;
         if keep_records {
             contacts.wall_moved[k] = h.to_bits() != before.to_bits();
@@ -371,10 +372,30 @@ pub(crate) fn evaluate_all_in_order(
 /// order of the contact lists.
 #[inline(always)]
 pub fn sum_grain(contacts: &ContactList, adjacency: &Adjacency, b: usize) -> GrainForce {
+    let records = (
+        &contacts.pair_records[..],
+        &contacts.wall_records[..],
+        &contacts.intruder_records[..],
+    );
+    sum_records(records, adjacency, b)
+}
+
+/// [`sum_grain`] from the records of the grain pairs, the wall contacts and
+/// the intruder contacts.
+#[inline(always)]
+pub(crate) fn sum_records(
+    (pair_records, wall_records, intruder_records): (
+        &[ContactRecord],
+        &[ContactRecord],
+        &[ContactRecord],
+    ),
+    adjacency: &Adjacency,
+    b: usize,
+) -> GrainForce {
     let (mut fx, mut fy, mut torque) = (0.0, 0.0, 0.0);
     for &entry in adjacency.pairs_of(b) {
         let (p, second) = pair_entry(entry);
-        let r = &contacts.pair_records[p];
+        let r = &pair_records[p];
         if second {
             fx -= r.fx;
             fy -= r.fy;
@@ -386,13 +407,13 @@ pub fn sum_grain(contacts: &ContactList, adjacency: &Adjacency, b: usize) -> Gra
         }
     }
     for &k in adjacency.walls_of(b) {
-        let r = &contacts.wall_records[k as usize];
+        let r = &wall_records[k as usize];
         fx += r.fx;
         fy += r.fy;
         torque -= r.arm_i;
     }
     if let Some(k) = adjacency.intruder_contact_of(b) {
-        let r = &contacts.intruder_records[k];
+        let r = &intruder_records[k];
         fx += r.fx;
         fy += r.fy;
         torque -= r.arm_i;
@@ -454,7 +475,8 @@ pub(crate) fn evaluate_sleeping(
             continue;
         }
         let mut h = contacts.wall_history[k];
-        contacts.wall_records[k] = wall_record(g, tables, half, i, w as usize, &mut h, dt);
+        contacts.wall_records[k] =
+            wall_record(&GrainView::of(g), tables, half, i, w as usize, &mut h, dt);
         contacts.wall_moved[k] = h.to_bits() != contacts.wall_history[k].to_bits();
     }
 }

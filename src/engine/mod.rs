@@ -16,6 +16,7 @@ pub mod parallel;
 pub mod particles;
 pub mod scene;
 pub mod snapshot;
+mod split;
 
 use active::{ActiveSet, Adjacency, SLEEP_CHECK_STEPS};
 use basal::{half_kick, BasalFriction};
@@ -388,9 +389,9 @@ impl World {
         Ok(())
     }
 
-    /// Spread the awake grains' work over the threads only for lists of at
-    /// least `min_items` items (default 4096; every grain awake always runs
-    /// on one thread). The results do not depend on it.
+    /// Spread the work over the threads only for lists of at least
+    /// `min_items` items (default 4096), and steps with every grain awake
+    /// only for at least as many grains. The results do not depend on it.
     pub fn set_thread_split(&mut self, min_items: usize) {
         self.threads.split_from(min_items);
     }
@@ -483,12 +484,7 @@ impl World {
         self.step += 1;
         self.intruder.x = self.intruder.start_x + self.config.v0 * (self.step as f64 * dt);
         if let Some(i) = escaped {
-            let kind = if self.grains.x[i].is_finite() && self.grains.y[i].is_finite() {
-                InstabilityKind::Escaped
-            } else {
-                InstabilityKind::NotFinite
-            };
-            return Err(self.instability(kind, Some(i)));
+            return Err(self.escape(i));
         }
         let t1 = Instant::now();
         let everyone = self.plain_path();
@@ -521,13 +517,7 @@ impl World {
         self.observe();
         self.check_energy()?;
         let t5 = Instant::now();
-
-        let tm = &mut self.timings;
-        tm.predict += (t1 - t0).as_secs_f64();
-        tm.neighbors += (t2 - t1).as_secs_f64();
-        tm.forces += (t3 - t2).as_secs_f64();
-        tm.kick += (t4 - t3).as_secs_f64();
-        tm.observe += (t5 - t4).as_secs_f64();
+        self.add_stage_times([t0, t1, t2, t3, t4, t5]);
         Ok(())
     }
 
@@ -535,7 +525,11 @@ impl World {
     pub fn advance(&mut self, max_steps: u64) -> Result<(), EngineError> {
         let end = self.total_steps.min(self.step.saturating_add(max_steps));
         while self.step < end {
-            self.step()?;
+            if self.threads.worth_splitting(self.grains.len()) && self.split_step_possible() {
+                self.advance_split(end)?;
+            } else {
+                self.step()?;
+            }
         }
         Ok(())
     }
@@ -592,10 +586,9 @@ impl World {
         let g = &mut self.grains;
         let list = &self.active.awake_list;
         if plain {
-            // Every grain: plain loops on this thread. Split over threads
-            // they were slower here: waking the pool for each stage of each
-            // step costs more than the stage.
-            // whether grains are quiet is only needed before a sleep check.
+            // Every grain: plain loops on this thread (on several threads,
+            // `advance` runs such steps split, see `split`); whether grains
+            // are quiet is only needed before a sleep check.
             let ending = self.step + u64::from(first_half);
             let track = self.active.enabled && ending.is_multiple_of(SLEEP_CHECK_STEPS);
             let quiet = &mut self.active.quiet;
@@ -728,16 +721,7 @@ impl World {
             max_x,
             max_x_grain,
         };
-        self.last_force = report;
-        if !report.drag.is_finite() || !report.max_x.is_finite() {
-            return Err(self.instability(InstabilityKind::NotFinite, Some(report.max_x_grain)));
-        }
-        if report.max_x > FIT_X_MAX {
-            return Err(self.instability(
-                InstabilityKind::Overlap { x: report.max_x },
-                Some(report.max_x_grain),
-            ));
-        }
+        self.take_force_report(report)?;
         Ok(())
     }
 
@@ -947,6 +931,41 @@ impl World {
             );
         }
         Ok(())
+    }
+
+    /// Keep the report of a force evaluation; an error if it shows the run unstable.
+    fn take_force_report(&mut self, report: ForceReport) -> Result<(), EngineError> {
+        self.last_force = report;
+        if !report.drag.is_finite() || !report.max_x.is_finite() {
+            return Err(self.instability(InstabilityKind::NotFinite, Some(report.max_x_grain)));
+        }
+        if report.max_x > FIT_X_MAX {
+            return Err(self.instability(
+                InstabilityKind::Overlap { x: report.max_x },
+                Some(report.max_x_grain),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The error of grain `i` having left the cell (or become NaN).
+    fn escape(&self, i: usize) -> EngineError {
+        let kind = if self.grains.x[i].is_finite() && self.grains.y[i].is_finite() {
+            InstabilityKind::Escaped
+        } else {
+            InstabilityKind::NotFinite
+        };
+        self.instability(kind, Some(i))
+    }
+
+    /// Add the stage times between the instants `t` (stage starts, then the end).
+    fn add_stage_times(&mut self, t: [Instant; 6]) {
+        let tm = &mut self.timings;
+        tm.predict += (t[1] - t[0]).as_secs_f64();
+        tm.neighbors += (t[2] - t[1]).as_secs_f64();
+        tm.forces += (t[3] - t[2]).as_secs_f64();
+        tm.kick += (t[4] - t[3]).as_secs_f64();
+        tm.observe += (t[5] - t[4]).as_secs_f64();
     }
 
     fn instability(&self, kind: InstabilityKind, grain: Option<usize>) -> EngineError {
@@ -1208,13 +1227,32 @@ fn contact_tables(config: &SimConfig) -> (ContactTables, Vec<ContactMode>) {
     )
 }
 
-/// Drift every grain by Δt [s] in a loop without branches (one the
-/// compiler can vectorise); returns the lowest grain outside the cell of
-/// half side `half` [m] (or whose position is not a number), if any.
+/// Drift every grain by Δt [s] (see [`drift_arrays`]).
 fn drift_every_grain(g: &mut Particles, dt: f64, half: f64) -> Option<usize> {
     let n = g.len();
-    let (x, y) = (&mut g.x[..n], &mut g.y[..n]);
-    let (vx, vy) = (&g.vx[..n], &g.vy[..n]);
+    drift_arrays(
+        &mut g.x[..n],
+        &mut g.y[..n],
+        &g.vx[..n],
+        &g.vy[..n],
+        dt,
+        half,
+    )
+}
+
+/// Drift the grains of (x, y) by Δt [s] in a loop without branches (one
+/// the compiler can vectorise); returns the lowest index outside the cell
+/// of half side `half` [m] (or whose position is not a number), if any.
+fn drift_arrays(
+    x: &mut [f64],
+    y: &mut [f64],
+    vx: &[f64],
+    vy: &[f64],
+    dt: f64,
+    half: f64,
+) -> Option<usize> {
+    let n = x.len();
+    let (x, y, vx, vy) = (&mut x[..n], &mut y[..n], &vx[..n], &vy[..n]);
     let mut inside = true;
     for i in 0..n {
         let (x1, y1) = (x[i] + vx[i] * dt, y[i] + vy[i] * dt);
@@ -1229,22 +1267,60 @@ fn drift_every_grain(g: &mut Particles, dt: f64, half: f64) -> Option<usize> {
     (0..n).find(|&i| !(x[i].abs() < half && y[i].abs() < half))
 }
 
-/// Half kick of every grain, in a loop whose slices all have the grain
-/// count as length (so that indexing needs no checks); with `TRACK`, notes
-/// in `quiet` which grains the step left exactly as they were.
+/// What a half kick reads and writes for a run of grains: every slice
+/// has the same length.
+struct KickArrays<'a> {
+    vx: &'a mut [f64],
+    vy: &'a mut [f64],
+    omega: &'a mut [f64],
+    fx: &'a [f64],
+    fy: &'a [f64],
+    torque: &'a [f64],
+    mass: &'a [f64],
+    inertia: &'a [f64],
+    species: &'a [u8],
+    held: &'a mut [bool],
+    quiet: &'a mut [bool],
+}
+
+/// Half kick of every grain (see [`kick_arrays`]).
 #[inline(always)]
 fn kick_every_grain<const TRACK: bool>(
     g: &mut Particles,
     held: &mut [bool],
     quiet: &mut [bool],
+    args: (&[BasalFriction; 2], f64, f64, bool),
+) {
+    let arrays = KickArrays {
+        vx: &mut g.vx,
+        vy: &mut g.vy,
+        omega: &mut g.omega,
+        fx: &g.fx,
+        fy: &g.fy,
+        torque: &g.torque,
+        mass: &g.mass,
+        inertia: &g.inertia,
+        species: &g.species,
+        held,
+        quiet,
+    };
+    kick_arrays::<TRACK>(arrays, args);
+}
+
+/// Half kick of length `h` [s] of a run of grains, in a loop whose slices
+/// all have one length (so that indexing needs no checks); with `TRACK`,
+/// notes in `quiet` which grains the step left exactly as they were.
+#[inline(always)]
+fn kick_arrays<const TRACK: bool>(
+    a: KickArrays,
     (basal, h, spin, first_half): (&[BasalFriction; 2], f64, f64, bool),
 ) {
-    let n = g.len();
-    let (vx, vy, omega) = (&mut g.vx[..n], &mut g.vy[..n], &mut g.omega[..n]);
-    let (fx, fy, torque) = (&g.fx[..n], &g.fy[..n], &g.torque[..n]);
-    let (mass, inertia, species) = (&g.mass[..n], &g.inertia[..n], &g.species[..n]);
-    let held = &mut held[..n];
-    let quiet = &mut quiet[..n];
+    let n = a.vx.len();
+    let (vx, vy, omega) = (&mut a.vx[..n], &mut a.vy[..n], &mut a.omega[..n]);
+    let (fx, fy, torque) = (&a.fx[..n], &a.fy[..n], &a.torque[..n]);
+    let (mass, inertia, species) = (&a.mass[..n], &a.inertia[..n], &a.species[..n]);
+    let held = &mut a.held[..n];
+    let quiet = &mut a.quiet[..n];
     for i in 0..n {
         let k = kick_grain(
             &basal[species[i] as usize],

@@ -174,11 +174,24 @@ impl BuildReference {
         if self.x.len() != x.len() {
             return true;
         }
+        let max2 = self.largest_move2(x, y, 0, x.len());
+        self.rebuild_due(max2, intruder_x, skin)
+    }
+
+    /// The largest squared displacement [m²] since the build among grains
+    /// `start..end` (the largest of several ranges is that of their union).
+    pub fn largest_move2(&self, x: &[f64], y: &[f64], start: usize, end: usize) -> f64 {
         let mut max2: f64 = 0.0;
-        for i in 0..x.len() {
+        for i in start..end {
             let (dx, dy) = (x[i] - self.x[i], y[i] - self.y[i]);
             max2 = max2.max(dx * dx + dy * dy);
         }
+        max2
+    }
+
+    /// Whether the lists must be rebuilt when the grains moved at most
+    /// sqrt(`max2`) [m] and the intruder is at `intruder_x` [m].
+    pub fn rebuild_due(&self, max2: f64, intruder_x: f64, skin: f64) -> bool {
         let grain = max2.sqrt();
         let intruder = (intruder_x - self.intruder_x).abs();
         // NaN compares false: a NaN position forces a rebuild, and the guards report it.

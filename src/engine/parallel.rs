@@ -49,6 +49,11 @@ impl Threads {
         self.min_items = min_items.max(1);
     }
 
+    /// Whether `len` items are worth splitting over the threads.
+    pub fn worth_splitting(&self, len: usize) -> bool {
+        self.count() > 1 && len >= self.min_items
+    }
+
     /// Number of threads.
     pub fn count(&self) -> usize {
         self.pool.as_ref().map_or(1, |p| p.current_num_threads())

@@ -1,0 +1,462 @@
+//! One job on several threads when every grain is awake: persistent
+//! workers that live for one call of [`World::advance`], and a step cut into
+//! four stages (kick and drift, contact evaluation, force sums, kick), each
+//! split into ranges of grains or of contacts, with one barrier between
+//! stages. No pool is woken per stage.
+//!
+//! The result is bitwise that of one thread: each contact is evaluated into
+//! its own record by one worker, and each grain sums its records in the
+//! order of the contact lists (grain pairs, walls, the intruder), the same
+//! additions as the one-thread pass of [`super::forces`]. Reductions (the
+//! largest displacement, the largest overlap, the lowest escaped grain) are
+//! combined range by range in list order, which gives what one pass gives.
+
+use super::active::{Adjacency, SLEEP_CHECK_STEPS};
+use super::basal::BasalFriction;
+use super::forces::{pair_record, sum_records, wall_record, ContactRecord, GrainView};
+use super::KickArrays;
+use super::{drift_arrays, forces, kick_arrays, ContactTables, EngineError, ForceReport, World};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// A barrier for a fixed number of threads that spins briefly and then
+/// yields (the stages last tens of microseconds to a millisecond).
+struct SpinBarrier {
+    parties: usize,
+    arrived: AtomicUsize,
+    generation: AtomicUsize,
+}
+
+impl SpinBarrier {
+    fn new(parties: usize) -> SpinBarrier {
+        SpinBarrier {
+            parties,
+            arrived: AtomicUsize::new(0),
+            generation: AtomicUsize::new(0),
+        }
+    }
+
+    /// Wait until every party arrived; what each wrote before is then seen
+    /// by all.
+    fn wait(&self) {
+        let generation = self.generation.load(Ordering::Acquire);
+        if self.arrived.fetch_add(1, Ordering::AcqRel) + 1 == self.parties {
+            self.arrived.store(0, Ordering::Relaxed);
+            self.generation
+                .store(generation.wrapping_add(1), Ordering::Release);
+            return;
+        }
+        let mut spins = 0u32;
+        while self.generation.load(Ordering::Acquire) == generation {
+            if spins < 1 << 8 {
+                std::hint::spin_loop();
+                spins += 1;
+            } else {
+                std::thread::yield_now();
+            }
+        }
+    }
+}
+
+/// What a stage does.
+#[derive(Debug, Clone, Copy)]
+enum Stage {
+    /// First half kick of length h [s], drift by dt [s], displacement since the build.
+    Predict { h: f64, dt: f64 },
+    /// Records of the grain pairs and wall contacts, time step dt [s].
+    Contacts { dt: f64 },
+    /// Force sums of the grains.
+    Sum,
+    /// Second half kick of length h [s].
+    Kick { h: f64 },
+}
+
+/// The state a stage works on, as raw parts: each worker writes only the
+/// elements of its own range (grains, or contacts), and the barriers order
+/// the stages.
+#[derive(Debug, Clone, Copy)]
+struct Job {
+    stage: Stage,
+    n: usize,
+    x: *mut f64,
+    y: *mut f64,
+    vx: *mut f64,
+    vy: *mut f64,
+    omega: *mut f64,
+    fx: *mut f64,
+    fy: *mut f64,
+    torque: *mut f64,
+    radius: *const f64,
+    mass: *const f64,
+    inertia: *const f64,
+    species: *const u8,
+    held: *mut bool,
+    quiet: *mut bool,
+    reference_x: *const f64,
+    reference_y: *const f64,
+    pairs: *const (u32, u32),
+    pair_history: *mut f64,
+    pair_records: *mut ContactRecord,
+    pair_count: usize,
+    walls: *const (u32, u8),
+    wall_history: *mut f64,
+    wall_records: *mut ContactRecord,
+    wall_count: usize,
+    intruder_records: *const ContactRecord,
+    intruder_count: usize,
+    adjacency: *const Adjacency,
+    tables: *const ContactTables,
+    basal: [BasalFriction; 2],
+    half: f64,
+    spin: f64,
+}
+
+// Safety: a job's pointers are used only between two barriers, while the
+// leader does not touch the world, each worker on its own elements.
+unsafe impl Send for Job {}
+
+/// What one worker found in its range.
+#[derive(Debug, Clone, Copy, Default)]
+struct PartOutput {
+    /// Lowest grain that left the cell.
+    escaped: Option<usize>,
+    /// Largest squared displacement since the build [m²].
+    max_move2: f64,
+    /// Largest overlap x among the grain pairs and its grain.
+    pairs_best: (f64, usize),
+    /// Largest overlap x among the wall contacts and its grain.
+    walls_best: (f64, usize),
+}
+
+/// The workers of one job and what they share.
+struct Crew {
+    parts: usize,
+    barrier: SpinBarrier,
+    job: Mutex<Option<Job>>,
+    outputs: Vec<Mutex<PartOutput>>,
+}
+
+/// `start..end` of part `part` of `parts` of `len` items.
+fn range(len: usize, part: usize, parts: usize) -> (usize, usize) {
+    (len * part / parts, len * (part + 1) / parts)
+}
+
+/// Note overlap `x` of grain `i` as the one-thread pass does: the first
+/// largest wins, and a NaN always wins.
+#[inline(always)]
+fn note(best: &mut (f64, usize), x: f64, i: usize) {
+    if x.is_nan() || x > best.0 {
+        *best = (x, i);
+    }
+}
+
+impl Crew {
+    fn new(parts: usize) -> Crew {
+        Crew {
+            parts,
+            barrier: SpinBarrier::new(parts),
+            job: Mutex::new(None),
+            outputs: (0..parts)
+                .map(|_| Mutex::new(PartOutput::default()))
+                .collect(),
+        }
+    }
+
+    /// The loop of worker `part` (1 and up; the leader is part 0).
+    fn work(&self, part: usize) {
+        loop {
+            self.barrier.wait();
+            let Some(job) = *self.job.lock().expect("job slot") else {
+                return;
+            };
+            // Safety: see `Job`; the leader waits at the barrier below.
+            let out = unsafe { run_stage(&job, part, self.parts) };
+            *self.outputs[part].lock().expect("output slot") = out;
+            self.barrier.wait();
+        }
+    }
+
+    /// Run `job` on every part, the leader doing part 0; the outputs in part order.
+    fn run(&self, job: Job) -> Vec<PartOutput> {
+        *self.job.lock().expect("job slot") = Some(job);
+        self.barrier.wait();
+        // Safety: see `Job`.
+        let out = unsafe { run_stage(&job, 0, self.parts) };
+        *self.outputs[0].lock().expect("output slot") = out;
+        self.barrier.wait();
+        self.outputs
+            .iter()
+            .map(|o| *o.lock().expect("output slot"))
+            .collect()
+    }
+
+    /// Let the workers end (no job: they return).
+    fn stop(&self) {
+        *self.job.lock().expect("job slot") = None;
+        self.barrier.wait();
+    }
+}
+
+/// Run part `part` of `parts` of `job`.
+///
+/// # Safety
+/// The pointers of `job` are valid for their counts, no thread outside the
+/// crew touches them during the stage, and the parts are those of one crew.
+unsafe fn run_stage(job: &Job, part: usize, parts: usize) -> PartOutput {
+    use std::slice::{from_raw_parts, from_raw_parts_mut};
+    let mut out = PartOutput::default();
+    let n = job.n;
+    match job.stage {
+        Stage::Predict { h, dt } => {
+            let (a, b) = range(n, part, parts);
+            kick_range(job, a, b, h, true);
+            let m = b - a;
+            let (x, y) = (
+                from_raw_parts_mut(job.x.add(a), m),
+                from_raw_parts_mut(job.y.add(a), m),
+            );
+            let (vx, vy) = (
+                from_raw_parts(job.vx.add(a), m),
+                from_raw_parts(job.vy.add(a), m),
+            );
+            out.escaped = drift_arrays(x, y, vx, vy, dt, job.half).map(|i| a + i);
+            let (rx, ry) = (
+                from_raw_parts(job.reference_x.add(a), m),
+                from_raw_parts(job.reference_y.add(a), m),
+            );
+            let mut max2: f64 = 0.0;
+            for i in 0..m {
+                let (dx, dy) = (x[i] - rx[i], y[i] - ry[i]);
+                max2 = max2.max(dx * dx + dy * dy);
+            }
+            out.max_move2 = max2;
+        }
+        Stage::Contacts { dt } => {
+            let view = GrainView {
+                x: from_raw_parts(job.x, n),
+                y: from_raw_parts(job.y, n),
+                vx: from_raw_parts(job.vx, n),
+                vy: from_raw_parts(job.vy, n),
+                omega: from_raw_parts(job.omega, n),
+                radius: from_raw_parts(job.radius, n),
+                species: from_raw_parts(job.species, n),
+            };
+            let tables = &*job.tables;
+            let (a, b) = range(job.pair_count, part, parts);
+            let pairs = from_raw_parts(job.pairs.add(a), b - a);
+            let history = from_raw_parts_mut(job.pair_history.add(a), b - a);
+            let records = from_raw_parts_mut(job.pair_records.add(a), b - a);
+            let mut best = (0.0, 0usize);
+            for ((&(i, j), h), r) in pairs.iter().zip(history).zip(records) {
+                *r = pair_record(&view, tables, i as usize, j as usize, h, dt);
+                note(&mut best, r.x, i as usize);
+            }
+            out.pairs_best = best;
+            let (a, b) = range(job.wall_count, part, parts);
+            let walls = from_raw_parts(job.walls.add(a), b - a);
+            let history = from_raw_parts_mut(job.wall_history.add(a), b - a);
+            let records = from_raw_parts_mut(job.wall_records.add(a), b - a);
+            let mut best = (0.0, 0usize);
+            for ((&(i, w), h), r) in walls.iter().zip(history).zip(records) {
+                *r = wall_record(&view, tables, job.half, i as usize, w as usize, h, dt);
+                note(&mut best, r.x, i as usize);
+            }
+            out.walls_best = best;
+        }
+        Stage::Sum => {
+            let records = (
+                from_raw_parts(job.pair_records as *const ContactRecord, job.pair_count),
+                from_raw_parts(job.wall_records as *const ContactRecord, job.wall_count),
+                from_raw_parts(job.intruder_records, job.intruder_count),
+            );
+            let adjacency = &*job.adjacency;
+            let (a, b) = range(n, part, parts);
+            let m = b - a;
+            let fx = from_raw_parts_mut(job.fx.add(a), m);
+            let fy = from_raw_parts_mut(job.fy.add(a), m);
+            let torque = from_raw_parts_mut(job.torque.add(a), m);
+            for k in 0..m {
+                let f = sum_records(records, adjacency, a + k);
+                fx[k] = f.fx;
+                fy[k] = f.fy;
+                torque[k] = f.torque;
+            }
+        }
+        Stage::Kick { h } => {
+            let (a, b) = range(n, part, parts);
+            kick_range(job, a, b, h, false);
+        }
+    }
+    out
+}
+
+/// Half kick of length `h` [s] of grains `a..b`, without noting who is quiet.
+///
+/// # Safety
+/// As [`run_stage`]; `a..b` is this worker's range.
+unsafe fn kick_range(job: &Job, a: usize, b: usize, h: f64, first_half: bool) {
+    use std::slice::{from_raw_parts, from_raw_parts_mut};
+    let m = b - a;
+    let arrays = KickArrays {
+        vx: from_raw_parts_mut(job.vx.add(a), m),
+        vy: from_raw_parts_mut(job.vy.add(a), m),
+        omega: from_raw_parts_mut(job.omega.add(a), m),
+        fx: from_raw_parts(job.fx.add(a), m),
+        fy: from_raw_parts(job.fy.add(a), m),
+        torque: from_raw_parts(job.torque.add(a), m),
+        mass: from_raw_parts(job.mass.add(a), m),
+        inertia: from_raw_parts(job.inertia.add(a), m),
+        species: from_raw_parts(job.species.add(a), m),
+        held: from_raw_parts_mut(job.held.add(a), m),
+        quiet: from_raw_parts_mut(job.quiet.add(a), m),
+    };
+    kick_arrays::<false>(arrays, (&job.basal, h, job.spin, first_half));
+}
+
+impl World {
+    /// Steps up to `end` on this job's threads, with workers that live for
+    /// this call, while every grain is awake (those that end with a sleep
+    /// check run on this thread); returns when some grain sleeps.
+    pub(super) fn advance_split(&mut self, end: u64) -> Result<(), EngineError> {
+        let crew = Crew::new(self.threads.count());
+        std::thread::scope(|s| {
+            for part in 1..crew.parts {
+                let crew = &crew;
+                s.spawn(move || crew.work(part));
+            }
+            let result = (|| {
+                while self.step < end {
+                    if self.split_step_possible() {
+                        self.step_split(&crew)?;
+                    } else if self.plain_path() {
+                        // A step that ends with a sleep check.
+                        self.step()?;
+                    } else {
+                        break;
+                    }
+                }
+                Ok(())
+            })();
+            crew.stop();
+            result
+        })
+    }
+
+    /// Whether the next step can run split: every grain awake on the plain
+    /// path, forces ready, and no sleep check at its end (which needs what
+    /// the one-thread pass notes about each grain).
+    pub(super) fn split_step_possible(&mut self) -> bool {
+        if !self.forces_ready || self.reference.x.len() != self.grains.len() {
+            return false;
+        }
+        self.active.wake_all_if_crowded();
+        self.active.refresh(&self.adjacency, &self.contacts);
+        let sleep_check = self.active.enabled && (self.step + 1).is_multiple_of(SLEEP_CHECK_STEPS);
+        self.plain_path() && !sleep_check
+    }
+
+    /// The raw parts of the world for `stage`.
+    fn job(&mut self, stage: Stage) -> Job {
+        let g = &mut self.grains;
+        let c = &mut self.contacts;
+        Job {
+            stage,
+            n: g.len(),
+            x: g.x.as_mut_ptr(),
+            y: g.y.as_mut_ptr(),
+            vx: g.vx.as_mut_ptr(),
+            vy: g.vy.as_mut_ptr(),
+            omega: g.omega.as_mut_ptr(),
+            fx: g.fx.as_mut_ptr(),
+            fy: g.fy.as_mut_ptr(),
+            torque: g.torque.as_mut_ptr(),
+            radius: g.radius.as_ptr(),
+            mass: g.mass.as_ptr(),
+            inertia: g.inertia.as_ptr(),
+            species: g.species.as_ptr(),
+            held: self.held.as_mut_ptr(),
+            quiet: self.active.quiet.as_mut_ptr(),
+            reference_x: self.reference.x.as_ptr(),
+            reference_y: self.reference.y.as_ptr(),
+            pairs: c.pairs.as_ptr(),
+            pair_history: c.pair_history.as_mut_ptr(),
+            pair_records: c.pair_records.as_mut_ptr(),
+            pair_count: c.pairs.len(),
+            walls: c.walls.as_ptr(),
+            wall_history: c.wall_history.as_mut_ptr(),
+            wall_records: c.wall_records.as_mut_ptr(),
+            wall_count: c.walls.len(),
+            intruder_records: c.intruder_records.as_ptr(),
+            intruder_count: c.intruder_records.len(),
+            adjacency: &self.adjacency,
+            tables: &self.tables,
+            basal: self.basal,
+            half: self.half,
+            spin: self.config.numerics.sleep.spin,
+        }
+    }
+
+    /// One step split over the crew: the stages of [`World::step`] on the
+    /// plain path, in the same order, with the same results.
+    fn step_split(&mut self, crew: &Crew) -> Result<(), EngineError> {
+        let dt = self.config.numerics.dt;
+        let n = self.grains.len();
+        let t0 = Instant::now();
+        self.active.integrated += n as u64;
+        let job = self.job(Stage::Predict { h: 0.5 * dt, dt });
+        let outs = crew.run(job);
+        let escaped = outs.iter().filter_map(|o| o.escaped).min();
+        let max_move2 = outs.iter().fold(0.0f64, |m, o| m.max(o.max_move2));
+        self.step += 1;
+        self.intruder.x = self.intruder.start_x + self.config.v0 * (self.step as f64 * dt);
+        if let Some(i) = escaped {
+            return Err(self.escape(i));
+        }
+        let t1 = Instant::now();
+        let skin = self.config.numerics.skin;
+        if self.reference.rebuild_due(max_move2, self.intruder.x, skin) {
+            self.rebuild_neighbors();
+        }
+        let t2 = Instant::now();
+        self.active.refresh(&self.adjacency, &self.contacts);
+        let (drag, lift) = forces::evaluate_intruder(
+            &self.grains,
+            &mut self.contacts,
+            &self.tables,
+            &self.intruder,
+            dt,
+        );
+        let outs = crew.run(self.job(Stage::Contacts { dt }));
+        let mut best = (0.0, 0usize);
+        for o in &outs {
+            note(&mut best, o.pairs_best.0, o.pairs_best.1);
+        }
+        for o in &outs {
+            note(&mut best, o.walls_best.0, o.walls_best.1);
+        }
+        for (k, &i) in self.contacts.intruder.iter().enumerate() {
+            note(&mut best, self.contacts.intruder_records[k].x, i as usize);
+        }
+        crew.run(self.job(Stage::Sum));
+        let report = ForceReport {
+            drag,
+            lift,
+            max_x: best.0,
+            max_x_grain: best.1,
+        };
+        self.take_force_report(report)?;
+        let t3 = Instant::now();
+        crew.run(self.job(Stage::Kick { h: 0.5 * dt }));
+        if self.step.is_multiple_of(SLEEP_CHECK_STEPS) {
+            self.sleep_quiet_grains();
+        }
+        let t4 = Instant::now();
+        self.work += self.last_force.drag * self.config.v0 * dt;
+        self.observe();
+        self.check_energy()?;
+        let t5 = Instant::now();
+        self.add_stage_times([t0, t1, t2, t3, t4, t5]);
+        Ok(())
+    }
+}
