@@ -4,8 +4,9 @@ use crate::bench;
 use crate::campaign::runner::{self, RunError, RunOptions};
 use crate::campaign::spec::{self, SpecError};
 use crate::cli::{
-    BenchArgs, CheckArgs, Cli, Command, ForgetArgs, LawName, MergeArgs, ReportArgs, ReportFormat,
-    ResetFailedArgs, RunArgs, SceneName, SeriesX, SimArgs, SlurmArgs, StabilityArgs, StatusArgs,
+    BenchArgs, CheckArgs, Cli, Command, ForgetArgs, LawName, MergeArgs, MovingPath, ReportArgs,
+    ReportFormat, ResetFailedArgs, RunArgs, SceneName, SeriesX, SimArgs, SlurmArgs, StabilityArgs,
+    StatusArgs,
 };
 use crate::engine::active::SleepThresholds;
 use crate::engine::contact_law::ContactLaw;
@@ -162,6 +163,7 @@ pub fn sim_config(args: &SimArgs) -> Result<SimConfig> {
     config.numerics.sleep.wake_force = args.wake_force;
     config.numerics.stiffness_scale = args.stiffness_scale;
     config.numerics.inertia_scale = args.inertia_scale;
+    config.numerics.full_travel = args.full_travel;
     let mut problems = Vec::new();
     for kv in &args.set {
         let Some((key, value)) = kv.split_once('=') else {
@@ -430,6 +432,22 @@ fn bench_command(args: BenchArgs) -> Result<()> {
     let cache = args.cache_dir.clone().unwrap_or_else(default_cache_dir);
     let mut figures = Vec::new();
     let mut active = None;
+    let paths = [
+        (MovingPath::Plain, 1, false),
+        (MovingPath::Two, 2, false),
+        (MovingPath::Lists, 1, true),
+    ];
+    if let Some(only) = args.only {
+        let moving =
+            bench::paper_driven_world(ContactLaw::Cylinder, &cache).context("paper scene")?;
+        let (_, threads, lists) = paths.into_iter().find(|p| p.0 == only).expect("listed");
+        let f = measure_moving(&moving, threads, lists, &args)?;
+        println!(
+            "paper scene, every grain moving, {threads} thread(s), lists {lists}: {:.3e} p-steps/s (median of {}, {} steps)",
+            f.particle_steps_per_second, f.repeats, f.steps
+        );
+        return Ok(());
+    }
     if !args.skip_paper {
         let world = bench::paper_world(ContactLaw::Cylinder, SleepThresholds::default(), &cache)
             .context("paper scene")?;
@@ -477,6 +495,11 @@ fn bench_command(args: BenchArgs) -> Result<()> {
             args.paper_steps,
             args.repeats,
         )?);
+        let moving =
+            bench::paper_driven_world(ContactLaw::Cylinder, &cache).context("paper scene")?;
+        for (_, threads, lists) in paths {
+            figures.push(measure_moving(&moving, threads, lists, &args)?);
+        }
     }
     for law in ContactLaw::ALL {
         eprintln!(
@@ -504,8 +527,29 @@ fn bench_command(args: BenchArgs) -> Result<()> {
             let _ = std::fs::write(throughput_file(&cache), record.to_string());
         }
     }
+    let peer = match &args.peer {
+        Some(script) if lammps_installed() => {
+            let out = args.peer_out.clone().unwrap_or_else(|| cache.join("peer"));
+            eprintln!(
+                "peer (LAMMPS): {} {} steps x {} repeats on 1 and 2 ranks, output in {}",
+                args.peer_vars,
+                args.peer_steps,
+                args.repeats,
+                out.display()
+            );
+            Some(
+                bench::peer(script, &out, args.peer_steps, args.repeats, &args.peer_vars)
+                    .map_err(anyhow::Error::msg)?,
+            )
+        }
+        Some(_) => {
+            eprintln!("peer: LAMMPS (lmp) is not installed; skipped");
+            None
+        }
+        None => None,
+    };
     if args.json {
-        let all = serde_json::json!({"throughput": figures, "active_set": active});
+        let all = serde_json::json!({"throughput": figures, "active_set": active, "peer": peer});
         println!("{}", serde_json::to_string_pretty(&all)?);
         return Ok(());
     }
@@ -550,13 +594,13 @@ fn bench_command(args: BenchArgs) -> Result<()> {
         println!();
     }
     println!(
-        "{:<9} {:<9} {:>6} {:>7} {:>7} {:>14} {:>23}  ns per particle-step: predict / neighbors / forces / kick / observe",
+        "{:<12} {:<9} {:>6} {:>7} {:>7} {:>14} {:>23}  ns per particle-step: predict / neighbors / forces / kick / observe",
         "scene", "law", "grains", "threads", "steps", "p-steps/s", "range"
     );
     for f in &figures {
         let c = f.stage_ns_per_particle_step;
         println!(
-            "{:<9} {:<9} {:>6} {:>7} {:>7} {:>14.3e} {:>11.3e}-{:<11.3e}  {:.1} / {:.1} / {:.1} / {:.1} / {:.1}",
+            "{:<12} {:<9} {:>6} {:>7} {:>7} {:>14.3e} {:>11.3e}-{:<11.3e}  {:.1} / {:.1} / {:.1} / {:.1} / {:.1}",
             f.scene,
             f.law.name(),
             f.grains,
@@ -573,7 +617,63 @@ fn bench_command(args: BenchArgs) -> Result<()> {
         );
     }
     println!("(medians of {} repeats)", args.repeats);
+    if let Some(p) = &peer {
+        let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3e}"));
+        println!(
+            "peer (LAMMPS, {}, {} steps, median of {}): 1 rank {} p-steps/s, 2 ranks {} p-steps/s",
+            p.variables,
+            p.steps,
+            p.repeats,
+            show(p.one_rank),
+            show(p.two_ranks)
+        );
+        if let Some(ours) = figures.iter().find(|f| f.scene == "paper-moving") {
+            if let Some(one) = p.one_rank {
+                println!(
+                    "  paper-moving on one thread / peer on one rank: {:.2}x",
+                    ours.particle_steps_per_second / one
+                );
+            }
+        }
+    }
     Ok(())
+}
+
+/// The paper scene with every grain moving on `threads` threads, on the
+/// awake grains' lists or not.
+fn measure_moving(
+    moving: &World,
+    threads: usize,
+    lists: bool,
+    args: &BenchArgs,
+) -> Result<bench::BenchFigure> {
+    eprintln!(
+        "paper scene, every grain moving, {threads} thread(s){}: {} steps x {} repeats",
+        if lists { ", awake grains' lists" } else { "" },
+        args.paper_driven_steps,
+        args.repeats
+    );
+    let mut w = moving.clone();
+    w.set_active_set(false);
+    w.set_threads(threads)?;
+    w.set_lists_always(lists);
+    let name = if lists { "paper-lists" } else { "paper-moving" };
+    Ok(bench::measure(
+        name,
+        &w,
+        args.paper_driven_steps,
+        args.repeats,
+    )?)
+}
+
+/// Whether the peer's code (LAMMPS, `lmp`) is on the PATH.
+fn lammps_installed() -> bool {
+    std::process::Command::new("lmp")
+        .arg("-h")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok()
 }
 
 /// One line per stretch of travel of an active-set run.
@@ -762,10 +862,19 @@ fn check_command(args: CheckArgs) -> Result<()> {
     }
     let particle_steps: f64 = jobs
         .iter()
+        .map(|j| j.config.scene.grain_count() as f64 * j.config.run_steps() as f64)
+        .sum();
+    let whole_travel: f64 = jobs
+        .iter()
         .map(|j| j.config.scene.grain_count() as f64 * j.config.step_count() as f64)
         .sum();
     println!("cost: {particle_steps:.3e} particle-steps");
-    // Read only: `check` never creates, migrates or writes a database.
+    if whole_travel > particle_steps {
+        println!(
+            "  jobs end when the intruder leaves the region of interest: {:.1} % fewer than the whole travel's {whole_travel:.3e} (numerics.full_travel: true runs it all)",
+            100.0 * (1.0 - particle_steps / whole_travel)
+        );
+    }
     if let Some(n) = args.shards {
         if n == 0 {
             return Err(UsageError(
@@ -775,6 +884,7 @@ fn check_command(args: CheckArgs) -> Result<()> {
         }
         print!("{}", shard_table(&jobs, n));
     }
+    // Read only: `check` never creates, migrates or writes a database.
     let from_db = if args.db.exists() {
         match Store::open_read_only(&args.db) {
             Ok(store) => store.measured_throughput().ok().flatten(),

@@ -106,7 +106,7 @@ fn an_avalanche_far_from_the_intruder_wakes_the_grains_it_reaches() {
 fn thread_count_changes_nothing() {
     let cache = tempfile::tempdir().unwrap();
     let mut config = SimConfig::new(Scene::small(), 0.015, 5);
-    config.travel = 0.003;
+    config.travel = 0.0012;
     let run = |threads: usize, active: bool| {
         let mut w = small_world(&config, cache.path());
         w.set_threads(threads).unwrap();
@@ -121,10 +121,45 @@ fn thread_count_changes_nothing() {
         fingerprint(&w)
     };
     let reference = run(1, false);
-    for (threads, active) in [(3, false), (1, true), (2, true), (3, true)] {
+    // Every grain integrated on 2 and 3 threads: the split steps of
+    // persistent workers.
+    for (threads, active) in [(2, false), (3, false), (1, true), (2, true), (3, true)] {
         assert!(
             run(threads, active) == reference,
             "{threads} threads, active set {active}"
         );
     }
+}
+
+#[test]
+fn production_crowding_limits_and_the_list_path_change_nothing() {
+    let cache = tempfile::tempdir().unwrap();
+    // The study's slow drive: most grains rest, and the neighbor lists are
+    // rebuilt while they sleep.
+    let mut config = SimConfig::new(Scene::small(), 0.0027, 6);
+    config.travel = 0.0012;
+    let mut all = small_world(&config, cache.path());
+    all.set_active_set(false);
+    all.advance(u64::MAX).unwrap();
+    // The crowding limits a campaign runs with (the defaults).
+    let mut active = small_world(&config, cache.path());
+    active.advance(u64::MAX).unwrap();
+    // Every grain integrated, but on the awake grains' lists, split over threads.
+    let mut lists = small_world(&config, cache.path());
+    lists.set_active_set(false);
+    lists.set_lists_always(true);
+    lists.set_threads(2).unwrap();
+    lists.set_thread_split(8);
+    lists.advance(u64::MAX).unwrap();
+    let s = active.summary(1.0);
+    // In the small cell most grains move; some still sleep.
+    assert!(
+        s.awake_fraction < 1.0,
+        "awake fraction {}",
+        s.awake_fraction
+    );
+    // Two builds come with the start; the others happened on the way.
+    assert!(s.neighbor_rebuilds > 3, "{} rebuilds", s.neighbor_rebuilds);
+    assert!(fingerprint(&all) == fingerprint(&active));
+    assert!(fingerprint(&all) == fingerprint(&lists));
 }

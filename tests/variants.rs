@@ -301,6 +301,30 @@ fn the_active_set_is_exact_under_every_variant() {
 }
 
 #[test]
+fn threads_change_nothing_under_every_variant() {
+    // The split steps of persistent workers run their own stage loop: each
+    // variant must act there as on one thread.
+    let cache = tempfile::tempdir().unwrap();
+    for (name, model) in each_variant() {
+        let mut config = SimConfig::new(Scene::small(), 0.015, 4);
+        config.numerics.dt = 1e-5;
+        config.travel = 0.002;
+        config.model = model;
+        let run = |threads: usize| {
+            let mut w = small_world(&config, cache.path());
+            w.set_active_set(false);
+            w.set_threads(threads).unwrap();
+            w.set_thread_split(8);
+            assert_eq!(w.thread_count(), threads);
+            w.advance(u64::MAX).unwrap();
+            fingerprint(&w)
+        };
+        let one = run(1);
+        assert!(run(2) == one, "{name}: 2 threads");
+    }
+}
+
+#[test]
 fn snapshots_carry_the_variants() {
     let cache = tempfile::tempdir().unwrap();
     let scene = Scene::small();

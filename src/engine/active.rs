@@ -21,14 +21,16 @@ use serde::{Deserialize, Serialize};
 /// awake work from being rebuilt at every step.
 pub const SLEEP_CHECK_STEPS: u64 = 50;
 
-/// Integrating every grain in plain loops costs about a third of what the
-/// awake grains' lists cost per grain: with more than this fraction of the
-/// grains awake, everyone is woken, and grains fall asleep again only when
-/// at most [`SLEEP_BELOW`] of them would stay awake. Both are exact.
-pub const WAKE_ALL_ABOVE: f64 = 1.0 / 3.0;
+/// Integrating every grain in plain loops costs about 0.4 of what the awake
+/// grains' lists cost per grain (callgrind on `grainsweep bench --only
+/// plain` and `--only lists`, the paper scene with every grain moving: 312
+/// and 765 instructions per particle-step): with more than this fraction of
+/// the grains awake, everyone is woken, and grains fall asleep again only
+/// when at most [`SLEEP_BELOW`] of them would stay awake. Both are exact.
+pub const WAKE_ALL_ABOVE: f64 = 0.4;
 
 /// See [`WAKE_ALL_ABOVE`].
-pub const SLEEP_BELOW: f64 = 1.0 / 4.0;
+pub const SLEEP_BELOW: f64 = 0.3;
 
 /// When a grain may sleep and when a sleeping one wakes. Zero (the
 /// default) means exact: no approximation at all.
@@ -227,10 +229,24 @@ impl ActiveSet {
         }
     }
 
-    /// Wake every grain (after a neighbor-list rebuild, or when disabled).
+    /// Wake every grain (when disabled, or when too many are awake).
     pub fn wake_all(&mut self, n: usize) {
         self.awake.clear();
         self.awake.resize(n, true);
+        self.dirty = true;
+    }
+
+    /// Wake grain `b` before the next refresh of the lists.
+    pub fn mark_awake(&mut self, b: usize) {
+        if !self.awake[b] {
+            self.awake[b] = true;
+            self.quiet[b] = false;
+            self.dirty = true;
+        }
+    }
+
+    /// The work lists must be rebuilt (the contact lists changed).
+    pub fn mark_lists_stale(&mut self) {
         self.dirty = true;
     }
 

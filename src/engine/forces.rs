@@ -39,6 +39,35 @@ pub struct GrainForce {
     pub torque: f64,
 }
 
+/// The grain state a contact reads, as slices of one length (the grain
+/// count), so that one check of a grain index covers every array.
+#[derive(Clone, Copy)]
+pub(crate) struct GrainView<'a> {
+    pub x: &'a [f64],
+    pub y: &'a [f64],
+    pub vx: &'a [f64],
+    pub vy: &'a [f64],
+    pub omega: &'a [f64],
+    pub radius: &'a [f64],
+    pub species: &'a [u8],
+}
+
+impl<'a> GrainView<'a> {
+    #[inline(always)]
+    fn of(g: &'a Particles) -> GrainView<'a> {
+        let n = g.len();
+        GrainView {
+            x: &g.x[..n],
+            y: &g.y[..n],
+            vx: &g.vx[..n],
+            vy: &g.vy[..n],
+            omega: &g.omega[..n],
+            radius: &g.radius[..n],
+            species: &g.species[..n],
+        }
+    }
+}
+
 /// Evaluate the contacts `list` (indices into one contact list) with
 /// `evaluate(k, δ_t)`, which returns contact k's record and advances its
 /// δ_t: each contact's record, δ_t, and whether δ_t changed.
@@ -82,20 +111,30 @@ pub(crate) fn evaluate_pairs(
         &mut contacts.pair_records[..],
         &mut contacts.pair_moved[..],
     );
+    let view = GrainView::of(g);
     evaluate_listed(list, slots, threads, |p, h| {
-        pair_record(g, tables, pairs[p].0 as usize, pairs[p].1 as usize, h, dt)
+        pair_record(
+            &view,
+            tables,
+            pairs[p].0 as usize,
+            pairs[p].1 as usize,
+            h,
+            dt,
+        )
     });
 }
 
 #[inline(always)]
-fn pair_record(
-    g: &Particles,
+pub(crate) fn pair_record(
+    g: &GrainView,
     tables: &ContactTables,
     i: usize,
     j: usize,
     history: &mut f64,
     dt: f64,
 ) -> ContactRecord {
+    let n = g.x.len();
+    assert!(i < n && j < n, "grain pair ({i}, {j}) of {n} grains");
     let dx = g.x[i] - g.x[j];
     let dy = g.y[i] - g.y[j];
     let reach = g.radius[i] + g.radius[j];
@@ -138,9 +177,10 @@ pub(crate) fn evaluate_walls(
         &mut contacts.wall_records[..],
         &mut contacts.wall_moved[..],
     );
+    let view = GrainView::of(g);
     evaluate_listed(list, slots, threads, |k, h| {
         wall_record(
-            g,
+            &view,
             tables,
             half,
             walls[k].0 as usize,
@@ -152,8 +192,8 @@ pub(crate) fn evaluate_walls(
 }
 
 #[inline(always)]
-fn wall_record(
-    g: &Particles,
+pub(crate) fn wall_record(
+    g: &GrainView,
     tables: &ContactTables,
     half: f64,
     i: usize,
@@ -251,33 +291,59 @@ pub(crate) fn evaluate_all_in_order(
     g.fx.fill(0.0);
     g.fy.fill(0.0);
     g.torque.fill(0.0);
-    for p in 0..contacts.pairs.len() {
-        let (i, j) = (contacts.pairs[p].0 as usize, contacts.pairs[p].1 as usize);
-        let before = contacts.pair_history[p];
-        let mut h = before;
-        let r = pair_record(g, tables, i, j, &mut h, dt);
-        contacts.pair_history[p] = h;
-        if keep_records {
-            contacts.pair_moved[p] = h.to_bits() != before.to_bits();
-            contacts.pair_records[p] = r;
+    {
+        let n = g.len();
+        let Particles {
+            x,
+            y,
+            vx,
+            vy,
+            omega,
+            radius,
+            species,
+            fx,
+            fy,
+            torque,
+            ..
+        } = &mut *g;
+        let view = GrainView {
+            x: &x[..n],
+            y: &y[..n],
+            vx: &vx[..n],
+            vy: &vy[..n],
+            omega: &omega[..n],
+            radius: &radius[..n],
+            species: &species[..n],
+        };
+        let (fx, fy, torque) = (&mut fx[..n], &mut fy[..n], &mut torque[..n]);
+        let pairs = &contacts.pairs;
+        let history = &mut contacts.pair_history[..pairs.len()];
+        for (p, (&(i, j), h)) in pairs.iter().zip(history.iter_mut()).enumerate() {
+            let (i, j) = (i as usize, j as usize);
+            let before = *h;
+            let r = pair_record(&view, tables, i, j, h, dt);
+            if keep_records {
+                contacts.pair_moved[p] = h.to_bits() != before.to_bits();
+                contacts.pair_records[p] = r;
+            }
+            if r.x == 0.0 {
+                // Apart: the record is all zeros, and adding zeros changes nothing.
+                continue;
+            }
+            note(r.x, i);
+            fx[i] += r.fx;
+            fy[i] += r.fy;
+            torque[i] -= r.arm_i;
+            fx[j] -= r.fx;
+            fy[j] -= r.fy;
+            torque[j] -= r.arm_j;
         }
-        if r.x == 0.0 {
-            // Apart: the record is all zeros, and adding zeros changes nothing.
-            continue;
-        }
-        note(r.x, i);
-        g.fx[i] += r.fx;
-        g.fy[i] += r.fy;
-        g.torque[i] -= r.arm_i;
-        g.fx[j] -= r.fx;
-        g.fy[j] -= r.fy;
-        g.torque[j] -= r.arm_j;
     }
     for k in 0..contacts.walls.len() {
         let (i, w) = (contacts.walls[k].0 as usize, contacts.walls[k].1 as usize);
         let before = contacts.wall_history[k];
         let mut h = before;
-        let r = wall_record(g, tables, half, i, w, &mut h, dt);
+        let r = wall_record(&GrainView::of(g), tables, half, i, w, &mut h, dt);
         contacts.wall_history[k] = h;
         if keep_records {
             contacts.wall_moved[k] = h.to_bits() != before.to_bits();
@@ -306,10 +372,30 @@ pub(crate) fn evaluate_all_in_order(
 /// order of the contact lists.
 #[inline(always)]
 pub fn sum_grain(contacts: &ContactList, adjacency: &Adjacency, b: usize) -> GrainForce {
+    let records = (
+        &contacts.pair_records[..],
+        &contacts.wall_records[..],
+        &contacts.intruder_records[..],
+    );
+    sum_records(records, adjacency, b)
+}
+
+/// [`sum_grain`] from the records of the grain pairs, the wall contacts and
+/// the intruder contacts.
+#[inline(always)]
+pub(crate) fn sum_records(
+    (pair_records, wall_records, intruder_records): (
+        &[ContactRecord],
+        &[ContactRecord],
+        &[ContactRecord],
+    ),
+    adjacency: &Adjacency,
+    b: usize,
+) -> GrainForce {
     let (mut fx, mut fy, mut torque) = (0.0, 0.0, 0.0);
     for &entry in adjacency.pairs_of(b) {
         let (p, second) = pair_entry(entry);
-        let r = &contacts.pair_records[p];
+        let r = &pair_records[p];
         if second {
             fx -= r.fx;
             fy -= r.fy;
@@ -321,13 +407,13 @@ pub fn sum_grain(contacts: &ContactList, adjacency: &Adjacency, b: usize) -> Gra
         }
     }
     for &k in adjacency.walls_of(b) {
-        let r = &contacts.wall_records[k as usize];
+        let r = &wall_records[k as usize];
         fx += r.fx;
         fy += r.fy;
         torque -= r.arm_i;
     }
     if let Some(k) = adjacency.intruder_contact_of(b) {
-        let r = &contacts.intruder_records[k];
+        let r = &intruder_records[k];
         fx += r.fx;
         fy += r.fy;
         torque -= r.arm_i;
@@ -360,4 +446,37 @@ pub fn largest_overlap(contacts: &ContactList, pairs: &[u32], walls: &[u32]) -> 
         note(contacts.intruder_records[k].x, i);
     }
     best
+}
+
+/// After a neighbor-list rebuild: the records of the contacts between two
+/// sleeping grains (`awake` false for both), and of sleeping grains with a
+/// wall, evaluated from the state the grains sleep in. Their δ_t is left as
+/// it is: a sleeping grain's contacts kept their history when it fell
+/// asleep, so these records are the ones it summed then.
+pub(crate) fn evaluate_sleeping(
+    g: &Particles,
+    contacts: &mut ContactList,
+    tables: &ContactTables,
+    awake: &[bool],
+    (half, dt): (f64, f64),
+) {
+    for (p, &(i, j)) in contacts.pairs.iter().enumerate() {
+        let (i, j) = (i as usize, j as usize);
+        if awake[i] || awake[j] {
+            continue;
+        }
+        let mut h = contacts.pair_history[p];
+        contacts.pair_records[p] = pair_record(&GrainView::of(g), tables, i, j, &mut h, dt);
+        contacts.pair_moved[p] = h.to_bits() != contacts.pair_history[p].to_bits();
+    }
+    for (k, &(i, w)) in contacts.walls.iter().enumerate() {
+        let i = i as usize;
+        if awake[i] {
+            continue;
+        }
+        let mut h = contacts.wall_history[k];
+        contacts.wall_records[k] =
+            wall_record(&GrainView::of(g), tables, half, i, w as usize, &mut h, dt);
+        contacts.wall_moved[k] = h.to_bits() != contacts.wall_history[k].to_bits();
+    }
 }

@@ -16,6 +16,7 @@ pub mod parallel;
 pub mod particles;
 pub mod scene;
 pub mod snapshot;
+mod split;
 pub mod stability;
 pub mod variants;
 
@@ -233,6 +234,9 @@ pub struct World {
     threads: Threads,
     /// Critical step of the contact network, refreshed at neighbor rebuilds.
     stability: StabilityWatch,
+    /// Run every step on the awake grains' lists even when every grain is
+    /// awake (for benchmarks and tests of the list path).
+    lists_always: bool,
 }
 
 /// What the run knows about its stability on the actual contact network.
@@ -320,7 +324,7 @@ impl World {
         let max_r = s.small_diameter.max(s.large_diameter) / 2.0;
         let grid = NeighborGrid::new(half, 2.0 * max_r + config.numerics.skin);
         let n = grains.len();
-        let total_steps = config.step_count();
+        let total_steps = config.run_steps();
         let mut world = World {
             intruder_basal_friction: c.mu_base_dyn_i * intruder_mass * s.gravity,
             config,
@@ -356,6 +360,7 @@ impl World {
                 smallest_bound: f64::INFINITY,
                 ..StabilityWatch::default()
             },
+            lists_always: false,
         };
         world.check_inside()?;
         world.rebuild_neighbors();
@@ -377,7 +382,8 @@ impl World {
         self.step
     }
 
-    /// Steps the configured travel takes.
+    /// Steps the run takes: the configured travel, or up to the first step
+    /// beyond the region of interest (see [`SimConfig::run_steps`]).
     pub fn total_steps(&self) -> u64 {
         self.total_steps
     }
@@ -440,11 +446,22 @@ impl World {
         Ok(())
     }
 
-    /// Spread the awake grains' work over the threads only for lists of at
-    /// least `min_items` items (default 4096; every grain awake always runs
-    /// on one thread). The results do not depend on it.
+    /// Spread the work over the threads only for lists of at least
+    /// `min_items` items (default 4096), and steps with every grain awake
+    /// only for at least as many grains. The results do not depend on it.
     pub fn set_thread_split(&mut self, min_items: usize) {
         self.threads.split_from(min_items);
+    }
+
+    /// Take the awake grains' list path even when every grain is awake
+    /// (default off: then plain loops run). The results do not depend on it.
+    pub fn set_lists_always(&mut self, on: bool) {
+        self.lists_always = on;
+    }
+
+    /// Whether this step runs the plain loops over every grain.
+    fn plain_path(&self) -> bool {
+        !self.lists_always && self.active.awake_list.len() == self.grains.len()
     }
 
     /// Threads a step runs on.
@@ -524,15 +541,10 @@ impl World {
         self.step += 1;
         self.intruder.x = self.intruder.start_x + self.config.v0 * (self.step as f64 * dt);
         if let Some(i) = escaped {
-            let kind = if self.grains.x[i].is_finite() && self.grains.y[i].is_finite() {
-                InstabilityKind::Escaped
-            } else {
-                InstabilityKind::NotFinite
-            };
-            return Err(self.instability(kind, Some(i)));
+            return Err(self.escape(i));
         }
         let t1 = Instant::now();
-        let everyone = self.active.awake_list.len() == self.grains.len();
+        let everyone = self.plain_path();
         let (x, y) = (&self.grains.x, &self.grains.y);
         let skin = self.config.numerics.skin;
         let rebuild = if everyone {
@@ -563,13 +575,7 @@ impl World {
         self.check_energy()?;
         self.check_stability()?;
         let t5 = Instant::now();
-
-        let tm = &mut self.timings;
-        tm.predict += (t1 - t0).as_secs_f64();
-        tm.neighbors += (t2 - t1).as_secs_f64();
-        tm.forces += (t3 - t2).as_secs_f64();
-        tm.kick += (t4 - t3).as_secs_f64();
-        tm.observe += (t5 - t4).as_secs_f64();
+        self.add_stage_times([t0, t1, t2, t3, t4, t5]);
         Ok(())
     }
 
@@ -577,7 +583,11 @@ impl World {
     pub fn advance(&mut self, max_steps: u64) -> Result<(), EngineError> {
         let end = self.total_steps.min(self.step.saturating_add(max_steps));
         while self.step < end {
-            self.step()?;
+            if self.threads.worth_splitting(self.grains.len()) && self.split_step_possible() {
+                self.advance_split(end)?;
+            } else {
+                self.step()?;
+            }
         }
         Ok(())
     }
@@ -595,9 +605,12 @@ impl World {
         self.contacts.rebuild(&self.candidates);
         self.reference.record(&g.x, &g.y, self.intruder.x);
         self.timings.rebuilds += 1;
-        // New contact lists, new records: every grain evaluates them once.
         self.adjacency = Adjacency::build(g.len(), &self.contacts);
-        self.active.wake_all(g.len());
+        if self.active.enabled && self.active.awake_count() < g.len() {
+            self.keep_sleepers_asleep();
+        } else {
+            self.active.wake_all(g.len());
+        }
         self.active.refresh(&self.adjacency, &self.contacts);
         self.sleeping_displacement = 0.0;
         self.refresh_stability();
@@ -712,39 +725,47 @@ impl World {
         Ok(())
     }
 
+    /// After a rebuild, the sleeping grains (which have not moved) sleep on:
+    /// the records of their contacts with each other are evaluated again,
+    /// so that each sums what it fell asleep with and wakes, as always, only
+    /// when that sum changes; the new records of contacts with an awake
+    /// grain are evaluated by the step. A sleeping grain the intruder now
+    /// reaches wakes (no grain near the intruder sleeps).
+    fn keep_sleepers_asleep(&mut self) {
+        for &i in &self.contacts.intruder {
+            self.active.mark_awake(i as usize);
+        }
+        forces::evaluate_sleeping(
+            &self.grains,
+            &mut self.contacts,
+            &self.tables,
+            &self.active.awake,
+            (self.half, self.config.numerics.dt),
+        );
+        self.active.mark_lists_stale();
+    }
+
     /// Velocity half kick of length `h` [s] with plate friction for the awake
     /// grains; notes which of them it left exactly as they were.
     fn kick(&mut self, h: f64, first_half: bool) {
         let spin = self.config.numerics.sleep.spin;
         let basal = self.basal;
         let spin_basal = self.spin_basal;
+        let plain = self.plain_path();
         let g = &mut self.grains;
         let list = &self.active.awake_list;
-        if list.len() == g.len() {
-            // Every grain: plain loops on this thread. Split over threads
-            // they were slower here: waking the pool for each stage of each
-            // step costs more than the stage.
-            // whether grains are quiet is only needed before a sleep check.
+        if plain {
+            // Every grain: plain loops on this thread (on several threads,
+            // `advance` runs such steps split, see `split`); whether grains
+            // are quiet is only needed before a sleep check.
             let ending = self.step + u64::from(first_half);
             let track = self.active.enabled && ending.is_multiple_of(SLEEP_CHECK_STEPS);
-            for i in 0..g.len() {
-                let k = kick_grain(
-                    &basal[g.species[i] as usize],
-                    spin_basal[g.species[i] as usize].as_ref(),
-                    (g.vx[i], g.vy[i], g.omega[i]),
-                    (g.fx[i], g.fy[i], g.torque[i]),
-                    (g.mass[i], g.inertia[i]),
-                    h,
-                    spin,
-                );
-                g.vx[i] = k.vx;
-                g.vy[i] = k.vy;
-                g.omega[i] = k.omega;
-                self.held[i] = k.held;
-                if track {
-                    let quiet = &mut self.active.quiet[i];
-                    *quiet = k.same && (first_half || *quiet);
-                }
+            let quiet = &mut self.active.quiet;
+            let args = (&basal, &spin_basal, h, spin, first_half);
+            if track {
+                kick_every_grain::<true>(g, &mut self.held, quiet, args);
+            } else {
+                kick_every_grain::<false>(g, &mut self.held, quiet, args);
             }
             return;
         }
@@ -780,11 +801,15 @@ impl World {
     /// the cell (or whose position is no longer a number), if any.
     fn drift(&mut self, dt: f64) -> Option<usize> {
         let half = self.half;
+        let plain = self.plain_path();
         let g = &mut self.grains;
-        if self.active.awake_list.len() == g.len() {
+        if plain {
             // Every grain: a plain loop on this thread (see `kick`); whether grains are
             // quiet is only needed when this step ends with a sleep check.
             let track = self.active.enabled && (self.step + 1).is_multiple_of(SLEEP_CHECK_STEPS);
+            if !track {
+                return drift_every_grain(g, dt, half);
+            }
             let mut bad = None;
             for i in 0..g.len() {
                 let (x0, y0) = (g.x[i], g.y[i]);
@@ -849,34 +874,24 @@ impl World {
     /// changed wakes. Drag on the intruder.
     fn compute_forces(&mut self) -> Result<(), EngineError> {
         self.active.refresh(&self.adjacency, &self.contacts);
-        let ((drag, lift), (max_x, max_x_grain)) =
-            if self.active.awake_list.len() == self.grains.len() {
-                self.evaluate_everything_in_order()
-            } else {
-                let forces = self.evaluate_awake_contacts();
-                let overlap = forces::largest_overlap(
-                    &self.contacts,
-                    &self.active.pair_list,
-                    &self.active.wall_list,
-                );
-                (forces, overlap)
-            };
+        let ((drag, lift), (max_x, max_x_grain)) = if self.plain_path() {
+            self.evaluate_everything_in_order()
+        } else {
+            let forces = self.evaluate_awake_contacts();
+            let overlap = forces::largest_overlap(
+                &self.contacts,
+                &self.active.pair_list,
+                &self.active.wall_list,
+            );
+            (forces, overlap)
+        };
         let report = ForceReport {
             drag,
             lift,
             max_x,
             max_x_grain,
         };
-        self.last_force = report;
-        if !report.drag.is_finite() || !report.max_x.is_finite() {
-            return Err(self.instability(InstabilityKind::NotFinite, Some(report.max_x_grain)));
-        }
-        if report.max_x > FIT_X_MAX {
-            return Err(self.instability(
-                InstabilityKind::Overlap { x: report.max_x },
-                Some(report.max_x_grain),
-            ));
-        }
+        self.take_force_report(report)?;
         Ok(())
     }
 
@@ -1086,6 +1101,41 @@ impl World {
             );
         }
         Ok(())
+    }
+
+    /// Keep the report of a force evaluation; an error if it shows the run unstable.
+    fn take_force_report(&mut self, report: ForceReport) -> Result<(), EngineError> {
+        self.last_force = report;
+        if !report.drag.is_finite() || !report.max_x.is_finite() {
+            return Err(self.instability(InstabilityKind::NotFinite, Some(report.max_x_grain)));
+        }
+        if report.max_x > FIT_X_MAX {
+            return Err(self.instability(
+                InstabilityKind::Overlap { x: report.max_x },
+                Some(report.max_x_grain),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The error of grain `i` having left the cell (or become NaN).
+    fn escape(&self, i: usize) -> EngineError {
+        let kind = if self.grains.x[i].is_finite() && self.grains.y[i].is_finite() {
+            InstabilityKind::Escaped
+        } else {
+            InstabilityKind::NotFinite
+        };
+        self.instability(kind, Some(i))
+    }
+
+    /// Add the stage times between the instants `t` (stage starts, then the end).
+    fn add_stage_times(&mut self, t: [Instant; 6]) {
+        let tm = &mut self.timings;
+        tm.predict += (t[1] - t[0]).as_secs_f64();
+        tm.neighbors += (t[2] - t[1]).as_secs_f64();
+        tm.forces += (t[3] - t[2]).as_secs_f64();
+        tm.kick += (t[4] - t[3]).as_secs_f64();
+        tm.observe += (t[5] - t[4]).as_secs_f64();
     }
 
     fn instability(&self, kind: InstabilityKind, grain: Option<usize>) -> EngineError {
@@ -1378,6 +1428,132 @@ fn plate_torque(config: &SimConfig) -> [Option<BasalFriction>; 2] {
         Some(spin(s.small_diameter / 2.0)),
         Some(spin(s.large_diameter / 2.0)),
     ]
+}
+
+/// Drift every grain by Δt [s] (see [`drift_arrays`]).
+fn drift_every_grain(g: &mut Particles, dt: f64, half: f64) -> Option<usize> {
+    let n = g.len();
+    drift_arrays(
+        &mut g.x[..n],
+        &mut g.y[..n],
+        &g.vx[..n],
+        &g.vy[..n],
+        dt,
+        half,
+    )
+}
+
+/// Drift the grains of (x, y) by Δt [s] in a loop without branches (one
+/// the compiler can vectorise); returns the lowest index outside the cell
+/// of half side `half` [m] (or whose position is not a number), if any.
+fn drift_arrays(
+    x: &mut [f64],
+    y: &mut [f64],
+    vx: &[f64],
+    vy: &[f64],
+    dt: f64,
+    half: f64,
+) -> Option<usize> {
+    let n = x.len();
+    let (x, y, vx, vy) = (&mut x[..n], &mut y[..n], &vx[..n], &vy[..n]);
+    let mut inside = true;
+    for i in 0..n {
+        let (x1, y1) = (x[i] + vx[i] * dt, y[i] + vy[i] * dt);
+        x[i] = x1;
+        y[i] = y1;
+        // Written so that NaN fails the test too.
+        inside &= (x1.abs() < half) & (y1.abs() < half);
+    }
+    if inside {
+        return None;
+    }
+    (0..n).find(|&i| !(x[i].abs() < half && y[i].abs() < half))
+}
+
+/// What a half kick reads and writes for a run of grains: every slice
+/// has the same length.
+struct KickArrays<'a> {
+    vx: &'a mut [f64],
+    vy: &'a mut [f64],
+    omega: &'a mut [f64],
+    fx: &'a [f64],
+    fy: &'a [f64],
+    torque: &'a [f64],
+    mass: &'a [f64],
+    inertia: &'a [f64],
+    species: &'a [u8],
+    held: &'a mut [bool],
+    quiet: &'a mut [bool],
+}
+
+/// What a half kick of a run of grains needs besides their arrays: the
+/// plate's friction on translation and (with `plate_torque = on`) on spin
+/// of each species, the half step h [s], the sleep threshold on spin
+/// [rad/s], and whether it is the first half kick of a step.
+type KickArgs<'a> = (
+    &'a [BasalFriction; 2],
+    &'a [Option<BasalFriction>; 2],
+    f64,
+    f64,
+    bool,
+);
+
+/// Half kick of every grain (see [`kick_arrays`]).
+#[inline(always)]
+fn kick_every_grain<const TRACK: bool>(
+    g: &mut Particles,
+    held: &mut [bool],
+    quiet: &mut [bool],
+    args: KickArgs,
+) {
+    let arrays = KickArrays {
+        vx: &mut g.vx,
+        vy: &mut g.vy,
+        omega: &mut g.omega,
+        fx: &g.fx,
+        fy: &g.fy,
+        torque: &g.torque,
+        mass: &g.mass,
+        inertia: &g.inertia,
+        species: &g.species,
+        held,
+        quiet,
+    };
+    kick_arrays::<TRACK>(arrays, args);
+}
+
+/// Half kick of length `h` [s] of a run of grains, in a loop whose slices
+/// all have one length (so that indexing needs no checks); with `TRACK`,
+/// notes in `quiet` which grains the step left exactly as they were.
+#[inline(always)]
+fn kick_arrays<const TRACK: bool>(
+    a: KickArrays,
+    (basal, spin_basal, h, spin, first_half): KickArgs,
+) {
+    let n = a.vx.len();
+    let (vx, vy, omega) = (&mut a.vx[..n], &mut a.vy[..n], &mut a.omega[..n]);
+    let (fx, fy, torque) = (&a.fx[..n], &a.fy[..n], &a.torque[..n]);
+    let (mass, inertia, species) = (&a.mass[..n], &a.inertia[..n], &a.species[..n]);
+    let held = &mut a.held[..n];
+    let quiet = &mut a.quiet[..n];
+    for i in 0..n {
+        let k = kick_grain(
+            &basal[species[i] as usize],
+            spin_basal[species[i] as usize].as_ref(),
+            (vx[i], vy[i], omega[i]),
+            (fx[i], fy[i], torque[i]),
+            (mass[i], inertia[i]),
+            h,
+            spin,
+        );
+        vx[i] = k.vx;
+        vy[i] = k.vy;
+        omega[i] = k.omega;
+        held[i] = k.held;
+        if TRACK {
+            quiet[i] = k.same && (first_half || quiet[i]);
+        }
+    }
 }
 
 /// A grain's state after a half kick.
