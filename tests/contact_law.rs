@@ -1,4 +1,4 @@
-//! The contact law's constants and f(x) against MODEL.md §4.
+//! The contact law's constants and f(x) against docs/model.md
 
 use grainsweep::engine::contact_law::{
     cylinder_f, damping_beta, effective_shear_modulus, effective_youngs_modulus, ContactLaw,
@@ -12,7 +12,7 @@ fn close(a: f64, b: f64, rel: f64) -> bool {
 
 #[test]
 fn fit_at_tabulated_points() {
-    // Values computed by hand from p1..q2 of MODEL.md §4.2.
+    // Values computed by hand from p1..q2 of docs/model.md
     let table = [
         (0.0, 0.003324 / 0.03159),
         (

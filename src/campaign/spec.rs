@@ -67,7 +67,7 @@ pub struct CampaignSpec {
     pub coefficients: Coefficients,
     /// Base numerics.
     pub numerics: Numerics,
-    /// The model variants of every job but the `variant` ones (default: MODEL.md's readings).
+    /// The model variants of every job but the `variant` ones (default: docs/model.md's readings).
     #[serde(skip_serializing_if = "ModelVariants::is_default")]
     pub model: ModelVariants,
     /// Wall time between two checkpoints of a running job [s].

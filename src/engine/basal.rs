@@ -1,4 +1,4 @@
-//! Friction of the glass plate on the grains (MODEL.md §5), applied at each
+//! Friction of the glass plate on the grains (docs/model.md), applied at each
 //! half kick of velocity Verlet. It acts on translation, and with the
 //! `plate_torque = on` variant on spin too (the same rule in one dimension).
 

@@ -1,4 +1,4 @@
-//! Contact laws between disks (MODEL.md §4): the DESIgn cylinder law and its
+//! Contact laws between disks (docs/model.md): the DESIgn cylinder law and its
 //! `hooke` and `hertz` variants, plus the per-pair constants they need.
 //!
 //! A contact law is split as in LAMMPS GRANULAR: a normal stiffness chosen by
@@ -13,7 +13,7 @@ use std::f64::consts::PI;
 use std::fmt;
 use std::str::FromStr;
 
-/// Coefficients of the rational fit f(x) of the cylinder law (MODEL.md §4.2).
+/// Coefficients of the rational fit f(x) of the cylinder law (docs/model.md).
 const P1: f64 = 0.9117;
 const P2: f64 = 0.2722;
 const P3: f64 = 0.003324;
@@ -90,19 +90,19 @@ pub struct Material {
 }
 
 impl Material {
-    /// Steel of the intruder, E reduced to 1.96e9 Pa as in the study (MODEL.md §2).
+    /// Steel of the intruder, E reduced to 1.96e9 Pa as in the study (docs/model.md).
     pub const STEEL: Material = Material {
         youngs_modulus: 1.96e9,
         poisson_ratio: 0.29,
         density: 7800.0,
     };
-    /// Photoelastic polyurethane of the grains (MODEL.md §2).
+    /// Photoelastic polyurethane of the grains (docs/model.md).
     pub const POLYURETHANE: Material = Material {
         youngs_modulus: 4.14e6,
         poisson_ratio: 0.50,
         density: 1280.0,
     };
-    /// Glass of the walls and the plate (MODEL.md §2).
+    /// Glass of the walls and the plate (docs/model.md).
     pub const GLASS: Material = Material {
         youngs_modulus: 0.64e11,
         poisson_ratio: 0.23,
@@ -248,7 +248,7 @@ pub struct ContactForce {
     pub sliding: bool,
 }
 
-/// Evaluate a contact (MODEL.md §4.2–4.3) and advance its tangential history.
+/// Evaluate a contact (docs/model.md) and advance its tangential history.
 ///
 /// `overlap` δ_n > 0 [m], `normal_velocity` v_n [m/s] (negative while
 /// approaching), `tangential_velocity` v_t [m/s], `history` δ_t [m], `dt` [s].
@@ -325,7 +325,7 @@ mod tests {
 
     #[test]
     fn fit_matches_the_tabulated_form() {
-        // f(0) = p3/q2; f(0.2) by hand from the coefficients of MODEL.md §4.2.
+        // f(0) = p3/q2; f(0.2) by hand from the coefficients of docs/model.md
         assert!((cylinder_f(0.0) - 0.003324 / 0.03159).abs() < 1e-15);
         let x: f64 = 0.2;
         let by_hand = (0.9117 * 0.04 + 0.2722 * 0.2 + 0.003324) / (0.04 + 1.524 * 0.2 + 0.03159);

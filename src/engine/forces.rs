@@ -1,4 +1,4 @@
-//! Contact forces in two passes (MODEL.md §4): each candidate contact is
+//! Contact forces in two passes (docs/model.md): each candidate contact is
 //! evaluated once into its own record, then each grain sums the records of
 //! its contacts in the fixed order of the contact lists (grain pairs, then
 //! walls, then the intruder). Because no two work items write the same

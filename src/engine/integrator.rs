@@ -1,5 +1,5 @@
 //! Velocity Verlet (kick–drift–kick) and the stability estimates and guards
-//! of MODEL.md §6.
+//! of docs/model.md
 
 use super::contact_law::{ContactLaw, PairParams};
 use serde::{Deserialize, Serialize};

@@ -1,4 +1,4 @@
-//! The 2D discrete-element engine (MODEL.md). It knows nothing of campaigns
+//! The 2D discrete-element engine (docs/model.md). It knows nothing of campaigns
 //! or SQL: a [`World`] is built from a [`SimConfig`] and a [`Packing`], and
 //! [`World::step`] advances it by one time step as a short list of named,
 //! timed stages.
@@ -372,7 +372,7 @@ impl World {
         &self.config
     }
 
-    /// The critical-step estimate of MODEL.md §6 for this run's law and materials.
+    /// The critical-step estimate of docs/model.md for this run's law and materials.
     pub fn critical_step(&self) -> &CriticalStep {
         &self.critical
     }

@@ -1,4 +1,4 @@
-//! Observables (MODEL.md §8): online statistics of the drag, and the
+//! Observables (docs/model.md): online statistics of the drag, and the
 //! contact-network statistics (fabric tensor, Z, ρ, rattlers).
 
 use serde::{Deserialize, Serialize};
@@ -62,7 +62,7 @@ impl OnlineStats {
     }
 }
 
-/// Contact-network statistics of a set of grains (MODEL.md §8).
+/// Contact-network statistics of a set of grains (docs/model.md).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct NetworkStats {
     /// Mean contact number Z = R1 + R2 over non-rattlers [-].

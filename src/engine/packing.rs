@@ -1,4 +1,4 @@
-//! The initial packing (MODEL.md §7): grains placed at random, then relaxed
+//! The initial packing (docs/model.md): grains placed at random, then relaxed
 //! by soft-disk energy minimisation (FIRE) until no overlap is left.
 //!
 //! Method. With the intruder at its start position, every grain centre is

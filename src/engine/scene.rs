@@ -1,5 +1,5 @@
 //! The input of a simulation: the cell, the grains, the intruder, the
-//! materials and the ten model coefficients (MODEL.md §1–3), plus the
+//! materials and the ten model coefficients (docs/model.md), plus the
 //! numerics. Everything is SI (m, kg, s).
 
 use super::active::SleepThresholds;
@@ -9,7 +9,7 @@ use super::EngineError;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
-/// The ten swept model coefficients of the study (MODEL.md §3, Table 2).
+/// The ten swept model coefficients of the study (docs/model.md, Table 2).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Coefficients {
@@ -64,7 +64,7 @@ pub enum CoefficientKind {
 }
 
 impl Coefficients {
-    /// The keys of the ten coefficients, in MODEL.md order.
+    /// The keys of the ten coefficients, in docs/model.md order.
     pub const KEYS: [&'static str; 10] = [
         "mu_gg",
         "mu_gi",
@@ -160,7 +160,7 @@ pub fn coefficient_value_problem(kind: CoefficientKind, value: f64) -> Option<St
     }
 }
 
-/// Geometry and materials of a scene (MODEL.md §1–2). Lengths in m.
+/// Geometry and materials of a scene (docs/model.md). Lengths in m.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scene {
@@ -200,7 +200,7 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// The study's scene: 400 mm cell, 4832 + 3092 grains, φ0 = 0.76 (MODEL.md §1).
+    /// The study's scene: 400 mm cell, 4832 + 3092 grains, φ0 = 0.76 (docs/model.md).
     pub fn paper() -> Scene {
         Scene {
             nominal_box_side: 0.4,
@@ -531,7 +531,7 @@ impl SimConfig {
     }
 
     /// The scene as simulated: the grains' Young's modulus × the stiffness
-    /// scale, every density × the inertia scale and gravity / it (MODEL.md
+    /// scale, every density × the inertia scale and gravity / it (docs/model.md
     /// §2 and §5 with the numerics' scalings; the scene itself when both are 1).
     pub fn simulated_scene(&self) -> Scene {
         let mut s = self.scene.clone();

@@ -1,4 +1,4 @@
-//! Stability of the integration on the actual contact network (MODEL.md §6):
+//! Stability of the integration on the actual contact network (docs/model.md):
 //! the critical step of the stiffest mode of the grains that touch, and a
 //! guard for the bounded tangential instability ("chatter") that neither
 //! NaN, escape, overlap nor energy growth reveal.
@@ -9,7 +9,7 @@
 //! with normal n and tangent t adds κ_n a_n a_nᵀ + κ_t a_t a_tᵀ to the
 //! stiffness, with a_n = (n, 0, −n, 0) and a_t = (t, −r_i, −t, −r_j) on
 //! (x_i, y_i, θ_i, x_j, y_j, θ_j): the relative normal and tangential
-//! displacements of MODEL.md §4.2–4.3. κ_n is the tangent stiffness
+//! displacements of docs/model.md κ_n is the tangent stiffness
 //! d(κ(δ)δ)/dδ of the normal law at the contact's overlap, κ_t = κ_t(δ),
 //! with δ at least the pair estimate's reference overlap (1 % of the
 //! diameter): the run's loads will press a relaxed packing's contacts.

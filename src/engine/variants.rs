@@ -1,6 +1,6 @@
 //! Model variants: the points where the study's description admits more than
 //! one algorithm, each a named option (docs/model.md, "Variants"). The
-//! defaults are the readings of MODEL.md; a configuration that keeps them
+//! defaults are the readings of docs/model.md; a configuration that keeps them
 //! serialises without a `model` field, so that its job id does not change.
 
 use serde::{Deserialize, Serialize};
@@ -49,7 +49,7 @@ macro_rules! named_options {
 }
 
 named_options! {
-    /// Static plate friction (MODEL.md §5).
+    /// Static plate friction (docs/model.md).
     StaticFriction {
         /// A grain at or below v′ stays at rest while |F_c| ≤ μ_s m g (default).
         #[default]
@@ -73,7 +73,7 @@ named_options! {
 }
 
 named_options! {
-    /// The effective shear modulus behind κ_t (MODEL.md §4.1).
+    /// The effective shear modulus behind κ_t (docs/model.md).
     TangentialStiffness {
         /// Standard Mindlin G_c = [Σ 2(2 − ν)(1 + ν)/E]⁻¹ (default; κ_t = κ_n for ν = 0.5).
         #[default]
@@ -95,7 +95,7 @@ named_options! {
 }
 
 named_options! {
-    /// What the Coulomb cap μ |F_n| is compared with (MODEL.md §4.3).
+    /// What the Coulomb cap μ |F_n| is compared with (docs/model.md).
     CoulombTest {
         /// The spring force κ_t δ_t alone (default).
         #[default]
@@ -131,7 +131,7 @@ impl ModelVariants {
         "coulomb",
     ];
 
-    /// Whether every option is the default (the study's reading of MODEL.md).
+    /// Whether every option is the default (the study's reading of docs/model.md).
     pub fn is_default(&self) -> bool {
         *self == ModelVariants::default()
     }
