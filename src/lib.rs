@@ -4,6 +4,7 @@
 //! - [`engine`]: the discrete-element engine (docs/model.md), one simulation at a time.
 //! - [`report`]: tables, sensitivity maps and plots of a campaign, from the store.
 //! - [`app`]: the command-line subcommands wired to the engine.
+//! - [`fault`]: faults on purpose for the resumption tests (`GRAINSWEEP_FAULT`).
 //! - [`cluster`]: SLURM job arrays of a campaign's shards, one database each.
 
 pub mod app;
@@ -12,5 +13,6 @@ pub mod campaign;
 pub mod cli;
 pub mod cluster;
 pub mod engine;
+pub mod fault;
 pub mod report;
 pub mod store;

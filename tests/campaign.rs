@@ -3,19 +3,18 @@
 //! migrations.
 
 use assert_cmd::cargo::CommandCargoExt;
-use grainsweep::engine::packing::Rng;
 use rusqlite::Connection;
-use std::io::{BufRead, BufReader};
+use std::os::unix::process::ExitStatusExt;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
-use std::time::Duration;
+use std::process::{Command, Stdio};
 
-/// A small campaign: 8 jobs of about a second each, checkpoints every 0.1 s.
+/// A small campaign: 8 jobs of about a second each (39 063 or 78 125
+/// steps), a checkpoint every 8000 steps.
 const SPEC: &str = r#"{
   "name": "kill-test",
   "scene": "small",
   "travel_mm": 5,
-  "numerics": {"checkpoint_seconds": 0.1},
+  "numerics": {"checkpoint_steps": 8000},
   "sweep": {"velocities_mm_s": [20, 40], "seeds": [1, 2], "one_at_a_time": {"mu_gi": [1.2]}}
 }"#;
 
@@ -88,32 +87,21 @@ fn job_states(db: &Path) -> Vec<(String, String, i64)> {
         .unwrap()
 }
 
-fn kill(mut child: Child) {
-    child.kill().unwrap(); // SIGKILL
-    child.wait().unwrap();
-}
-
-/// Start a run that stops at fault point `at` (the `n`-th time it is
-/// reached) and kill it there, inside the open write transaction.
-fn kill_at_fault_point(dir: &Path, spec: &Path, at: &str, n: usize) {
-    let mut child = run_cmd(dir, spec, 2)
-        .env("GRAINSWEEP_FAULT_AT", at)
-        .env("GRAINSWEEP_FAULT_DELAY_MS", "400")
-        .stderr(Stdio::piped())
-        .spawn()
+/// Run the spec with the test-only fault `fault` (src/fault.rs) and check
+/// that the process killed itself there with SIGKILL. One worker: which
+/// job reaches the fault first then depends on the steps alone.
+fn killed_by_fault(dir: &Path, spec: &Path, fault: &str) {
+    let out = run_cmd(dir, spec, 1)
+        .env("GRAINSWEEP_FAULT", fault)
+        .output()
         .unwrap();
-    let stderr = child.stderr.take().unwrap();
-    let mut seen = 0;
-    for line in BufReader::new(stderr).lines() {
-        if line.unwrap().contains(&format!("fault point: {at}")) {
-            seen += 1;
-            if seen == n {
-                break;
-            }
-        }
-    }
-    assert_eq!(seen, n, "the run never reached fault point {at} {n} times");
-    kill(child);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.signal(),
+        Some(9),
+        "the run did not die of {fault}: {stderr}"
+    );
+    assert!(stderr.contains(&format!("fault: {fault}")), "{stderr}");
 }
 
 fn reference(spec_text: &str) -> (tempfile::TempDir, Vec<String>) {
@@ -132,20 +120,18 @@ fn killed_runs_resume_to_the_uninterrupted_results() {
     let dir = tempfile::tempdir().unwrap();
     let spec = write_spec(dir.path(), SPEC);
     let db = dir.path().join("db.sqlite");
-    // Ctrl-C: checkpoints, jobs marked interrupted, exit 130 with how to resume.
-    let child = run_cmd(dir.path(), &spec, 2)
-        .stderr(Stdio::piped())
-        .spawn()
+    // Ctrl-C (the process's own SIGINT once a job reaches step 12000):
+    // checkpoints, jobs marked interrupted, exit 130 with how to resume.
+    let out = run_cmd(dir.path(), &spec, 2)
+        .env("GRAINSWEEP_FAULT", "interrupt-at-step:12000")
+        .output()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(700));
-    let status = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(status.success());
-    let out = child.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(130), "{stderr}");
+    assert!(
+        stderr.contains("fault: interrupt-at-step:12000"),
+        "{stderr}"
+    );
     assert!(
         stderr.contains("run the same command to resume"),
         "{stderr}"
@@ -159,17 +145,13 @@ fn killed_runs_resume_to_the_uninterrupted_results() {
         states.iter().any(|(_, s, _)| s == "interrupted"),
         "{states:?}"
     );
-    // Inside a checkpoint transaction, inside a result commit, then at random moments.
-    kill_at_fault_point(dir.path(), &spec, "checkpoint", 3);
-    kill_at_fault_point(dir.path(), &spec, "commit", 1);
-    let mut rng = Rng::new(2024);
-    for _ in 0..4 {
-        let child = run_cmd(dir.path(), &spec, 2)
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
-        std::thread::sleep(Duration::from_millis(200 + (rng.uniform() * 1200.0) as u64));
-        kill(child);
+    // SIGKILL inside a checkpoint transaction, inside a result commit, then
+    // between checkpoints at several steps of a job.
+    killed_by_fault(dir.path(), &spec, "kill-in-checkpoint:3");
+    killed_by_fault(dir.path(), &spec, "kill-in-commit:1");
+    // Any job not yet at the step reaches it (the shortest has 39 063).
+    for step in [30_500, 4_000, 20_500] {
+        killed_by_fault(dir.path(), &spec, &format!("kill-at-step:{step}"));
     }
     let states = job_states(&db);
     assert!(
@@ -221,6 +203,12 @@ fn two_concurrent_runs_do_every_job_exactly_once() {
     };
     let (da, db_) = (done(&ea), done(&eb));
     assert_eq!(da.len() + db_.len(), 8, "{ea}\n{eb}");
+    // Both processes were alive together from start to end of one of them:
+    // each doing some of the jobs shows that they shared the campaign.
+    assert!(
+        !da.is_empty() && !db_.is_empty(),
+        "one run did every job: {ea}\n{eb}"
+    );
     assert!(
         da.iter().all(|l| !db_.contains(l)),
         "a job ran in both processes"
@@ -238,7 +226,7 @@ fn a_damaged_checkpoint_is_reported_and_skipped() {
     let dir = tempfile::tempdir().unwrap();
     let spec = write_spec(dir.path(), SPEC);
     let db = dir.path().join("db.sqlite");
-    kill_at_fault_point(dir.path(), &spec, "checkpoint", 4);
+    killed_by_fault(dir.path(), &spec, "kill-in-checkpoint:4");
     let c = Connection::open(&db).unwrap();
     let newest: Vec<(String, i64, Vec<u8>)> = c
         .prepare(

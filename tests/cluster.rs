@@ -13,12 +13,12 @@ use std::time::{Duration, Instant};
 
 /// Six jobs of a second or less each (two speeds, so two costs; the
 /// intruder enters the region of interest after 4 mm, so 5 mm give a drag),
-/// checkpoints every 0.1 s of wall time.
+/// a checkpoint every 8000 steps.
 const SPEC: &str = r#"{
   "name": "array-test",
   "scene": "small",
   "travel_mm": 5,
-  "numerics": {"checkpoint_seconds": 0.1},
+  "numerics": {"checkpoint_steps": 8000},
   "sweep": {"velocities_mm_s": [20, 40], "seeds": [1, 2, 3]}
 }"#;
 
@@ -411,31 +411,16 @@ fn a_merged_database_resumes_unfinished_jobs() {
     let s0 = d.join("shard-0.sqlite");
     let s1 = d.join("shard-1.sqlite");
     assert!(run_shard(&spec, &s0, "0/2").0.status.success());
-    let mut child = grainsweep(&["run", "--jobs", "1", "--shard", "1/2", "--db"])
-        .arg(&s1)
+    let mut c = grainsweep(&["run", "--jobs", "1", "--shard", "1/2", "--db"]);
+    c.arg(&s1)
         .arg(&spec)
-        .env("GRAINSWEEP_FAULT_AT", "checkpoint")
-        .env("GRAINSWEEP_FAULT_DELAY_MS", "300")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    {
-        use std::io::BufRead;
-        let stderr = child.stderr.take().unwrap();
-        let mut seen = 0;
-        for line in std::io::BufReader::new(stderr).lines() {
-            if line.unwrap().contains("fault point: checkpoint") {
-                seen += 1;
-                if seen == 3 {
-                    break;
-                }
-            }
-        }
-        assert_eq!(seen, 3);
-    }
-    child.kill().unwrap();
-    child.wait().unwrap();
+        .env("GRAINSWEEP_FAULT", "kill-in-checkpoint:3");
+    let (out, _, stderr) = output(c);
+    assert_eq!(
+        std::os::unix::process::ExitStatusExt::signal(&out.status),
+        Some(9),
+        "{stderr}"
+    );
     let checkpoints = ids_in(&s1, "SELECT job_id FROM checkpoints");
     assert!(!checkpoints.is_empty(), "the killed shard left checkpoints");
     let merged = d.join("merged.sqlite");
@@ -469,7 +454,9 @@ fn sh(program: &str, args: &[&str]) -> String {
     String::from_utf8_lossy(&out.stdout).trim().to_string()
 }
 
-/// Wait (bounded) until `done` says yes, looking every 20 ms.
+/// Wait until `done` says yes, at most `limit`: `done` looks for an event
+/// (a checkpoint row, a queue left empty), every 20 ms; no step of the test
+/// depends on how long the wait took.
 fn poll(what: &str, limit: Duration, mut done: impl FnMut() -> bool) {
     let t0 = Instant::now();
     while !done() {

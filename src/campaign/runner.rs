@@ -585,13 +585,19 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
             break JobEnd::Done;
         }
         let before = world.step_index();
-        if let Err(e) = world.advance(CHUNK_STEPS) {
+        // A checkpoint by steps falls on a chunk's end.
+        let chunk = match shared.spec.checkpoint_steps {
+            Some(n) => CHUNK_STEPS.min(n - before % n),
+            None => CHUNK_STEPS,
+        };
+        if let Err(e) = world.advance(chunk) {
             break match e {
                 EngineError::Unstable(_) => JobEnd::Unstable(e.to_string()),
                 other => JobEnd::Failed(other.to_string()),
             };
         }
         shared.progressed((world.step_index() - before) * grains as u64);
+        crate::fault::stepped(before, world.step_index());
         // A checkpoint that the store refuses means the lease was lost.
         let checkpoint = || {
             shared
@@ -605,7 +611,11 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
                 JobEnd::Lost
             };
         }
-        if last_checkpoint.elapsed().as_secs_f64() >= shared.spec.checkpoint_seconds {
+        let checkpoint_due = match shared.spec.checkpoint_steps {
+            Some(n) => world.step_index() % n == 0,
+            None => last_checkpoint.elapsed().as_secs_f64() >= shared.spec.checkpoint_seconds,
+        };
+        if checkpoint_due {
             if !checkpoint()? {
                 break JobEnd::Lost;
             }

@@ -17,6 +17,7 @@
 //!             "restitution": "printed" | "linear", "coulomb": "spring" | "spring_damping"},
 //!   "numerics": {"dt": 3.2e-6, "law": "cylinder", "sample_interval_mm": 0.1,
 //!                "skin_mm": 0.5, "checkpoint_seconds": 60,
+//!                "checkpoint_steps": 2000 (tests: by steps instead of wall time),
 //!                "sleep_spin": 0, "wake_force": 0},
 //!   "sweep": {"velocities_mm_s": [1.0, 2.7], "seeds": [1, 2],
 //!             "one_at_a_time": {"mu_gg": [0.6, 1.8]},
@@ -71,6 +72,10 @@ pub struct CampaignSpec {
     pub model: ModelVariants,
     /// Wall time between two checkpoints of a running job [s].
     pub checkpoint_seconds: f64,
+    /// Steps between two checkpoints of a running job, in place of the wall
+    /// time (for tests: a checkpoint at the same steps on any machine).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub checkpoint_steps: Option<u64>,
     /// The sweep.
     pub sweep: Sweep,
 }
@@ -462,6 +467,7 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
 
     let mut numerics = Numerics::default();
     let mut checkpoint_seconds = DEFAULT_CHECKPOINT_SECONDS;
+    let mut checkpoint_steps = None;
     if let Some(v) = root.get("numerics") {
         let allowed = [
             "dt",
@@ -469,6 +475,7 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
             "sample_interval_mm",
             "skin_mm",
             "checkpoint_seconds",
+            "checkpoint_steps",
             "sleep_spin",
             "wake_force",
         ];
@@ -511,6 +518,15 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
                 .and_then(|x| w.positive(x, "numerics.checkpoint_seconds", "s of wall time"))
             {
                 checkpoint_seconds = x;
+            }
+            if let Some(x) = map.get("checkpoint_steps") {
+                match x.as_u64() {
+                    Some(n) if n > 0 => checkpoint_steps = Some(n),
+                    _ => w.problem(
+                        "numerics.checkpoint_steps",
+                        format!("{x} is not a whole number of steps above 0"),
+                    ),
+                }
             }
         }
     }
@@ -641,6 +657,7 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
         numerics,
         model,
         checkpoint_seconds,
+        checkpoint_steps,
         sweep,
     };
     // The engine's own checks, once more on the base point.

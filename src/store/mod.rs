@@ -120,28 +120,6 @@ pub struct Store {
     conn: Connection,
 }
 
-/// A place where tests can make the process wait inside an open write
-/// transaction, to kill it there: with `GRAINSWEEP_FAULT_AT=NAME` the process
-/// prints `fault point: NAME` to stderr and sleeps `GRAINSWEEP_FAULT_DELAY_MS`
-/// (default 2000) before committing. Without the variable it does nothing.
-fn fault_point(name: &str) {
-    static AT: std::sync::OnceLock<Option<(String, u64)>> = std::sync::OnceLock::new();
-    let at = AT.get_or_init(|| {
-        let name = std::env::var("GRAINSWEEP_FAULT_AT").ok()?;
-        let delay = std::env::var("GRAINSWEEP_FAULT_DELAY_MS")
-            .ok()
-            .and_then(|d| d.parse().ok())
-            .unwrap_or(2000);
-        Some((name, delay))
-    });
-    if let Some((at, delay)) = at {
-        if at == name {
-            eprintln!("fault point: {name}");
-            std::thread::sleep(Duration::from_millis(*delay));
-        }
-    }
-}
-
 /// Current UTC time as ISO 8601 (second precision).
 pub fn now_iso() -> String {
     let secs = std::time::SystemTime::now()
@@ -665,7 +643,7 @@ impl Store {
                  SELECT step FROM checkpoints WHERE job_id = ?1 ORDER BY step DESC LIMIT ?2)",
             params![job, keep as i64],
         )?;
-        fault_point("checkpoint");
+        crate::fault::reached(crate::fault::Point::Checkpoint);
         tx.commit()?;
         Ok(true)
     }
@@ -777,7 +755,7 @@ impl Store {
             }
         }
         tx.execute("DELETE FROM checkpoints WHERE job_id = ?1", [job])?;
-        fault_point("commit");
+        crate::fault::reached(crate::fault::Point::Commit);
         tx.commit()?;
         Ok(true)
     }
