@@ -7,6 +7,7 @@ use crate::cli::{
     BenchArgs, CheckArgs, Cli, Command, ForgetArgs, LawName, MergeArgs, ReportArgs, ReportFormat,
     ResetFailedArgs, RunArgs, SceneName, SeriesX, SimArgs, SlurmArgs, StatusArgs,
 };
+use crate::domain::{JobState, Role};
 use crate::engine::active::SleepThresholds;
 use crate::engine::contact_law::ContactLaw;
 use crate::engine::packing::Packing;
@@ -707,11 +708,11 @@ fn check_command(args: CheckArgs) -> Result<()> {
     let mut by_role: Vec<(String, usize)> = Vec::new();
     for j in &jobs {
         for r in &j.roles {
-            let label = match r.role {
-                "base" => "base".to_string(),
-                "one_at_a_time" => format!("{}={}", r.coefficient, r.level.unwrap_or(f64::NAN)),
-                "variant" => format!("{}={}", r.coefficient, r.grid_point),
-                _ => format!("grid {}", r.grid_point),
+            let label = match &r.role {
+                Role::Base => "base".to_string(),
+                Role::OneAtATime { coefficient, level } => format!("{coefficient}={level}"),
+                Role::Variant { option, choice } => format!("model.{option}={choice}"),
+                grid @ Role::Grid { .. } => format!("grid {}", grid.columns().3),
             };
             match by_role.iter_mut().find(|(l, _)| *l == label) {
                 Some((_, n)) => *n += 1,
@@ -929,7 +930,7 @@ fn status_one(args: StatusOne) -> Result<()> {
         );
     }
     let now = crate::store::now_unix();
-    let running = store.jobs_in_states(campaign, &["running", "interrupted"])?;
+    let running = store.jobs_in_states(campaign, &[JobState::Running, JobState::Interrupted])?;
     if !running.is_empty() {
         println!("running or interrupted:");
         for j in &running {
@@ -944,7 +945,7 @@ fn status_one(args: StatusOne) -> Result<()> {
             );
         }
     }
-    let failures = store.jobs_in_states(campaign, &["failed", "unstable"])?;
+    let failures = store.jobs_in_states(campaign, &[JobState::Failed, JobState::Unstable])?;
     if !failures.is_empty() {
         println!("failures (`grainsweep reset-failed` or `grainsweep run SPEC --retry-failed` runs them again):");
         for j in failures {
@@ -965,7 +966,7 @@ fn status_one(args: StatusOne) -> Result<()> {
 /// expired, or its owner (a process of this machine) is gone; `now` in unix
 /// seconds.
 pub fn lease_status(job: &JobStatus, now: f64, owner_is_dead: fn(&str) -> bool) -> String {
-    if job.state != "running" {
+    if job.state != JobState::Running {
         return "resumes from its checkpoint on the next run".to_string();
     }
     let owner = job.lease_owner.as_deref().unwrap_or_default();
@@ -1164,22 +1165,10 @@ fn merge_command(args: MergeArgs) -> Result<()> {
     })
 }
 
-/// How far a job has come, to count a job found in several databases
-/// once: done, then failed or unstable, then started, then pending.
-fn state_rank(state: &str) -> u8 {
-    match state {
-        "done" => 3,
-        "failed" | "unstable" => 2,
-        "pending" => 0,
-        _ => 1,
-    }
-}
-
 /// `status` over several databases (the shards of a campaign run as a job
 /// array): the states summed, each job counted once at its most advanced
 /// state. Every database is opened read-only.
 fn status_across_shards(dbs: &[PathBuf], campaign: Option<&str>) -> Result<()> {
-    use crate::store::STATES;
     let mut stores = Vec::new();
     for db in dbs {
         let store = Store::open_read_only(db)?;
@@ -1220,19 +1209,19 @@ fn status_across_shards(dbs: &[PathBuf], campaign: Option<&str>) -> Result<()> {
             std::collections::BTreeMap::new();
         let mut per_db = Vec::new();
         for (db, store) in &stores {
-            let found = store.jobs_in_states(Some(name), &STATES)?;
+            let found = store.jobs_in_states(Some(name), &JobState::ALL)?;
             per_db.push((db, found.len()));
             for j in found {
                 let better = jobs.get(&j.id).is_none_or(|(_, k)| {
-                    (state_rank(&j.state), j.progress_step)
-                        > (state_rank(&k.state), k.progress_step)
+                    // Each job counted once, at its most advanced copy.
+                    (j.state.rank(), j.progress_step) > (k.state.rank(), k.progress_step)
                 });
                 if better {
                     jobs.insert(j.id.clone(), (db, j));
                 }
             }
         }
-        let parts: Vec<String> = STATES
+        let parts: Vec<String> = JobState::ALL
             .iter()
             .map(|s| {
                 format!(
@@ -1247,7 +1236,7 @@ fn status_across_shards(dbs: &[PathBuf], campaign: Option<&str>) -> Result<()> {
             .map(|(db, n)| {
                 let done = jobs
                     .values()
-                    .filter(|(d, j)| *d == **db && j.state == "done")
+                    .filter(|(d, j)| *d == **db && j.state == JobState::Done)
                     .count();
                 format!(
                     "{} {done}/{n}",
@@ -1261,14 +1250,16 @@ fn status_across_shards(dbs: &[PathBuf], campaign: Option<&str>) -> Result<()> {
         let now = crate::store::now_unix();
         let unfinished: Vec<_> = jobs
             .values()
-            .filter(|(_, j)| j.state == "running" || j.state == "interrupted")
+            .filter(|(_, j)| matches!(j.state, JobState::Running | JobState::Interrupted))
             .collect();
         if !unfinished.is_empty() {
             println!("  running or interrupted:");
             for (db, j) in unfinished {
-                let lease = match (j.state.as_str(), j.lease_expires_at) {
-                    ("running", Some(t)) if t >= now => format!("lease for {:.0} s more", t - now),
-                    ("running", _) => "lease expired".to_string(),
+                let lease = match (j.state, j.lease_expires_at) {
+                    (JobState::Running, Some(t)) if t >= now => {
+                        format!("lease for {:.0} s more", t - now)
+                    }
+                    (JobState::Running, _) => "lease expired".to_string(),
                     _ => "resumes from its checkpoint".to_string(),
                 };
                 println!(
@@ -1284,7 +1275,7 @@ fn status_across_shards(dbs: &[PathBuf], campaign: Option<&str>) -> Result<()> {
         }
         let failures: Vec<_> = jobs
             .values()
-            .filter(|(_, j)| j.state == "failed" || j.state == "unstable")
+            .filter(|(_, j)| matches!(j.state, JobState::Failed | JobState::Unstable))
             .collect();
         if !failures.is_empty() {
             println!("  failures:");

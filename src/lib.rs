@@ -4,6 +4,7 @@
 //! - [`engine`]: the discrete-element engine (docs/model.md), one simulation at a time.
 //! - [`report`]: tables, sensitivity maps and plots of a campaign, from the store.
 //! - [`app`]: the command-line subcommands wired to the engine.
+//! - [`domain`]: job states, campaign roles and coefficient names, typed.
 //! - [`fault`]: faults on purpose for the resumption tests (`GRAINSWEEP_FAULT`).
 //! - [`cluster`]: SLURM job arrays of a campaign's shards, one database each.
 
@@ -12,6 +13,7 @@ pub mod bench;
 pub mod campaign;
 pub mod cli;
 pub mod cluster;
+pub mod domain;
 pub mod engine;
 pub mod fault;
 pub mod report;

@@ -6,6 +6,7 @@ use crate::active::{fingerprint, small_world};
 use crate::common::{open_config, world};
 use crate::physics::{head_on_with, hooke_restitution, wall_stiffness};
 use grainsweep::campaign::{expand::expand, spec::parse};
+use grainsweep::domain::Role;
 use grainsweep::engine::contact_law::{
     contact_force, effective_shear_modulus, effective_youngs_modulus, printed_shear_modulus,
     ContactLaw, Material, PairGeometry, PairParams,
@@ -370,12 +371,11 @@ fn variants_are_named_in_specs_and_part_of_job_identity() {
     assert_eq!(jobs.len(), 2 * 3, "hold is the base model");
     let roles: Vec<(String, String)> = jobs
         .iter()
-        .flat_map(|j| {
-            j.roles
-                .iter()
-                .map(|r| (r.coefficient.clone(), r.grid_point.clone()))
+        .flat_map(|j| j.roles.iter())
+        .filter_map(|r| match &r.role {
+            Role::Variant { option, choice } => Some((format!("model.{option}"), choice.clone())),
+            _ => None,
         })
-        .filter(|(c, _)| !c.is_empty())
         .collect();
     for want in [
         "plate_torque:on",
@@ -392,7 +392,7 @@ fn variants_are_named_in_specs_and_part_of_job_identity() {
     assert!(jobs
         .iter()
         .filter(|j| j.config.model.is_default())
-        .all(|j| j.roles.iter().any(|r| r.role == "base")));
+        .all(|j| j.roles.iter().any(|r| r.role == Role::Base)));
 
     // Every problem with its path.
     let e = parse(

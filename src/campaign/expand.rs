@@ -7,6 +7,7 @@
 //! parameters they were not computed with.
 
 use super::spec::CampaignSpec;
+use crate::domain::{Coefficient, Role};
 use crate::engine::scene::{Coefficients, SimConfig};
 use crate::engine::snapshot::fnv1a64;
 use crate::engine::variants::ModelVariants;
@@ -42,44 +43,40 @@ pub fn job_id(config_json: &str) -> String {
 
 /// A variation of the base point: its role, the coefficients changed and the model.
 struct Variation {
-    role: &'static str,
-    coefficient: String,
-    level: Option<f64>,
-    grid_point: String,
-    changes: Vec<(String, f64)>,
+    role: Role,
+    changes: Vec<(Coefficient, f64)>,
     model: ModelVariants,
 }
 
 fn variations(spec: &CampaignSpec) -> Vec<Variation> {
+    let coefficient = |key: &str| Coefficient::parse(key).expect("validated key");
     let mut out = vec![Variation {
-        role: "base",
-        coefficient: String::new(),
-        level: None,
-        grid_point: String::new(),
+        role: Role::Base,
         changes: Vec::new(),
         model: spec.model,
     }];
     for (key, levels) in &spec.sweep.one_at_a_time {
         for &level in levels {
             out.push(Variation {
-                role: "one_at_a_time",
-                coefficient: key.clone(),
-                level: Some(level),
-                grid_point: String::new(),
-                changes: vec![(key.clone(), level)],
+                role: Role::OneAtATime {
+                    coefficient: coefficient(key),
+                    level,
+                },
+                changes: vec![(coefficient(key), level)],
                 model: spec.model,
             });
         }
     }
     // Cartesian product of the grid axes, the last axis varying fastest.
-    let mut points: Vec<Vec<(String, f64)>> = vec![Vec::new()];
+    let mut points: Vec<Vec<(Coefficient, f64)>> = vec![Vec::new()];
     for (key, levels) in &spec.sweep.grid {
+        let axis = coefficient(key);
         points = points
             .into_iter()
             .flat_map(|p| {
                 levels.iter().map(move |&l| {
                     let mut q = p.clone();
-                    q.push((key.clone(), l));
+                    q.push((axis, l));
                     q
                 })
             })
@@ -87,15 +84,8 @@ fn variations(spec: &CampaignSpec) -> Vec<Variation> {
     }
     if !spec.sweep.grid.is_empty() {
         for p in points {
-            let json: serde_json::Map<String, serde_json::Value> = p
-                .iter()
-                .map(|(k, v)| (k.clone(), serde_json::json!(v)))
-                .collect();
             out.push(Variation {
-                role: "grid",
-                coefficient: String::new(),
-                level: None,
-                grid_point: serde_json::Value::Object(json).to_string(),
+                role: Role::Grid { point: p.clone() },
                 changes: p,
                 model: spec.model,
             });
@@ -107,10 +97,10 @@ fn variations(spec: &CampaignSpec) -> Vec<Variation> {
             let mut model = spec.model;
             model.set(key, name).expect("validated option");
             out.push(Variation {
-                role: "variant",
-                coefficient: format!("model.{key}"),
-                level: None,
-                grid_point: name.clone(),
+                role: Role::Variant {
+                    option: key.clone(),
+                    choice: name.clone(),
+                },
                 changes: Vec::new(),
                 model,
             });
@@ -125,7 +115,7 @@ pub fn expand(spec: &CampaignSpec) -> Vec<Job> {
     for variation in variations(spec) {
         let mut coefficients = spec.coefficients;
         for (k, v) in &variation.changes {
-            *coefficients.get_mut(k).expect("validated key") = *v;
+            *coefficients.get_mut(k.key()).expect("a coefficient") = *v;
         }
         for &law in &spec.sweep.laws {
             for &dt in &spec.sweep.dts {
@@ -148,10 +138,7 @@ pub fn expand(spec: &CampaignSpec) -> Vec<Job> {
                         let id = job_id(&config_json);
                         let role = Membership {
                             job_id: id.clone(),
-                            role: variation.role,
-                            coefficient: variation.coefficient.clone(),
-                            level: variation.level,
-                            grid_point: variation.grid_point.clone(),
+                            role: variation.role.clone(),
                         };
                         match jobs.iter_mut().find(|j| j.id == id) {
                             Some(j) => {
@@ -250,6 +237,6 @@ mod tests {
         assert!(jobs
             .iter()
             .skip(1)
-            .all(|j| j.roles[0].role == "grid" && !j.roles[0].grid_point.is_empty()));
+            .all(|j| matches!(&j.roles[0].role, Role::Grid { point } if point.len() == 2)));
     }
 }

@@ -14,6 +14,7 @@
 use super::expand::Job;
 use super::shard::{self, Shard};
 use super::spec::CampaignSpec;
+use crate::domain::JobState;
 use crate::engine::packing::{self, Packing};
 use crate::engine::{EngineError, SimConfig, World};
 use crate::store::writer::{Writer, WriterHandle};
@@ -335,14 +336,16 @@ pub fn run(
         }
     }
     let counts = store.state_counts(Some(&spec.name))?;
-    let count = |s: &str| {
-        counts
-            .first()
-            .and_then(|c| c.counts.iter().find(|(k, _)| k == s))
-            .map(|(_, n)| *n as u64)
-            .unwrap_or(0)
-    };
-    let finished = count("done") + count("failed") + count("unstable");
+    let finished: u64 = counts
+        .first()
+        .map(|c| {
+            c.counts
+                .iter()
+                .filter(|(s, _)| s.is_final())
+                .map(|(_, n)| *n as u64)
+                .sum()
+        })
+        .unwrap_or(0);
     eprintln!(
         "campaign '{}': {} jobs ({} new, {} already known{}), {} finished before this run",
         spec.name,
@@ -366,7 +369,10 @@ pub fn run(
         .map(|j| (j.id.as_str(), j.config.scene.grain_count() as f64))
         .collect();
     let remaining: f64 = store
-        .jobs_in_states(Some(&spec.name), &["pending", "running", "interrupted"])?
+        .jobs_in_states(
+            Some(&spec.name),
+            &[JobState::Pending, JobState::Running, JobState::Interrupted],
+        )?
         .iter()
         .map(|j| {
             grains.get(j.id.as_str()).copied().unwrap_or(0.0)
@@ -375,13 +381,7 @@ pub fn run(
         .sum();
     let mut labels: HashMap<String, String> = HashMap::new();
     for j in &jobs {
-        let roles: Vec<String> = j
-            .roles
-            .iter()
-            .map(|r| {
-                crate::report::load::point_label(r.role, &r.coefficient, r.level, &r.grid_point)
-            })
-            .collect();
+        let roles: Vec<String> = j.roles.iter().map(|r| r.role.to_string()).collect();
         labels.insert(j.id.clone(), roles.join("; "));
     }
 
@@ -505,7 +505,7 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
             let msg = format!("the stored configuration does not parse: {e}");
             shared
                 .writer
-                .end(&job.id, owner, "failed", 0, Some(msg.clone()))?;
+                .end(&job.id, owner, JobState::Failed, 0, Some(msg.clone()))?;
             return record(shared, job, JobEnd::Failed(msg), 0.0);
         }
     };
@@ -515,7 +515,7 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
             shared.writer.end(
                 &job.id,
                 owner,
-                "failed",
+                JobState::Failed,
                 0,
                 Some(format!("initial packing: {msg}")),
             )?;
@@ -550,7 +550,7 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
                 let msg = e.to_string();
                 shared
                     .writer
-                    .end(&job.id, owner, "failed", 0, Some(msg.clone()))?;
+                    .end(&job.id, owner, JobState::Failed, 0, Some(msg.clone()))?;
                 return record(shared, job, JobEnd::Failed(msg), 0.0);
             }
         },
@@ -661,12 +661,12 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
                 JobEnd::Lost
             }
         }
-        JobEnd::Failed(m) => ended(shared, job, "failed", step, m, JobEnd::Failed)?,
-        JobEnd::Unstable(m) => ended(shared, job, "unstable", step, m, JobEnd::Unstable)?,
+        JobEnd::Failed(m) => ended(shared, job, JobState::Failed, step, m, JobEnd::Failed)?,
+        JobEnd::Unstable(m) => ended(shared, job, JobState::Unstable, step, m, JobEnd::Unstable)?,
         JobEnd::Interrupted => {
             if shared
                 .writer
-                .end(&job.id, owner, "interrupted", step, None)?
+                .end(&job.id, owner, JobState::Interrupted, step, None)?
             {
                 JobEnd::Interrupted
             } else {
@@ -681,7 +681,7 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
 fn ended(
     shared: &Shared,
     job: &ClaimedJob,
-    state: &'static str,
+    state: JobState,
     step: u64,
     message: String,
     make: fn(String) -> JobEnd,

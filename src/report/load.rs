@@ -8,8 +8,8 @@
 //! the tornado ranking (a choice among the view's rows), and what is missing.
 
 use super::ReportError;
+use crate::domain::{JobState, Role, RoleKind};
 use crate::engine::scene::{CoefficientKind, Coefficients};
-use crate::store::STATES;
 use rusqlite::{params, Connection, OptionalExtension};
 
 /// An effect is within the seed-to-seed noise when the difference of the
@@ -239,8 +239,8 @@ pub struct FailedJob {
     pub v0: f64,
     /// Seed.
     pub seed: i64,
-    /// 'failed' or 'unstable'.
-    pub state: String,
+    /// Failed or unstable.
+    pub state: JobState,
     /// Why.
     pub error: String,
 }
@@ -376,7 +376,7 @@ impl VariantRow {
 #[derive(Debug, Clone, PartialEq)]
 pub struct StateCount {
     /// State.
-    pub state: String,
+    pub state: JobState,
     /// Jobs in it.
     pub jobs: i64,
 }
@@ -442,22 +442,18 @@ fn key_order(key: &str) -> usize {
         .unwrap_or(Coefficients::KEYS.len())
 }
 
-/// The label of a campaign point: 'base', 'mu_gi = 1.2' or 'grid mu_gg = 0.8, e_gi = 0.5'.
-pub fn point_label(role: &str, coefficient: &str, level: Option<f64>, grid_point: &str) -> String {
-    match role {
-        "base" => "base".to_string(),
-        "one_at_a_time" => match level {
-            Some(l) => format!("{coefficient} = {l}"),
-            None => coefficient.to_string(),
-        },
-        "variant" => format!("{coefficient} = {grid_point}"),
-        _ => {
-            let parts: Vec<String> = parse_grid_point(grid_point)
-                .iter()
-                .map(|(k, v)| format!("{k} = {v}"))
-                .collect();
-            format!("grid {}", parts.join(", "))
-        }
+/// The label of a campaign point as stored in campaign_jobs ([`Role`]'s
+/// `Display`): 'base', 'mu_gi = 1.2' or 'grid mu_gg = 0.8, e_gi = 0.5'.
+fn point_label(
+    kind: RoleKind,
+    coefficient: Option<&str>,
+    level: Option<f64>,
+    grid_point: &str,
+) -> String {
+    match Role::from_columns(kind, coefficient, level, grid_point) {
+        Some(role) => role.to_string(),
+        // Columns that make no role (a database written by hand): as they are.
+        None => format!("{kind} {} {grid_point}", coefficient.unwrap_or("")),
     }
 }
 
@@ -660,7 +656,7 @@ fn base_values(conn: &Connection, campaign_id: i64) -> Result<Vec<(String, f64)>
 }
 
 fn state_counts(conn: &Connection, campaign_id: i64) -> Result<Vec<StateCount>, ReportError> {
-    let found: Vec<(String, i64)> = query_rows(
+    let found: Vec<(JobState, i64)> = query_rows(
         conn,
         "SELECT j.state, COUNT(DISTINCT j.id) FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id
          WHERE cj.campaign_id = ?1 GROUP BY j.state",
@@ -668,21 +664,20 @@ fn state_counts(conn: &Connection, campaign_id: i64) -> Result<Vec<StateCount>, 
         |r| Ok((r.get(0)?, r.get(1)?)),
     )?;
     let order = [
-        "done",
-        "running",
-        "interrupted",
-        "pending",
-        "failed",
-        "unstable",
+        JobState::Done,
+        JobState::Running,
+        JobState::Interrupted,
+        JobState::Pending,
+        JobState::Failed,
+        JobState::Unstable,
     ];
-    debug_assert!(order.iter().all(|s| STATES.contains(s)));
     Ok(order
-        .iter()
+        .into_iter()
         .map(|s| StateCount {
-            state: s.to_string(),
+            state: s,
             jobs: found
                 .iter()
-                .find(|(k, _)| k == s)
+                .find(|(k, _)| *k == s)
                 .map(|(_, n)| *n)
                 .unwrap_or(0),
         })
@@ -972,8 +967,7 @@ fn variants(conn: &Connection, name: &str) -> Result<Vec<VariantRow>, ReportErro
          WHERE d.campaign = ?1 AND d.role IN ('base', 'variant')"
     );
     let mut out: Vec<VariantRow> = query_rows(conn, &sql, [name], |r| {
-        let role: String = r.get(0)?;
-        let base = role == "base";
+        let base = r.get::<_, RoleKind>(0)? == RoleKind::Base;
         let pair = |at: usize| -> rusqlite::Result<MeanSem> {
             Ok(MeanSem {
                 mean: r.get(at)?,
@@ -1034,8 +1028,8 @@ fn variants(conn: &Connection, name: &str) -> Result<Vec<VariantRow>, ReportErro
 }
 
 fn missing(conn: &Connection, campaign_id: i64) -> Result<Vec<MissingPoint>, ReportError> {
-    type Key = (String, String, Option<f64>, String, Numerics, f64);
-    let rows: Vec<(Key, String, i64)> = query_rows(
+    type Key = (RoleKind, String, Option<f64>, String, Numerics, f64);
+    let rows: Vec<(Key, JobState, i64)> = query_rows(
         conn,
         "SELECT cj.role, COALESCE(cj.coefficient, ''), cj.level, cj.grid_point, j.law, j.dt, j.v0, j.state, COUNT(*)
          FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id WHERE cj.campaign_id = ?1
@@ -1053,22 +1047,16 @@ fn missing(conn: &Connection, campaign_id: i64) -> Result<Vec<MissingPoint>, Rep
             Ok((key, r.get(7)?, r.get(8)?))
         },
     )?;
-    let mut points: Vec<(Key, Vec<(String, i64)>)> = Vec::new();
+    let mut points: Vec<(Key, Vec<(JobState, i64)>)> = Vec::new();
     for (key, state, n) in rows {
         match points.iter_mut().find(|(k, _)| *k == key) {
             Some((_, s)) => s.push((state, n)),
             None => points.push((key, vec![(state, n)])),
         }
     }
-    let role_order = |r: &str| match r {
-        "base" => 0,
-        "one_at_a_time" => 1,
-        "grid" => 2,
-        _ => 3,
-    };
+    // Base, one at a time, grid, variants.
     points.sort_by(|(a, _), (b, _)| {
-        role_order(&a.0)
-            .cmp(&role_order(&b.0))
+        a.0.cmp(&b.0)
             .then(key_order(&a.1).cmp(&key_order(&b.1)))
             .then(cmp_f64(a.2.unwrap_or(0.0), b.2.unwrap_or(0.0)))
             .then(a.3.cmp(&b.3))
@@ -1080,23 +1068,34 @@ fn missing(conn: &Connection, campaign_id: i64) -> Result<Vec<MissingPoint>, Rep
         let planned: i64 = states.iter().map(|(_, n)| n).sum();
         let done: i64 = states
             .iter()
-            .filter(|(s, _)| s == "done")
+            .filter(|(s, _)| *s == JobState::Done)
             .map(|(_, n)| n)
             .sum();
         if done == planned {
             continue;
         }
-        let not_done: Vec<String> = ["running", "interrupted", "pending", "failed", "unstable"]
-            .iter()
-            .filter_map(|s| {
-                states
-                    .iter()
-                    .find(|(k, _)| k == s)
-                    .map(|(_, n)| format!("{n} {s}"))
-            })
-            .collect();
+        let not_done: Vec<String> = [
+            JobState::Running,
+            JobState::Interrupted,
+            JobState::Pending,
+            JobState::Failed,
+            JobState::Unstable,
+        ]
+        .iter()
+        .filter_map(|s| {
+            states
+                .iter()
+                .find(|(k, _)| k == s)
+                .map(|(_, n)| format!("{n} {s}"))
+        })
+        .collect();
         out.push(MissingPoint {
-            point: point_label(&role, &coefficient, level, &grid_point),
+            point: point_label(
+                role,
+                Some(coefficient.as_str()).filter(|c| !c.is_empty()),
+                level,
+                &grid_point,
+            ),
             numerics,
             v0,
             planned,
@@ -1115,9 +1114,10 @@ fn job_points(conn: &Connection, campaign_id: i64, job: &str) -> Result<String, 
          WHERE campaign_id = ?1 AND job_id = ?2 ORDER BY role, coefficient, level",
         params![campaign_id, job],
         |r| {
+            let coefficient: String = r.get(1)?;
             Ok(point_label(
-                &r.get::<_, String>(0)?,
-                &r.get::<_, String>(1)?,
+                r.get(0)?,
+                Some(coefficient.as_str()).filter(|c| !c.is_empty()),
                 r.get(2)?,
                 &r.get::<_, String>(3)?,
             ))
@@ -1127,7 +1127,7 @@ fn job_points(conn: &Connection, campaign_id: i64, job: &str) -> Result<String, 
 }
 
 fn failures(conn: &Connection, campaign_id: i64) -> Result<Vec<FailedJob>, ReportError> {
-    let rows: Vec<(String, f64, i64, String, String)> = query_rows(
+    let rows: Vec<(String, f64, i64, JobState, String)> = query_rows(
         conn,
         "SELECT DISTINCT j.id, j.v0, j.seed, j.state, COALESCE(j.error, ''), j.rowid
          FROM campaign_jobs cj JOIN jobs j ON j.id = cj.job_id

@@ -213,7 +213,7 @@ pub fn states(data: &ReportData) -> Table {
         rows: data
             .states
             .iter()
-            .map(|s| vec![Value::Text(s.state.clone()), Value::Int(s.jobs)])
+            .map(|s| vec![Value::Text(s.state.to_string()), Value::Int(s.jobs)])
             .collect(),
         footer: Vec::new(),
     }
@@ -707,7 +707,7 @@ pub fn failures(data: &ReportData) -> Table {
                     Value::Text(f.point.clone()),
                     Value::Real(f.v0 * 1000.0),
                     Value::Int(f.seed),
-                    Value::Text(f.state.clone()),
+                    Value::Text(f.state.to_string()),
                     Value::Text(f.error.clone()),
                 ]
             })

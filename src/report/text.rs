@@ -3,6 +3,7 @@
 
 use super::load::{Effect, Numerics, ReportData};
 use super::tables::{self, display, exact, short, Kind, Table, Value};
+use crate::domain::JobState;
 
 /// At most this many rows of a time series are printed (evenly spaced).
 const SERIES_ROWS: usize = 25;
@@ -285,7 +286,7 @@ pub fn progress_lines(data: &ReportData) -> String {
     let done = data
         .states
         .iter()
-        .find(|s| s.state == "done")
+        .find(|s| s.state == JobState::Done)
         .map(|s| s.jobs)
         .unwrap_or(0);
     if done == 0 {

@@ -22,6 +22,7 @@
 //! shards than that.
 
 use super::{Store, StoreError, MIGRATIONS};
+use crate::domain::JobState;
 use crate::engine::snapshot::fnv1a64;
 use rusqlite::types::{Value, ValueRef};
 use rusqlite::{params_from_iter, Connection, TransactionBehavior};
@@ -269,13 +270,14 @@ fn campaign_specs(conn: &Connection) -> Result<Vec<(String, String)>, rusqlite::
     Ok(rows)
 }
 
-/// How far a job has come, for choosing between two copies of it: done,
-/// then failed or unstable, then started (running or interrupted), then pending.
-const STATE_RANK: &str = "CASE {} WHEN 'done' THEN 3 WHEN 'failed' THEN 2 WHEN 'unstable' THEN 2
-                          WHEN 'pending' THEN 0 ELSE 1 END";
-
+/// How far the job in `column` has come ([`JobState::rank`]), as SQL, for
+/// choosing between two copies of a job.
 fn rank_of(column: &str) -> String {
-    STATE_RANK.replace("{}", column)
+    let cases: String = JobState::ALL
+        .iter()
+        .map(|s| format!(" WHEN '{s}' THEN {}", s.rank()))
+        .collect();
+    format!("CASE {column}{cases} END")
 }
 
 /// Copy every row of `select` on `from` through the prepared `insert`;

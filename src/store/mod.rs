@@ -9,6 +9,7 @@
 pub mod merge;
 pub mod writer;
 
+use crate::domain::{JobState, Role};
 use crate::engine::observe::Sample;
 use crate::engine::Summary;
 use rusqlite::{params, Connection, OpenFlags, OptionalExtension, TransactionBehavior};
@@ -191,14 +192,8 @@ pub struct NewJob {
 pub struct Membership {
     /// The job.
     pub job_id: String,
-    /// 'base', 'one_at_a_time', 'grid' or 'variant'.
-    pub role: &'static str,
-    /// The coefficient varied (one_at_a_time) or 'model.KEY' (variant); '' otherwise, stored as NULL.
-    pub coefficient: String,
-    /// Its level.
-    pub level: Option<f64>,
-    /// JSON of the grid point (grid), the option's name (variant), else ''.
-    pub grid_point: String,
+    /// What the job is in the campaign.
+    pub role: Role,
 }
 
 /// What registering a campaign changed.
@@ -222,7 +217,7 @@ pub struct ClaimedJob {
     /// Its configuration JSON.
     pub config_json: String,
     /// The state it was taken from.
-    pub previous_state: String,
+    pub previous_state: JobState,
     /// Attempts so far, this one included.
     pub attempts: i64,
 }
@@ -233,7 +228,7 @@ pub struct StateCounts {
     /// Campaign name.
     pub campaign: String,
     /// (state, count), every state listed.
-    pub counts: Vec<(String, i64)>,
+    pub counts: Vec<(JobState, i64)>,
 }
 
 /// A job as `status` shows it.
@@ -242,7 +237,7 @@ pub struct JobStatus {
     /// Job id.
     pub id: String,
     /// State.
-    pub state: String,
+    pub state: JobState,
     /// Steps done (at the last heartbeat or checkpoint).
     pub progress_step: i64,
     /// Steps of the travel.
@@ -258,16 +253,6 @@ pub struct JobStatus {
     /// Error message of a failed or unstable job.
     pub error: Option<String>,
 }
-
-/// The job states, in display order.
-pub const STATES: [&str; 6] = [
-    "pending",
-    "running",
-    "interrupted",
-    "done",
-    "failed",
-    "unstable",
-];
 
 impl Store {
     /// Open (creating if needed) the database at `path`, set the pragmas and
@@ -452,15 +437,16 @@ impl Store {
             let mut listed =
                 tx.prepare_cached("INSERT INTO spec_members VALUES (?1, ?2, NULLIF(?3, ''), ?4)")?;
             for m in members {
+                let (role, coefficient, level, grid_point) = m.role.columns();
                 member.execute(params![
                     campaign_id,
                     m.job_id,
-                    m.role,
-                    m.coefficient,
-                    m.level,
-                    m.grid_point
+                    role,
+                    coefficient,
+                    level,
+                    grid_point
                 ])?;
-                listed.execute(params![m.job_id, m.role, m.coefficient, m.grid_point])?;
+                listed.execute(params![m.job_id, role, coefficient, grid_point])?;
             }
         }
         let dropped = tx.execute(
@@ -545,31 +531,35 @@ impl Store {
         let tx = self
             .conn
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
-        type Candidate = (String, String, String, Option<String>, Option<f64>, i64);
+        type Candidate = (String, String, JobState, Option<String>, Option<f64>, i64);
         let candidates: Vec<Candidate> = {
             let mut st = tx.prepare_cached(
                 "SELECT j.id, j.config_json, j.state, j.lease_owner, j.lease_expires_at, j.attempts
                  FROM jobs j
-                 WHERE j.state IN ('pending', 'interrupted', 'running')
+                 WHERE j.state IN (?2, ?3, ?4)
                    AND j.id IN (SELECT job_id FROM campaign_jobs WHERE campaign_id = ?1)
                  ORDER BY j.rowid",
             )?;
-            let rows = st.query_map([campaign_id], |r| {
-                Ok((
-                    r.get(0)?,
-                    r.get(1)?,
-                    r.get(2)?,
-                    r.get(3)?,
-                    r.get(4)?,
-                    r.get(5)?,
-                ))
-            })?;
+            let takeable = (JobState::Pending, JobState::Interrupted, JobState::Running);
+            let rows = st.query_map(
+                params![campaign_id, takeable.0, takeable.1, takeable.2],
+                |r| {
+                    Ok((
+                        r.get(0)?,
+                        r.get(1)?,
+                        r.get(2)?,
+                        r.get(3)?,
+                        r.get(4)?,
+                        r.get(5)?,
+                    ))
+                },
+            )?;
             rows.collect::<Result<_, _>>()?
         };
         let mut chosen = None;
         for (id, config_json, state, lease_owner, expires, attempts) in candidates {
-            let free = match state.as_str() {
-                "running" => {
+            let free = match state {
+                JobState::Running => {
                     expires.is_none_or(|e| e < now) || lease_owner.as_deref().is_none_or(is_dead)
                 }
                 _ => true,
@@ -586,10 +576,16 @@ impl Store {
         }
         if let Some(job) = &chosen {
             tx.execute(
-                "UPDATE jobs SET state = 'running', lease_owner = ?2, lease_expires_at = ?3,
+                "UPDATE jobs SET state = ?5, lease_owner = ?2, lease_expires_at = ?3,
                      attempts = attempts + 1, started_at = COALESCE(started_at, ?4)
                  WHERE id = ?1",
-                params![job.id, owner, now + lease_seconds, now_iso()],
+                params![
+                    job.id,
+                    owner,
+                    now + lease_seconds,
+                    now_iso(),
+                    JobState::Running
+                ],
             )?;
         }
         tx.commit()?;
@@ -766,15 +762,23 @@ impl Store {
         &mut self,
         job: &str,
         owner: &str,
-        state: &str,
+        state: JobState,
         step: u64,
         error: Option<&str>,
     ) -> Result<bool, StoreError> {
         let n = self.conn.execute(
             "UPDATE jobs SET state = ?3, lease_owner = NULL, lease_expires_at = NULL, progress_step = ?4,
-                 error = ?5, finished_at = CASE WHEN ?3 = 'interrupted' THEN NULL ELSE ?6 END
+                 error = ?5, finished_at = ?6
              WHERE id = ?1 AND lease_owner = ?2 AND state = 'running'",
-            params![job, owner, state, step as i64, error, now_iso()],
+            params![
+                job,
+                owner,
+                state,
+                step as i64,
+                error,
+                // An interrupted job has not finished.
+                (state != JobState::Interrupted).then(now_iso)
+            ],
         )?;
         Ok(n == 1)
     }
@@ -782,9 +786,14 @@ impl Store {
     /// Put failed and unstable jobs of a campaign back to pending.
     pub fn retry_failed(&mut self, campaign_id: i64) -> Result<usize, StoreError> {
         Ok(self.conn.execute(
-            "UPDATE jobs SET state = 'pending', error = NULL
-             WHERE state IN ('failed', 'unstable') AND id IN (SELECT job_id FROM campaign_jobs WHERE campaign_id = ?1)",
-            [campaign_id],
+            "UPDATE jobs SET state = ?2, error = NULL
+             WHERE state IN (?3, ?4) AND id IN (SELECT job_id FROM campaign_jobs WHERE campaign_id = ?1)",
+            params![
+                campaign_id,
+                JobState::Pending,
+                JobState::Failed,
+                JobState::Unstable
+            ],
         )?)
     }
 
@@ -836,18 +845,18 @@ impl Store {
                 "SELECT j.state, COUNT(DISTINCT j.id) FROM jobs j JOIN campaign_jobs cj ON cj.job_id = j.id
                  JOIN campaigns c ON c.id = cj.campaign_id WHERE c.name = ?1 GROUP BY j.state",
             )?;
-            let found: Vec<(String, i64)> = st
+            let found: Vec<(JobState, i64)> = st
                 .query_map([&name], |r| Ok((r.get(0)?, r.get(1)?)))?
                 .collect::<Result<_, _>>()?;
-            let counts = STATES
-                .iter()
+            let counts = JobState::ALL
+                .into_iter()
                 .map(|s| {
                     let n = found
                         .iter()
-                        .find(|(k, _)| k == s)
+                        .find(|(k, _)| *k == s)
                         .map(|(_, n)| *n)
                         .unwrap_or(0);
-                    (s.to_string(), n)
+                    (s, n)
                 })
                 .collect();
             out.push(StateCounts {
@@ -862,7 +871,7 @@ impl Store {
     pub fn jobs_in_states(
         &self,
         campaign: Option<&str>,
-        states: &[&str],
+        states: &[JobState],
     ) -> Result<Vec<JobStatus>, StoreError> {
         let mut st = self.conn.prepare_cached(
             "SELECT DISTINCT j.id, j.state, j.progress_step, j.total_steps, j.v0, j.seed, j.lease_owner,
@@ -886,7 +895,7 @@ impl Store {
         let all: Vec<JobStatus> = rows.collect::<Result<_, _>>()?;
         Ok(all
             .into_iter()
-            .filter(|j| states.contains(&j.state.as_str()))
+            .filter(|j| states.contains(&j.state))
             .collect())
     }
 

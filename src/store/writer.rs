@@ -2,6 +2,7 @@
 //! workers' requests in order; each request gets its answer back.
 
 use super::{ClaimedJob, Store, StoreError};
+use crate::domain::JobState;
 use crate::engine::observe::Sample;
 use crate::engine::Summary;
 use std::path::Path;
@@ -51,7 +52,7 @@ enum Request {
     End {
         job: String,
         owner: String,
-        state: &'static str,
+        state: JobState,
         step: u64,
         error: Option<String>,
         reply: Reply<bool>,
@@ -292,7 +293,7 @@ impl WriterHandle {
         &self,
         job: &str,
         owner: &str,
-        state: &'static str,
+        state: JobState,
         step: u64,
         error: Option<String>,
     ) -> Result<bool, StoreError> {
