@@ -7,6 +7,37 @@ use crate::engine::scene::Coefficients;
 use rusqlite::types::{Assign, FromSql, FromSqlError, FromSqlResult, ToSql, ValueRef};
 use std::fmt;
 
+/// `Display`, [`ToSql`] and [`FromSql`] of a closed set stored as words:
+/// `$word` gives a value's word, `$parse` the value of a word.
+macro_rules! stored_as_words {
+    ($ty:ty, $word:ident, $parse:path, $what:literal) => {
+        impl fmt::Display for $ty {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(self.$word())
+            }
+        }
+
+        impl ToSql for $ty {
+            fn to_sql(&self, a: Assign) -> rusqlite::Result<()> {
+                self.$word().to_sql(a)
+            }
+        }
+
+        impl FromSql for $ty {
+            fn column_result(value: ValueRef<'_>) -> FromSqlResult<Self> {
+                let word = value.as_str()?;
+                $parse(word).ok_or_else(|| {
+                    FromSqlError::Other(format!("'{word}' is not a {}", $what).into())
+                })
+            }
+        }
+    };
+}
+
+stored_as_words!(JobState, as_str, JobState::parse, "job state");
+stored_as_words!(Coefficient, key, Coefficient::parse, "model coefficient");
+stored_as_words!(RoleKind, as_str, RoleKind::parse, "campaign role");
+
 /// Where a job is in its life.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum JobState {
@@ -70,29 +101,6 @@ impl JobState {
     }
 }
 
-impl fmt::Display for JobState {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-impl ToSql for JobState {
-    fn to_sql(&self, a: Assign) -> rusqlite::Result<()> {
-        self.as_str().to_sql(a)
-    }
-}
-
-impl FromSql for JobState {
-    fn column_result(value: ValueRef<'_>) -> FromSqlResult<Self> {
-        let word = value.as_str()?;
-        JobState::parse(word).ok_or_else(|| unknown("job state", word))
-    }
-}
-
-fn unknown(what: &str, word: &str) -> FromSqlError {
-    FromSqlError::Other(format!("'{word}' is not a {what}").into())
-}
-
 /// One of the ten model coefficients (MODEL.md's keys, [`Coefficients::KEYS`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Coefficient {
@@ -147,25 +155,6 @@ impl Coefficient {
     }
 }
 
-impl fmt::Display for Coefficient {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.key())
-    }
-}
-
-impl ToSql for Coefficient {
-    fn to_sql(&self, a: Assign) -> rusqlite::Result<()> {
-        self.key().to_sql(a)
-    }
-}
-
-impl FromSql for Coefficient {
-    fn column_result(value: ValueRef<'_>) -> FromSqlResult<Self> {
-        let word = value.as_str()?;
-        Coefficient::parse(word).ok_or_else(|| unknown("model coefficient", word))
-    }
-}
-
 /// The kind of a role, the word stored in `campaign_jobs.role`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum RoleKind {
@@ -201,25 +190,6 @@ impl RoleKind {
     /// The kind stored as `word`.
     pub fn parse(word: &str) -> Option<RoleKind> {
         RoleKind::ALL.into_iter().find(|k| k.as_str() == word)
-    }
-}
-
-impl fmt::Display for RoleKind {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-impl ToSql for RoleKind {
-    fn to_sql(&self, a: Assign) -> rusqlite::Result<()> {
-        self.as_str().to_sql(a)
-    }
-}
-
-impl FromSql for RoleKind {
-    fn column_result(value: ValueRef<'_>) -> FromSqlResult<Self> {
-        let word = value.as_str()?;
-        RoleKind::parse(word).ok_or_else(|| unknown("campaign role", word))
     }
 }
 
