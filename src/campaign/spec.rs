@@ -724,6 +724,38 @@ mod tests {
     }
 
     #[test]
+    fn checkpoints_by_steps_are_whole_and_left_out_of_the_stored_spec_when_unset() {
+        let spec = |numerics: &str| {
+            parse(
+                &format!(
+                    r#"{{"name": "c", "scene": "small", "numerics": {numerics},
+                        "sweep": {{"velocities_mm_s": [1], "seeds": [1]}}}}"#
+                ),
+                "t.json",
+            )
+        };
+        let by_steps = spec(r#"{"checkpoint_steps": 2000}"#).unwrap();
+        assert_eq!(by_steps.checkpoint_steps, Some(2000));
+        assert!(by_steps
+            .canonical_json()
+            .contains(r#""checkpoint_steps":2000"#));
+        let by_time = spec("{}").unwrap();
+        assert_eq!(by_time.checkpoint_steps, None);
+        assert!(!by_time.canonical_json().contains("checkpoint_steps"));
+        for bad in ["0", "2.5", "-3", "\"many\""] {
+            let e = spec(&format!(r#"{{"checkpoint_steps": {bad}}}"#)).unwrap_err();
+            assert!(
+                e.problems
+                    .iter()
+                    .any(|p| p.starts_with("numerics.checkpoint_steps: ")
+                        && p.contains("not a whole number of steps above 0")),
+                "{bad}: {:?}",
+                e.problems
+            );
+        }
+    }
+
+    #[test]
     fn syntax_errors_give_line_and_column() {
         let e = parse("{\n  \"name\": \"a\",\n  oops\n}", "t.json").unwrap_err();
         assert!(
