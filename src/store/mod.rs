@@ -602,8 +602,14 @@ impl Store {
     ) -> Result<bool, StoreError> {
         let n = self.conn.execute(
             "UPDATE jobs SET lease_expires_at = ?3, progress_step = ?4
-             WHERE id = ?1 AND lease_owner = ?2 AND state = 'running'",
-            params![job, owner, now_unix() + lease_seconds, step as i64],
+             WHERE id = ?1 AND lease_owner = ?2 AND state = ?5",
+            params![
+                job,
+                owner,
+                now_unix() + lease_seconds,
+                step as i64,
+                JobState::Running
+            ],
         )?;
         Ok(n == 1)
     }
@@ -624,8 +630,14 @@ impl Store {
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
         let ours = tx.execute(
             "UPDATE jobs SET lease_expires_at = ?3, progress_step = ?4
-             WHERE id = ?1 AND lease_owner = ?2 AND state = 'running'",
-            params![job, owner, now_unix() + lease_seconds, step as i64],
+             WHERE id = ?1 AND lease_owner = ?2 AND state = ?5",
+            params![
+                job,
+                owner,
+                now_unix() + lease_seconds,
+                step as i64,
+                JobState::Running
+            ],
         )? == 1;
         if !ours {
             return Ok(false);
@@ -675,10 +687,17 @@ impl Store {
             .conn
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
         let ours = tx.execute(
-            "UPDATE jobs SET state = 'done', lease_owner = NULL, lease_expires_at = NULL, progress_step = ?3,
+            "UPDATE jobs SET state = ?5, lease_owner = NULL, lease_expires_at = NULL, progress_step = ?3,
                  error = NULL, finished_at = ?4
-             WHERE id = ?1 AND lease_owner = ?2 AND state = 'running'",
-            params![job, owner, summary.steps as i64, now_iso()],
+             WHERE id = ?1 AND lease_owner = ?2 AND state = ?6",
+            params![
+                job,
+                owner,
+                summary.steps as i64,
+                now_iso(),
+                JobState::Done,
+                JobState::Running
+            ],
         )? == 1;
         if !ours {
             return Ok(false);
@@ -756,8 +775,8 @@ impl Store {
         Ok(true)
     }
 
-    /// Record a job that ended without a result: `state` is 'failed',
-    /// 'unstable' or 'interrupted'; `error` says why (None for interrupted).
+    /// Record a job that ended without a result: `state` is failed,
+    /// unstable or interrupted; `error` says why (None for interrupted).
     pub fn end_job(
         &mut self,
         job: &str,
@@ -769,7 +788,7 @@ impl Store {
         let n = self.conn.execute(
             "UPDATE jobs SET state = ?3, lease_owner = NULL, lease_expires_at = NULL, progress_step = ?4,
                  error = ?5, finished_at = ?6
-             WHERE id = ?1 AND lease_owner = ?2 AND state = 'running'",
+             WHERE id = ?1 AND lease_owner = ?2 AND state = ?7",
             params![
                 job,
                 owner,
@@ -777,7 +796,8 @@ impl Store {
                 step as i64,
                 error,
                 // An interrupted job has not finished.
-                (state != JobState::Interrupted).then(now_iso)
+                (state != JobState::Interrupted).then(now_iso),
+                JobState::Running
             ],
         )?;
         Ok(n == 1)
