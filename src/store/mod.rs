@@ -121,6 +121,29 @@ pub struct Store {
     conn: Connection,
 }
 
+/// Extend the lease of a running job and record its progress; false if the
+/// lease is not `owner`'s (any more).
+fn renew_lease(
+    conn: &Connection,
+    job: &str,
+    owner: &str,
+    step: u64,
+    lease_seconds: f64,
+) -> Result<bool, StoreError> {
+    let n = conn.execute(
+        "UPDATE jobs SET lease_expires_at = ?3, progress_step = ?4
+         WHERE id = ?1 AND lease_owner = ?2 AND state = ?5",
+        params![
+            job,
+            owner,
+            now_unix() + lease_seconds,
+            step as i64,
+            JobState::Running
+        ],
+    )?;
+    Ok(n == 1)
+}
+
 /// Current UTC time as ISO 8601 (second precision).
 pub fn now_iso() -> String {
     let secs = std::time::SystemTime::now()
@@ -600,18 +623,7 @@ impl Store {
         step: u64,
         lease_seconds: f64,
     ) -> Result<bool, StoreError> {
-        let n = self.conn.execute(
-            "UPDATE jobs SET lease_expires_at = ?3, progress_step = ?4
-             WHERE id = ?1 AND lease_owner = ?2 AND state = ?5",
-            params![
-                job,
-                owner,
-                now_unix() + lease_seconds,
-                step as i64,
-                JobState::Running
-            ],
-        )?;
-        Ok(n == 1)
+        renew_lease(&self.conn, job, owner, step, lease_seconds)
     }
 
     /// Store a checkpoint and keep only the newest `keep`; false (and
@@ -628,18 +640,7 @@ impl Store {
         let tx = self
             .conn
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
-        let ours = tx.execute(
-            "UPDATE jobs SET lease_expires_at = ?3, progress_step = ?4
-             WHERE id = ?1 AND lease_owner = ?2 AND state = ?5",
-            params![
-                job,
-                owner,
-                now_unix() + lease_seconds,
-                step as i64,
-                JobState::Running
-            ],
-        )? == 1;
-        if !ours {
+        if !renew_lease(&tx, job, owner, step, lease_seconds)? {
             return Ok(false);
         }
         tx.execute(
