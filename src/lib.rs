@@ -5,6 +5,8 @@
 //! - [`report`]: tables, sensitivity maps and plots of a campaign, from the store.
 //! - [`stability_map`]: the largest stable time step by law, e and μ, against its estimate.
 //! - [`app`]: the command-line subcommands wired to the engine.
+//! - [`domain`]: job states, campaign roles and coefficient names, typed.
+//! - [`fault`]: faults on purpose for the resumption tests (`GRAINSWEEP_FAULT`).
 //! - [`cluster`]: SLURM job arrays of a campaign's shards, one database each.
 
 pub mod app;
@@ -12,7 +14,9 @@ pub mod bench;
 pub mod campaign;
 pub mod cli;
 pub mod cluster;
+pub mod domain;
 pub mod engine;
+pub mod fault;
 pub mod report;
 pub mod stability_map;
 pub mod store;

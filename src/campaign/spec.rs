@@ -17,6 +17,7 @@
 //!             "restitution": "printed" | "linear", "coulomb": "spring" | "spring_damping"},
 //!   "numerics": {"dt": 3.2e-6, "law": "cylinder", "sample_interval_mm": 0.1,
 //!                "skin_mm": 0.5, "checkpoint_seconds": 60,
+//!                "checkpoint_steps": 2000 (tests: by steps instead of wall time),
 //!                "sleep_spin": 0, "wake_force": 0,
 //!                "stiffness_scale": 1, "inertia_scale": 1, "full_travel": false},
 //!   "sweep": {"velocities_mm_s": [1.0, 2.7], "seeds": [1, 2],
@@ -72,6 +73,10 @@ pub struct CampaignSpec {
     pub model: ModelVariants,
     /// Wall time between two checkpoints of a running job [s].
     pub checkpoint_seconds: f64,
+    /// Steps between two checkpoints of a running job, in place of the wall
+    /// time (for tests: a checkpoint at the same steps on any machine).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub checkpoint_steps: Option<u64>,
     /// The sweep.
     pub sweep: Sweep,
 }
@@ -463,6 +468,7 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
 
     let mut numerics = Numerics::default();
     let mut checkpoint_seconds = DEFAULT_CHECKPOINT_SECONDS;
+    let mut checkpoint_steps = None;
     if let Some(v) = root.get("numerics") {
         let allowed = [
             "dt",
@@ -470,6 +476,7 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
             "sample_interval_mm",
             "skin_mm",
             "checkpoint_seconds",
+            "checkpoint_steps",
             "sleep_spin",
             "wake_force",
             "stiffness_scale",
@@ -542,6 +549,15 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
                 .and_then(|x| w.positive(x, "numerics.checkpoint_seconds", "s of wall time"))
             {
                 checkpoint_seconds = x;
+            }
+            if let Some(x) = map.get("checkpoint_steps") {
+                match x.as_u64() {
+                    Some(n) if n > 0 => checkpoint_steps = Some(n),
+                    _ => w.problem(
+                        "numerics.checkpoint_steps",
+                        format!("{x} is not a whole number of steps above 0"),
+                    ),
+                }
             }
         }
     }
@@ -672,6 +688,7 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
         numerics,
         model,
         checkpoint_seconds,
+        checkpoint_steps,
         sweep,
     };
     // The engine's own checks, once more on the base point.
@@ -734,6 +751,38 @@ mod tests {
             "sweep.one_at_a_time.mu_zz: unknown field",
         ] {
             assert!(all.contains(needle), "missing «{needle}» in:\n{all}");
+        }
+    }
+
+    #[test]
+    fn checkpoints_by_steps_are_whole_and_left_out_of_the_stored_spec_when_unset() {
+        let spec = |numerics: &str| {
+            parse(
+                &format!(
+                    r#"{{"name": "c", "scene": "small", "numerics": {numerics},
+                        "sweep": {{"velocities_mm_s": [1], "seeds": [1]}}}}"#
+                ),
+                "t.json",
+            )
+        };
+        let by_steps = spec(r#"{"checkpoint_steps": 2000}"#).unwrap();
+        assert_eq!(by_steps.checkpoint_steps, Some(2000));
+        assert!(by_steps
+            .canonical_json()
+            .contains(r#""checkpoint_steps":2000"#));
+        let by_time = spec("{}").unwrap();
+        assert_eq!(by_time.checkpoint_steps, None);
+        assert!(!by_time.canonical_json().contains("checkpoint_steps"));
+        for bad in ["0", "2.5", "-3", "\"many\""] {
+            let e = spec(&format!(r#"{{"checkpoint_steps": {bad}}}"#)).unwrap_err();
+            assert!(
+                e.problems
+                    .iter()
+                    .any(|p| p.starts_with("numerics.checkpoint_steps: ")
+                        && p.contains("not a whole number of steps above 0")),
+                "{bad}: {:?}",
+                e.problems
+            );
         }
     }
 

@@ -9,6 +9,7 @@
 pub mod merge;
 pub mod writer;
 
+use crate::domain::{JobState, Role};
 use crate::engine::observe::Sample;
 use crate::engine::Summary;
 use rusqlite::{params, Connection, OpenFlags, OptionalExtension, TransactionBehavior};
@@ -120,26 +121,27 @@ pub struct Store {
     conn: Connection,
 }
 
-/// A place where tests can make the process wait inside an open write
-/// transaction, to kill it there: with `GRAINSWEEP_FAULT_AT=NAME` the process
-/// prints `fault point: NAME` to stderr and sleeps `GRAINSWEEP_FAULT_DELAY_MS`
-/// (default 2000) before committing. Without the variable it does nothing.
-fn fault_point(name: &str) {
-    static AT: std::sync::OnceLock<Option<(String, u64)>> = std::sync::OnceLock::new();
-    let at = AT.get_or_init(|| {
-        let name = std::env::var("GRAINSWEEP_FAULT_AT").ok()?;
-        let delay = std::env::var("GRAINSWEEP_FAULT_DELAY_MS")
-            .ok()
-            .and_then(|d| d.parse().ok())
-            .unwrap_or(2000);
-        Some((name, delay))
-    });
-    if let Some((at, delay)) = at {
-        if at == name {
-            eprintln!("fault point: {name}");
-            std::thread::sleep(Duration::from_millis(*delay));
-        }
-    }
+/// Extend the lease of a running job and record its progress; false if the
+/// lease is not `owner`'s (any more).
+fn renew_lease(
+    conn: &Connection,
+    job: &str,
+    owner: &str,
+    step: u64,
+    lease_seconds: f64,
+) -> Result<bool, StoreError> {
+    let n = conn.execute(
+        "UPDATE jobs SET lease_expires_at = ?3, progress_step = ?4
+         WHERE id = ?1 AND lease_owner = ?2 AND state = ?5",
+        params![
+            job,
+            owner,
+            now_unix() + lease_seconds,
+            step as i64,
+            JobState::Running
+        ],
+    )?;
+    Ok(n == 1)
 }
 
 /// Current UTC time as ISO 8601 (second precision).
@@ -213,14 +215,8 @@ pub struct NewJob {
 pub struct Membership {
     /// The job.
     pub job_id: String,
-    /// 'base', 'one_at_a_time', 'grid' or 'variant'.
-    pub role: &'static str,
-    /// The coefficient varied (one_at_a_time) or 'model.KEY' (variant); '' otherwise, stored as NULL.
-    pub coefficient: String,
-    /// Its level.
-    pub level: Option<f64>,
-    /// JSON of the grid point (grid), the option's name (variant), else ''.
-    pub grid_point: String,
+    /// What the job is in the campaign.
+    pub role: Role,
 }
 
 /// What registering a campaign changed.
@@ -244,7 +240,7 @@ pub struct ClaimedJob {
     /// Its configuration JSON.
     pub config_json: String,
     /// The state it was taken from.
-    pub previous_state: String,
+    pub previous_state: JobState,
     /// Attempts so far, this one included.
     pub attempts: i64,
 }
@@ -255,7 +251,7 @@ pub struct StateCounts {
     /// Campaign name.
     pub campaign: String,
     /// (state, count), every state listed.
-    pub counts: Vec<(String, i64)>,
+    pub counts: Vec<(JobState, i64)>,
 }
 
 /// A job as `status` shows it.
@@ -264,7 +260,7 @@ pub struct JobStatus {
     /// Job id.
     pub id: String,
     /// State.
-    pub state: String,
+    pub state: JobState,
     /// Steps done (at the last heartbeat or checkpoint).
     pub progress_step: i64,
     /// Steps of the travel.
@@ -280,16 +276,6 @@ pub struct JobStatus {
     /// Error message of a failed or unstable job.
     pub error: Option<String>,
 }
-
-/// The job states, in display order.
-pub const STATES: [&str; 6] = [
-    "pending",
-    "running",
-    "interrupted",
-    "done",
-    "failed",
-    "unstable",
-];
 
 impl Store {
     /// Open (creating if needed) the database at `path`, set the pragmas and
@@ -474,15 +460,16 @@ impl Store {
             let mut listed =
                 tx.prepare_cached("INSERT INTO spec_members VALUES (?1, ?2, NULLIF(?3, ''), ?4)")?;
             for m in members {
+                let (role, coefficient, level, grid_point) = m.role.columns();
                 member.execute(params![
                     campaign_id,
                     m.job_id,
-                    m.role,
-                    m.coefficient,
-                    m.level,
-                    m.grid_point
+                    role,
+                    coefficient,
+                    level,
+                    grid_point
                 ])?;
-                listed.execute(params![m.job_id, m.role, m.coefficient, m.grid_point])?;
+                listed.execute(params![m.job_id, role, coefficient, grid_point])?;
             }
         }
         let dropped = tx.execute(
@@ -567,31 +554,35 @@ impl Store {
         let tx = self
             .conn
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
-        type Candidate = (String, String, String, Option<String>, Option<f64>, i64);
+        type Candidate = (String, String, JobState, Option<String>, Option<f64>, i64);
         let candidates: Vec<Candidate> = {
             let mut st = tx.prepare_cached(
                 "SELECT j.id, j.config_json, j.state, j.lease_owner, j.lease_expires_at, j.attempts
                  FROM jobs j
-                 WHERE j.state IN ('pending', 'interrupted', 'running')
+                 WHERE j.state IN (?2, ?3, ?4)
                    AND j.id IN (SELECT job_id FROM campaign_jobs WHERE campaign_id = ?1)
                  ORDER BY j.rowid",
             )?;
-            let rows = st.query_map([campaign_id], |r| {
-                Ok((
-                    r.get(0)?,
-                    r.get(1)?,
-                    r.get(2)?,
-                    r.get(3)?,
-                    r.get(4)?,
-                    r.get(5)?,
-                ))
-            })?;
+            let takeable = (JobState::Pending, JobState::Interrupted, JobState::Running);
+            let rows = st.query_map(
+                params![campaign_id, takeable.0, takeable.1, takeable.2],
+                |r| {
+                    Ok((
+                        r.get(0)?,
+                        r.get(1)?,
+                        r.get(2)?,
+                        r.get(3)?,
+                        r.get(4)?,
+                        r.get(5)?,
+                    ))
+                },
+            )?;
             rows.collect::<Result<_, _>>()?
         };
         let mut chosen = None;
         for (id, config_json, state, lease_owner, expires, attempts) in candidates {
-            let free = match state.as_str() {
-                "running" => {
+            let free = match state {
+                JobState::Running => {
                     expires.is_none_or(|e| e < now) || lease_owner.as_deref().is_none_or(is_dead)
                 }
                 _ => true,
@@ -608,10 +599,16 @@ impl Store {
         }
         if let Some(job) = &chosen {
             tx.execute(
-                "UPDATE jobs SET state = 'running', lease_owner = ?2, lease_expires_at = ?3,
+                "UPDATE jobs SET state = ?5, lease_owner = ?2, lease_expires_at = ?3,
                      attempts = attempts + 1, started_at = COALESCE(started_at, ?4)
                  WHERE id = ?1",
-                params![job.id, owner, now + lease_seconds, now_iso()],
+                params![
+                    job.id,
+                    owner,
+                    now + lease_seconds,
+                    now_iso(),
+                    JobState::Running
+                ],
             )?;
         }
         tx.commit()?;
@@ -626,12 +623,7 @@ impl Store {
         step: u64,
         lease_seconds: f64,
     ) -> Result<bool, StoreError> {
-        let n = self.conn.execute(
-            "UPDATE jobs SET lease_expires_at = ?3, progress_step = ?4
-             WHERE id = ?1 AND lease_owner = ?2 AND state = 'running'",
-            params![job, owner, now_unix() + lease_seconds, step as i64],
-        )?;
-        Ok(n == 1)
+        renew_lease(&self.conn, job, owner, step, lease_seconds)
     }
 
     /// Store a checkpoint and keep only the newest `keep`; false (and
@@ -648,12 +640,7 @@ impl Store {
         let tx = self
             .conn
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
-        let ours = tx.execute(
-            "UPDATE jobs SET lease_expires_at = ?3, progress_step = ?4
-             WHERE id = ?1 AND lease_owner = ?2 AND state = 'running'",
-            params![job, owner, now_unix() + lease_seconds, step as i64],
-        )? == 1;
-        if !ours {
+        if !renew_lease(&tx, job, owner, step, lease_seconds)? {
             return Ok(false);
         }
         tx.execute(
@@ -665,7 +652,7 @@ impl Store {
                  SELECT step FROM checkpoints WHERE job_id = ?1 ORDER BY step DESC LIMIT ?2)",
             params![job, keep as i64],
         )?;
-        fault_point("checkpoint");
+        crate::fault::reached(crate::fault::Point::Checkpoint);
         tx.commit()?;
         Ok(true)
     }
@@ -701,10 +688,17 @@ impl Store {
             .conn
             .transaction_with_behavior(TransactionBehavior::Immediate)?;
         let ours = tx.execute(
-            "UPDATE jobs SET state = 'done', lease_owner = NULL, lease_expires_at = NULL, progress_step = ?3,
+            "UPDATE jobs SET state = ?5, lease_owner = NULL, lease_expires_at = NULL, progress_step = ?3,
                  error = NULL, finished_at = ?4
-             WHERE id = ?1 AND lease_owner = ?2 AND state = 'running'",
-            params![job, owner, summary.steps as i64, now_iso()],
+             WHERE id = ?1 AND lease_owner = ?2 AND state = ?6",
+            params![
+                job,
+                owner,
+                summary.steps as i64,
+                now_iso(),
+                JobState::Done,
+                JobState::Running
+            ],
         )? == 1;
         if !ours {
             return Ok(false);
@@ -777,26 +771,35 @@ impl Store {
             }
         }
         tx.execute("DELETE FROM checkpoints WHERE job_id = ?1", [job])?;
-        fault_point("commit");
+        crate::fault::reached(crate::fault::Point::Commit);
         tx.commit()?;
         Ok(true)
     }
 
-    /// Record a job that ended without a result: `state` is 'failed',
-    /// 'unstable' or 'interrupted'; `error` says why (None for interrupted).
+    /// Record a job that ended without a result: `state` is failed,
+    /// unstable or interrupted; `error` says why (None for interrupted).
     pub fn end_job(
         &mut self,
         job: &str,
         owner: &str,
-        state: &str,
+        state: JobState,
         step: u64,
         error: Option<&str>,
     ) -> Result<bool, StoreError> {
         let n = self.conn.execute(
             "UPDATE jobs SET state = ?3, lease_owner = NULL, lease_expires_at = NULL, progress_step = ?4,
-                 error = ?5, finished_at = CASE WHEN ?3 = 'interrupted' THEN NULL ELSE ?6 END
-             WHERE id = ?1 AND lease_owner = ?2 AND state = 'running'",
-            params![job, owner, state, step as i64, error, now_iso()],
+                 error = ?5, finished_at = ?6
+             WHERE id = ?1 AND lease_owner = ?2 AND state = ?7",
+            params![
+                job,
+                owner,
+                state,
+                step as i64,
+                error,
+                // An interrupted job has not finished.
+                (state != JobState::Interrupted).then(now_iso),
+                JobState::Running
+            ],
         )?;
         Ok(n == 1)
     }
@@ -804,9 +807,14 @@ impl Store {
     /// Put failed and unstable jobs of a campaign back to pending.
     pub fn retry_failed(&mut self, campaign_id: i64) -> Result<usize, StoreError> {
         Ok(self.conn.execute(
-            "UPDATE jobs SET state = 'pending', error = NULL
-             WHERE state IN ('failed', 'unstable') AND id IN (SELECT job_id FROM campaign_jobs WHERE campaign_id = ?1)",
-            [campaign_id],
+            "UPDATE jobs SET state = ?2, error = NULL
+             WHERE state IN (?3, ?4) AND id IN (SELECT job_id FROM campaign_jobs WHERE campaign_id = ?1)",
+            params![
+                campaign_id,
+                JobState::Pending,
+                JobState::Failed,
+                JobState::Unstable
+            ],
         )?)
     }
 
@@ -858,18 +866,18 @@ impl Store {
                 "SELECT j.state, COUNT(DISTINCT j.id) FROM jobs j JOIN campaign_jobs cj ON cj.job_id = j.id
                  JOIN campaigns c ON c.id = cj.campaign_id WHERE c.name = ?1 GROUP BY j.state",
             )?;
-            let found: Vec<(String, i64)> = st
+            let found: Vec<(JobState, i64)> = st
                 .query_map([&name], |r| Ok((r.get(0)?, r.get(1)?)))?
                 .collect::<Result<_, _>>()?;
-            let counts = STATES
-                .iter()
+            let counts = JobState::ALL
+                .into_iter()
                 .map(|s| {
                     let n = found
                         .iter()
-                        .find(|(k, _)| k == s)
+                        .find(|(k, _)| *k == s)
                         .map(|(_, n)| *n)
                         .unwrap_or(0);
-                    (s.to_string(), n)
+                    (s, n)
                 })
                 .collect();
             out.push(StateCounts {
@@ -884,7 +892,7 @@ impl Store {
     pub fn jobs_in_states(
         &self,
         campaign: Option<&str>,
-        states: &[&str],
+        states: &[JobState],
     ) -> Result<Vec<JobStatus>, StoreError> {
         let mut st = self.conn.prepare_cached(
             "SELECT DISTINCT j.id, j.state, j.progress_step, j.total_steps, j.v0, j.seed, j.lease_owner,
@@ -908,7 +916,7 @@ impl Store {
         let all: Vec<JobStatus> = rows.collect::<Result<_, _>>()?;
         Ok(all
             .into_iter()
-            .filter(|j| states.contains(&j.state.as_str()))
+            .filter(|j| states.contains(&j.state))
             .collect())
     }
 
