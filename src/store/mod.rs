@@ -29,6 +29,17 @@ pub const MIGRATIONS: &[(&str, &str)] = &[
     ),
 ];
 
+/// How often `Store::open` tries when another process holds the new file.
+const OPEN_ATTEMPTS: usize = 20;
+
+/// Whether SQLite refused for a lock another connection holds.
+fn is_busy(e: &rusqlite::Error) -> bool {
+    matches!(
+        e.sqlite_error_code(),
+        Some(rusqlite::ErrorCode::DatabaseBusy | rusqlite::ErrorCode::DatabaseLocked)
+    )
+}
+
 /// How long a connection waits for another process's lock [ms].
 const BUSY_TIMEOUT_MS: u64 = 30_000;
 
@@ -284,6 +295,24 @@ impl Store {
         if let Some(e) = missing_directory(path) {
             return Err(e);
         }
+        // Two processes that open a new file at once race for the switch to
+        // WAL and the first migration; SQLite answers such a lock conflict
+        // with "busy" at once, without its busy handler (it would deadlock),
+        // so the loser opens again after a pause.
+        let mut pause = Duration::from_millis(10);
+        for _ in 0..OPEN_ATTEMPTS - 1 {
+            match Store::open_once(path) {
+                Err(StoreError::Sqlite(e)) if is_busy(&e) => {
+                    std::thread::sleep(pause);
+                    pause = (pause * 2).min(Duration::from_millis(500));
+                }
+                other => return other,
+            }
+        }
+        Store::open_once(path)
+    }
+
+    fn open_once(path: &Path) -> Result<Store, StoreError> {
         let conn = Connection::open(path)?;
         conn.busy_timeout(Duration::from_millis(BUSY_TIMEOUT_MS))?;
         // Another program's database is refused before anything is written to it.
