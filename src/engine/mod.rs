@@ -566,11 +566,19 @@ impl World {
         self.compute_forces()?;
         let t3 = Instant::now();
         self.kick(0.5 * dt, false);
+        self.end_step([t0, t1, t2, t3])
+    }
+
+    /// What follows the second half kick, the same whether the step ran on
+    /// one thread or split (see `split`): quiet grains fall asleep, the
+    /// intruder's work, observation, the guards, and the stage times (from
+    /// the start of the step, the drift, the rebuild check and the forces).
+    fn end_step(&mut self, [t0, t1, t2, t3]: [Instant; 4]) -> Result<(), EngineError> {
         if self.step.is_multiple_of(SLEEP_CHECK_STEPS) {
             self.sleep_quiet_grains();
         }
         let t4 = Instant::now();
-        self.work += self.last_force.drag * self.config.v0 * dt;
+        self.work += self.last_force.drag * self.config.v0 * self.config.numerics.dt;
         self.observe();
         self.check_energy()?;
         self.check_stability()?;

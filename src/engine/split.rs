@@ -453,16 +453,6 @@ impl World {
         self.take_force_report(report)?;
         let t3 = Instant::now();
         crew.run(self.job(Stage::Kick { h: 0.5 * dt }));
-        if self.step.is_multiple_of(SLEEP_CHECK_STEPS) {
-            self.sleep_quiet_grains();
-        }
-        let t4 = Instant::now();
-        self.work += self.last_force.drag * self.config.v0 * dt;
-        self.observe();
-        self.check_energy()?;
-        self.check_stability()?;
-        let t5 = Instant::now();
-        self.add_stage_times([t0, t1, t2, t3, t4, t5]);
-        Ok(())
+        self.end_step([t0, t1, t2, t3])
     }
 }
