@@ -837,6 +837,7 @@ fn check_command(args: CheckArgs) -> Result<()> {
                 Role::OneAtATime { coefficient, level } => format!("{coefficient}={level}"),
                 Role::Variant { option, choice } => format!("model.{option}={choice}"),
                 grid @ Role::Grid { .. } => format!("grid {}", grid.columns().3),
+                Role::Alternative { name, .. } => format!("alternative '{name}'"),
             };
             match by_role.iter_mut().find(|(l, _)| *l == label) {
                 Some((_, n)) => *n += 1,

@@ -166,15 +166,18 @@ pub enum RoleKind {
     Grid,
     /// A model variant against the base model.
     Variant,
+    /// A named alternative of the numerics (or of the cell) against the base.
+    Alternative,
 }
 
 impl RoleKind {
     /// Every kind, in the order of a report.
-    pub const ALL: [RoleKind; 4] = [
+    pub const ALL: [RoleKind; 5] = [
         RoleKind::Base,
         RoleKind::OneAtATime,
         RoleKind::Grid,
         RoleKind::Variant,
+        RoleKind::Alternative,
     ];
 
     /// The stored word.
@@ -184,6 +187,7 @@ impl RoleKind {
             RoleKind::OneAtATime => "one_at_a_time",
             RoleKind::Grid => "grid",
             RoleKind::Variant => "variant",
+            RoleKind::Alternative => "alternative",
         }
     }
 
@@ -218,6 +222,79 @@ pub enum Role {
         /// The option's choice (`reset`).
         choice: String,
     },
+    /// The alternative of the numerics named `name`, of kind `kind`, the
+    /// rest at base.
+    Alternative {
+        /// What it changes, for the marker family of the speed–accuracy chart.
+        kind: AlternativeKind,
+        /// Its name in the spec.
+        name: String,
+    },
+}
+
+/// What an alternative of the numerics changes (its most consequential
+/// change when it makes several, e.g. a scaled stiffness with a longer Δt).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum AlternativeKind {
+    /// The time step.
+    TimeStep,
+    /// The contact law.
+    Law,
+    /// The sleep thresholds of the active set.
+    Sleep,
+    /// The grains' stiffness scaled.
+    Stiffness,
+    /// The inertia scaled at fixed weight.
+    Inertia,
+    /// A smaller (or other) cell.
+    Cell,
+    /// Another numerics setting (skin, sampling).
+    Other,
+}
+
+impl AlternativeKind {
+    /// Every kind, in the order of a report.
+    pub const ALL: [AlternativeKind; 7] = [
+        AlternativeKind::TimeStep,
+        AlternativeKind::Law,
+        AlternativeKind::Sleep,
+        AlternativeKind::Stiffness,
+        AlternativeKind::Inertia,
+        AlternativeKind::Cell,
+        AlternativeKind::Other,
+    ];
+
+    /// The stored word.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AlternativeKind::TimeStep => "dt",
+            AlternativeKind::Law => "law",
+            AlternativeKind::Sleep => "sleep",
+            AlternativeKind::Stiffness => "stiffness",
+            AlternativeKind::Inertia => "inertia",
+            AlternativeKind::Cell => "cell",
+            AlternativeKind::Other => "other",
+        }
+    }
+
+    /// The kind stored as `word`.
+    pub fn parse(word: &str) -> Option<AlternativeKind> {
+        AlternativeKind::ALL
+            .into_iter()
+            .find(|k| k.as_str() == word)
+    }
+
+    /// Whether it changes the scene rather than the numerics (then `auto`
+    /// may not choose it: the scene is the user's).
+    pub fn changes_scene(self) -> bool {
+        self == AlternativeKind::Cell
+    }
+}
+
+impl fmt::Display for AlternativeKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
 /// The columns of a role in `campaign_jobs`: role, coefficient (NULL when
@@ -232,6 +309,7 @@ impl Role {
             Role::OneAtATime { .. } => RoleKind::OneAtATime,
             Role::Grid { .. } => RoleKind::Grid,
             Role::Variant { .. } => RoleKind::Variant,
+            Role::Alternative { .. } => RoleKind::Alternative,
         }
     }
 
@@ -262,6 +340,12 @@ impl Role {
                 None,
                 choice.clone(),
             ),
+            Role::Alternative { kind, name } => (
+                RoleKind::Alternative,
+                Some(format!("alternative.{kind}")),
+                None,
+                name.clone(),
+            ),
         }
     }
 
@@ -284,6 +368,10 @@ impl Role {
             RoleKind::Variant => Role::Variant {
                 option: coefficient?.strip_prefix("model.")?.to_string(),
                 choice: grid_point.to_string(),
+            },
+            RoleKind::Alternative => Role::Alternative {
+                kind: AlternativeKind::parse(coefficient?.strip_prefix("alternative.")?)?,
+                name: grid_point.to_string(),
             },
         })
     }
@@ -311,6 +399,7 @@ impl fmt::Display for Role {
                 write!(f, "grid {}", parts.join(", "))
             }
             Role::Variant { option, choice } => write!(f, "model.{option} = {choice}"),
+            Role::Alternative { kind, name } => write!(f, "{kind} alternative '{name}'"),
         }
     }
 }
@@ -353,12 +442,17 @@ mod tests {
                 option: "static_friction".into(),
                 choice: "reset".into(),
             },
+            Role::Alternative {
+                kind: AlternativeKind::Stiffness,
+                name: "E x 0.1".into(),
+            },
         ];
         let labels = [
             "base",
             "mu_gi = 1.2",
             "grid e_gi = 0.5, mu_gg = 0.8",
             "model.static_friction = reset",
+            "stiffness alternative 'E x 0.1'",
         ];
         for (role, label) in roles.iter().zip(labels) {
             let (kind, coefficient, level, grid_point) = role.columns();

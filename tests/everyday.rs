@@ -182,7 +182,7 @@ fn status_tells_a_dead_owner_on_this_host() {
     let db = dir.path().join("db.sqlite");
     let spec = grainsweep::campaign::spec::parse(ONE_JOB, "spec.json").unwrap();
     let jobs = grainsweep::campaign::expand::expand(&spec);
-    let rows: Vec<_> = jobs.iter().map(|j| j.row(&spec.scene.label)).collect();
+    let rows: Vec<_> = jobs.iter().map(|j| j.row()).collect();
     let members: Vec<_> = jobs.iter().flat_map(|j| j.roles.iter().cloned()).collect();
     let mut store = Store::open(&db).unwrap();
     let reg = store

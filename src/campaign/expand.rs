@@ -8,7 +8,7 @@
 
 use super::spec::CampaignSpec;
 use crate::domain::{Coefficient, Role};
-use crate::engine::scene::{Coefficients, SimConfig};
+use crate::engine::scene::{Coefficients, Numerics, Scene, SimConfig};
 use crate::engine::snapshot::fnv1a64;
 use crate::engine::variants::ModelVariants;
 use crate::engine::MODEL_VERSION;
@@ -23,6 +23,8 @@ pub struct Job {
     pub config: SimConfig,
     /// Its canonical JSON.
     pub config_json: String,
+    /// The label of its scene ('small', 'paper', 'scaled 200 mm').
+    pub scene_label: String,
     /// Why the campaign holds it (a base point may also be a level of a coefficient).
     pub roles: Vec<Membership>,
 }
@@ -41,11 +43,14 @@ pub fn job_id(config_json: &str) -> String {
     format!("{:016x}", z ^ (z >> 31))
 }
 
-/// A variation of the base point: its role, the coefficients changed and the model.
+/// A variation of the base point: its role, the coefficients changed, the
+/// model, and for an alternative its own numerics and scene.
 struct Variation {
     role: Role,
     changes: Vec<(Coefficient, f64)>,
     model: ModelVariants,
+    numerics: Option<Numerics>,
+    scene: Option<(String, Scene)>,
 }
 
 fn variations(spec: &CampaignSpec) -> Vec<Variation> {
@@ -54,6 +59,8 @@ fn variations(spec: &CampaignSpec) -> Vec<Variation> {
         role: Role::Base,
         changes: Vec::new(),
         model: spec.model,
+        numerics: None,
+        scene: None,
     }];
     for (key, levels) in &spec.sweep.one_at_a_time {
         for &level in levels {
@@ -64,6 +71,8 @@ fn variations(spec: &CampaignSpec) -> Vec<Variation> {
                 },
                 changes: vec![(coefficient(key), level)],
                 model: spec.model,
+                numerics: None,
+                scene: None,
             });
         }
     }
@@ -88,6 +97,8 @@ fn variations(spec: &CampaignSpec) -> Vec<Variation> {
                 role: Role::Grid { point: p.clone() },
                 changes: p,
                 model: spec.model,
+                numerics: None,
+                scene: None,
             });
         }
     }
@@ -103,8 +114,25 @@ fn variations(spec: &CampaignSpec) -> Vec<Variation> {
                 },
                 changes: Vec::new(),
                 model,
+                numerics: None,
+                scene: None,
             });
         }
+    }
+    for alt in &spec.sweep.alternatives {
+        out.push(Variation {
+            role: Role::Alternative {
+                kind: alt.kind,
+                name: alt.name.clone(),
+            },
+            changes: Vec::new(),
+            model: spec.model,
+            numerics: Some(alt.numerics),
+            scene: alt
+                .scene
+                .as_ref()
+                .map(|c| (c.label.clone(), c.scene.clone())),
+        });
     }
     out
 }
@@ -117,42 +145,58 @@ pub fn expand(spec: &CampaignSpec) -> Vec<Job> {
         for (k, v) in &variation.changes {
             *coefficients.get_mut(k.key()).expect("a coefficient") = *v;
         }
-        for &law in &spec.sweep.laws {
-            for &dt in &spec.sweep.dts {
-                for &v0 in &spec.sweep.velocities {
-                    for &seed in &spec.sweep.seeds {
-                        let mut numerics = spec.numerics;
-                        numerics.dt = dt;
-                        numerics.law = law;
-                        let config = SimConfig {
-                            scene: spec.scene.scene.clone(),
-                            coefficients,
-                            numerics,
-                            v0,
-                            travel: spec.travel,
-                            seed,
-                            model: variation.model,
-                        };
-                        let config_json =
-                            serde_json::to_string(&config).expect("a config serialises");
-                        let id = job_id(&config_json);
-                        let role = Membership {
-                            job_id: id.clone(),
-                            role: variation.role.clone(),
-                        };
-                        match jobs.iter_mut().find(|j| j.id == id) {
-                            Some(j) => {
-                                if !j.roles.contains(&role) {
-                                    j.roles.push(role);
-                                }
+        // The base and its coefficient and model variations cross the dt and
+        // law axes; an alternative brings its own numerics.
+        let numerics_list: Vec<Numerics> = match variation.numerics {
+            Some(n) => vec![n],
+            None => spec
+                .sweep
+                .laws
+                .iter()
+                .flat_map(|&law| {
+                    spec.sweep.dts.iter().map(move |&dt| Numerics {
+                        dt,
+                        law,
+                        ..spec.numerics
+                    })
+                })
+                .collect(),
+        };
+        let (scene_label, scene) = variation
+            .scene
+            .clone()
+            .unwrap_or_else(|| (spec.scene.label.clone(), spec.scene.scene.clone()));
+        for &numerics in &numerics_list {
+            for &v0 in &spec.sweep.velocities {
+                for &seed in &spec.sweep.seeds {
+                    let config = SimConfig {
+                        scene: scene.clone(),
+                        coefficients,
+                        numerics,
+                        v0,
+                        travel: spec.travel,
+                        seed,
+                        model: variation.model,
+                    };
+                    let config_json = serde_json::to_string(&config).expect("a config serialises");
+                    let id = job_id(&config_json);
+                    let role = Membership {
+                        job_id: id.clone(),
+                        role: variation.role.clone(),
+                    };
+                    match jobs.iter_mut().find(|j| j.id == id) {
+                        Some(j) => {
+                            if !j.roles.contains(&role) {
+                                j.roles.push(role);
                             }
-                            None => jobs.push(Job {
-                                id,
-                                config,
-                                config_json,
-                                roles: vec![role],
-                            }),
                         }
+                        None => jobs.push(Job {
+                            id,
+                            config,
+                            config_json,
+                            scene_label: scene_label.clone(),
+                            roles: vec![role],
+                        }),
                     }
                 }
             }
@@ -163,7 +207,7 @@ pub fn expand(spec: &CampaignSpec) -> Vec<Job> {
 
 impl Job {
     /// The row the store keeps for this job.
-    pub fn row(&self, scene_label: &str) -> NewJob {
+    pub fn row(&self) -> NewJob {
         let c = &self.config;
         let mut coefficients = [0.0; 10];
         for (slot, key) in coefficients.iter_mut().zip(Coefficients::KEYS) {
@@ -172,7 +216,7 @@ impl Job {
         NewJob {
             id: self.id.clone(),
             config_json: self.config_json.clone(),
-            scene: scene_label.to_string(),
+            scene: self.scene_label.clone(),
             grains: c.scene.grain_count() as u64,
             v0: c.v0,
             travel: c.travel,
@@ -189,6 +233,7 @@ impl Job {
 mod tests {
     use super::*;
     use crate::campaign::spec::parse;
+    use crate::engine::contact_law::ContactLaw;
 
     fn spec(sweep: &str) -> CampaignSpec {
         parse(
@@ -225,6 +270,47 @@ mod tests {
             3,
             "only V0 = 1 mm/s is shared"
         );
+    }
+
+    #[test]
+    fn alternatives_cross_velocities_and_seeds_only_and_keep_the_base_ids() {
+        let plain = spec(r#"{"velocities_mm_s": [1, 2], "seeds": [1, 2], "dt": [3.2e-6, 1e-5]}"#);
+        let with = spec(
+            r#"{"velocities_mm_s": [1, 2], "seeds": [1, 2], "dt": [3.2e-6, 1e-5],
+                "alternatives": {"hooke": {"numerics": {"law": "hooke"}},
+                                 "cell": {"scene": {"box_side_mm": 100}}}}"#,
+        );
+        let base: Vec<_> = expand(&plain).into_iter().map(|j| j.id).collect();
+        let jobs = expand(&with);
+        assert_eq!(
+            jobs.len(),
+            base.len() + 2 * 4,
+            "each alternative: 2 V0 x 2 seeds"
+        );
+        assert_eq!(
+            jobs.iter()
+                .take(base.len())
+                .map(|j| &j.id)
+                .collect::<Vec<_>>(),
+            base.iter().collect::<Vec<_>>(),
+            "the base jobs keep their ids"
+        );
+        let hooke: Vec<_> = jobs
+            .iter()
+            .filter(
+                |j| matches!(&j.roles[0].role, Role::Alternative { name, .. } if name == "hooke"),
+            )
+            .collect();
+        assert_eq!(hooke.len(), 4);
+        assert!(hooke
+            .iter()
+            .all(|j| j.config.numerics.law == ContactLaw::Hooke && j.config.numerics.dt == 3.2e-6));
+        let cell: Vec<_> = jobs
+            .iter()
+            .filter(|j| j.scene_label == "scaled 100 mm")
+            .collect();
+        assert_eq!(cell.len(), 4);
+        assert!(cell.iter().all(|j| j.row().scene == "scaled 100 mm"));
     }
 
     #[test]

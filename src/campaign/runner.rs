@@ -326,7 +326,7 @@ pub fn run(
             mine
         }
     };
-    let rows: Vec<_> = jobs.iter().map(|j| j.row(&spec.scene.label)).collect();
+    let rows: Vec<_> = jobs.iter().map(|j| j.row()).collect();
     let members: Vec<_> = jobs.iter().flat_map(|j| j.roles.iter().cloned()).collect();
     let reg = store.register_campaign(&spec.name, &spec.canonical_json(), &rows, &members)?;
     if options.retry_failed {

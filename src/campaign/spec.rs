@@ -9,7 +9,8 @@
 //!   "name": "quick",
 //!   "description": "optional text",
 //!   "scene": "small" | "paper" | {"box_side_mm": 120, "packing_fraction": 0.76,
-//!             "intruder_start_mm": -40, "intruder_end_mm": 40, "roi_half_width_mm": 24},
+//!             "intruder_start_mm": -40, "intruder_end_mm": 40, "roi_half_width_mm": 24}
+//!            | {"base": "paper", "roi_half_width_mm": 160} (a named scene, changed),
 //!   "travel_mm": 10,
 //!   "coefficients": {"mu_gg": 1.2, ...},
 //!   "model": {"static_friction": "hold" | "reset", "plate_torque": "off" | "on",
@@ -28,6 +29,7 @@
 //! }
 //! ```
 
+use crate::domain::AlternativeKind;
 use crate::engine::contact_law::ContactLaw;
 use crate::engine::scene::{coefficient_value_problem, Coefficients, Numerics, Scene, SimConfig};
 use crate::engine::variants::ModelVariants;
@@ -99,6 +101,31 @@ pub struct Sweep {
     /// Model variants one at a time against the base: (option key, option names).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub variants: Vec<(String, Vec<String>)>,
+    /// Named alternatives of the numerics (or the cell), one at a time
+    /// against the base numerics, in the spec's order; each crosses the
+    /// velocities and seeds only (not the dt and laws axes).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub alternatives: Vec<Alternative>,
+}
+
+/// One named alternative of the numerics: the base numerics with some
+/// settings changed, or another cell.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Alternative {
+    /// Its name in the spec (the key of `sweep.alternatives`).
+    pub name: String,
+    /// What it changes.
+    #[serde(serialize_with = "serialize_kind")]
+    pub kind: AlternativeKind,
+    /// The numerics it runs with.
+    pub numerics: Numerics,
+    /// Its cell, when it changes the scene.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scene: Option<SceneChoice>,
+}
+
+fn serialize_kind<S: serde::Serializer>(kind: &AlternativeKind, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(kind.as_str())
 }
 
 /// Default wall time between checkpoints [s].
@@ -322,6 +349,163 @@ fn variant_axes(w: &mut Walk, v: &Value, path: &str) -> Vec<(String, Vec<String>
     out
 }
 
+/// The keys of a numerics object that set the engine's [`Numerics`].
+const NUMERICS_KEYS: [&str; 9] = [
+    "dt",
+    "law",
+    "sample_interval_mm",
+    "skin_mm",
+    "sleep_spin",
+    "wake_force",
+    "stiffness_scale",
+    "inertia_scale",
+    "full_travel",
+];
+
+/// Sets the fields of `numerics` that `map` (a numerics object at `path`) names.
+fn numerics_overrides(w: &mut Walk, map: &Map<String, Value>, path: &str, numerics: &mut Numerics) {
+    let at = |key: &str| join(path, key);
+    if let Some(x) = map.get("stiffness_scale").and_then(|x| {
+        w.positive(
+            x,
+            &at("stiffness_scale"),
+            "factor on the grains' E; 1 is unscaled",
+        )
+    }) {
+        numerics.stiffness_scale = x;
+    }
+    if let Some(x) = map.get("inertia_scale").and_then(|x| {
+        w.positive(
+            x,
+            &at("inertia_scale"),
+            "factor on the masses, g / it; 1 is unscaled",
+        )
+    }) {
+        numerics.inertia_scale = x;
+    }
+    if let Some(x) = map.get("dt").and_then(|x| w.positive(x, &at("dt"), "s")) {
+        numerics.dt = x;
+    }
+    if let Some(l) = map.get("law").and_then(|x| law(w, x, &at("law"))) {
+        numerics.law = l;
+    }
+    if let Some(x) = map
+        .get("sample_interval_mm")
+        .and_then(|x| w.positive(x, &at("sample_interval_mm"), "mm"))
+    {
+        numerics.sample_interval = x * 1e-3;
+    }
+    if let Some(x) = map
+        .get("skin_mm")
+        .and_then(|x| w.positive(x, &at("skin_mm"), "mm"))
+    {
+        numerics.skin = x * 1e-3;
+    }
+    if let Some(x) = map
+        .get("sleep_spin")
+        .and_then(|x| w.non_negative(x, &at("sleep_spin"), "rad/s; 0 is exact"))
+    {
+        numerics.sleep.spin = x;
+    }
+    if let Some(x) = map
+        .get("wake_force")
+        .and_then(|x| w.non_negative(x, &at("wake_force"), "N; 0 is exact"))
+    {
+        numerics.sleep.wake_force = x;
+    }
+    if let Some(v) = map.get("full_travel") {
+        match v.as_bool() {
+            Some(b) => numerics.full_travel = b,
+            None => w.problem(
+                &at("full_travel"),
+                format!("expected true or false, found {}", kind(v)),
+            ),
+        }
+    }
+}
+
+/// The named alternatives of `sweep.alternatives`: each an object with
+/// `numerics` (settings changed from the base numerics) and/or `scene` (a
+/// whole scene, as the top-level key).
+fn alternatives(w: &mut Walk, v: &Value, base: &Numerics) -> Vec<Alternative> {
+    let path = "sweep.alternatives";
+    let Some(map) = v.as_object() else {
+        w.problem(
+            path,
+            format!(
+                "expected an object of named alternatives, found {}",
+                kind(v)
+            ),
+        );
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for (name, alt) in map {
+        let p = join(path, name);
+        if name.is_empty() {
+            w.problem(&p, "an alternative needs a name");
+            continue;
+        }
+        let Some(fields) = w.object(alt, &p, &["numerics", "scene"]) else {
+            continue;
+        };
+        let mut numerics = *base;
+        let mut changed: Vec<&str> = Vec::new();
+        if let Some(n) = fields.get("numerics") {
+            let np = join(&p, "numerics");
+            if let Some(nmap) = w.object(n, &np, &NUMERICS_KEYS) {
+                numerics_overrides(w, nmap, &np, &mut numerics);
+                changed.extend(nmap.keys().map(String::as_str));
+            }
+        }
+        let scene = fields.get("scene").and_then(|sv| {
+            // The scene walk names its fields from `scene`; here they sit deeper.
+            let mut inner = Walk {
+                problems: Vec::new(),
+            };
+            let choice = scene(&mut inner, sv);
+            let prefix = join(&p, "");
+            for problem in inner.problems {
+                w.problems.push(format!("{prefix}{problem}"));
+            }
+            choice
+        });
+        let has = |key: &str| changed.contains(&key);
+        let kind = if fields.contains_key("scene") {
+            AlternativeKind::Cell
+        } else if has("stiffness_scale") {
+            AlternativeKind::Stiffness
+        } else if has("inertia_scale") {
+            AlternativeKind::Inertia
+        } else if has("sleep_spin") || has("wake_force") {
+            AlternativeKind::Sleep
+        } else if has("law") {
+            AlternativeKind::Law
+        } else if has("dt") {
+            AlternativeKind::TimeStep
+        } else {
+            AlternativeKind::Other
+        };
+        if changed.is_empty() && !fields.contains_key("scene") {
+            w.problem(&p, "changes nothing: give numerics settings or a scene");
+            continue;
+        }
+        for problem in numerics.problems() {
+            w.problem(&p, problem);
+        }
+        if fields.contains_key("scene") && scene.is_none() {
+            continue;
+        }
+        out.push(Alternative {
+            name: name.clone(),
+            kind,
+            numerics,
+            scene,
+        });
+    }
+    out
+}
+
 fn scene(w: &mut Walk, v: &Value) -> Option<SceneChoice> {
     if let Some(name) = v.as_str() {
         return match name {
@@ -343,6 +527,7 @@ fn scene(w: &mut Walk, v: &Value) -> Option<SceneChoice> {
         };
     }
     let allowed = [
+        "base",
         "box_side_mm",
         "packing_fraction",
         "intruder_start_mm",
@@ -350,36 +535,82 @@ fn scene(w: &mut Walk, v: &Value) -> Option<SceneChoice> {
         "roi_half_width_mm",
     ];
     let map = w.object(v, "scene", &allowed)?;
-    let Some(side) = map.get("box_side_mm") else {
-        w.problem(
-            "scene.box_side_mm",
-            "missing: the side of the square cell in mm",
-        );
-        return None;
+    // A named scene with some of its settings changed keeps its grains (and
+    // so its packings); a cell side builds a scaled cell.
+    let (mut s, base_label) = match (map.get("base"), map.get("box_side_mm")) {
+        (Some(_), Some(_)) => {
+            w.problem(
+                "scene",
+                "give either base (a named scene to change) or box_side_mm (a scaled cell), not both",
+            );
+            return None;
+        }
+        (Some(base), None) => {
+            let base = w.string(base, "scene.base")?;
+            if map.contains_key("packing_fraction") {
+                w.problem(
+                    "scene.packing_fraction",
+                    "a named scene keeps its grains; use box_side_mm for a cell of another packing fraction",
+                );
+                return None;
+            }
+            match base {
+                "small" => (Scene::small(), "small".to_string()),
+                "paper" => (Scene::paper(), "paper".to_string()),
+                other => {
+                    w.problem(
+                        "scene.base",
+                        format!("unknown scene '{other}' (expected \"small\" or \"paper\")"),
+                    );
+                    return None;
+                }
+            }
+        }
+        (None, None) => {
+            w.problem(
+                "scene.box_side_mm",
+                "missing: the side of the square cell in mm (or base: a named scene to change)",
+            );
+            return None;
+        }
+        (None, Some(side)) => {
+            let side = w.positive(side, "scene.box_side_mm", "mm")?;
+            let phi = match map.get("packing_fraction") {
+                Some(phi) => w.positive(phi, "scene.packing_fraction", "a fraction")?,
+                None => Scene::paper().packing_fraction,
+            };
+            // The cell and the number ratio are kept; the grain counts follow φ.
+            (
+                Scene::scaled_with_fraction(side * 1e-3, phi),
+                format!("scaled {side} mm"),
+            )
+        }
     };
-    let side = w.positive(side, "scene.box_side_mm", "mm")?;
-    let phi = match map.get("packing_fraction") {
-        Some(phi) => w.positive(phi, "scene.packing_fraction", "a fraction")?,
-        None => Scene::paper().packing_fraction,
-    };
-    // The cell and the number ratio are kept; the grain counts follow φ.
-    let mut s = Scene::scaled_with_fraction(side * 1e-3, phi);
+    let mut changed = Vec::new();
     if let Some(x) = map.get("intruder_start_mm") {
-        s.intruder_start_x = w.number(x, "scene.intruder_start_mm")? * 1e-3;
+        let x = w.number(x, "scene.intruder_start_mm")?;
+        s.intruder_start_x = x * 1e-3;
+        changed.push(format!("start {x} mm"));
     }
     if let Some(x) = map.get("intruder_end_mm") {
-        s.intruder_end_x = w.number(x, "scene.intruder_end_mm")? * 1e-3;
+        let x = w.number(x, "scene.intruder_end_mm")?;
+        s.intruder_end_x = x * 1e-3;
+        changed.push(format!("end {x} mm"));
     }
     if let Some(x) = map.get("roi_half_width_mm") {
-        s.roi_half_width = w.positive(x, "scene.roi_half_width_mm", "mm")? * 1e-3;
+        let x = w.positive(x, "scene.roi_half_width_mm", "mm")?;
+        s.roi_half_width = x * 1e-3;
+        changed.push(format!("ROI ±{x} mm"));
     }
     for p in s.problems() {
         w.problem("scene", p);
     }
-    Some(SceneChoice {
-        label: format!("scaled {side} mm"),
-        scene: s,
-    })
+    let label = if map.contains_key("base") && !changed.is_empty() {
+        format!("{base_label} ({})", changed.join(", "))
+    } else {
+        base_label
+    };
+    Some(SceneChoice { label, scene: s })
 }
 
 /// Parse and validate a spec; `source_name` names it in messages.
@@ -470,80 +701,10 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
     let mut checkpoint_seconds = DEFAULT_CHECKPOINT_SECONDS;
     let mut checkpoint_steps = None;
     if let Some(v) = root.get("numerics") {
-        let allowed = [
-            "dt",
-            "law",
-            "sample_interval_mm",
-            "skin_mm",
-            "checkpoint_seconds",
-            "checkpoint_steps",
-            "sleep_spin",
-            "wake_force",
-            "stiffness_scale",
-            "inertia_scale",
-            "full_travel",
-        ];
+        let mut allowed = NUMERICS_KEYS.to_vec();
+        allowed.extend(["checkpoint_seconds", "checkpoint_steps"]);
         if let Some(map) = w.object(v, "numerics", &allowed) {
-            if let Some(x) = map.get("stiffness_scale").and_then(|x| {
-                w.positive(
-                    x,
-                    "numerics.stiffness_scale",
-                    "factor on the grains' E; 1 is unscaled",
-                )
-            }) {
-                numerics.stiffness_scale = x;
-            }
-            if let Some(x) = map.get("inertia_scale").and_then(|x| {
-                w.positive(
-                    x,
-                    "numerics.inertia_scale",
-                    "factor on the masses, g / it; 1 is unscaled",
-                )
-            }) {
-                numerics.inertia_scale = x;
-            }
-            if let Some(x) = map
-                .get("dt")
-                .and_then(|x| w.positive(x, "numerics.dt", "s"))
-            {
-                numerics.dt = x;
-            }
-            if let Some(l) = map.get("law").and_then(|x| law(&mut w, x, "numerics.law")) {
-                numerics.law = l;
-            }
-            if let Some(x) = map
-                .get("sample_interval_mm")
-                .and_then(|x| w.positive(x, "numerics.sample_interval_mm", "mm"))
-            {
-                numerics.sample_interval = x * 1e-3;
-            }
-            if let Some(x) = map
-                .get("skin_mm")
-                .and_then(|x| w.positive(x, "numerics.skin_mm", "mm"))
-            {
-                numerics.skin = x * 1e-3;
-            }
-            if let Some(x) = map
-                .get("sleep_spin")
-                .and_then(|x| w.non_negative(x, "numerics.sleep_spin", "rad/s; 0 is exact"))
-            {
-                numerics.sleep.spin = x;
-            }
-            if let Some(x) = map
-                .get("wake_force")
-                .and_then(|x| w.non_negative(x, "numerics.wake_force", "N; 0 is exact"))
-            {
-                numerics.sleep.wake_force = x;
-            }
-            if let Some(v) = map.get("full_travel") {
-                match v.as_bool() {
-                    Some(b) => numerics.full_travel = b,
-                    None => w.problem(
-                        "numerics.full_travel",
-                        format!("expected true or false, found {}", kind(v)),
-                    ),
-                }
-            }
+            numerics_overrides(&mut w, map, "numerics", &mut numerics);
             if let Some(x) = map
                 .get("checkpoint_seconds")
                 .and_then(|x| w.positive(x, "numerics.checkpoint_seconds", "s of wall time"))
@@ -570,6 +731,7 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
         dts: vec![numerics.dt],
         laws: vec![numerics.law],
         variants: Vec::new(),
+        alternatives: Vec::new(),
     };
     match root.get("sweep") {
         None => w.problem("sweep", "missing: at least velocities_mm_s and seeds"),
@@ -582,6 +744,7 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
                 "dt",
                 "laws",
                 "variants",
+                "alternatives",
             ];
             if let Some(map) = w.object(v, "sweep", &allowed) {
                 match map.get("velocities_mm_s") {
@@ -644,6 +807,9 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
                 }
                 if let Some(v) = map.get("variants") {
                     sweep.variants = variant_axes(&mut w, v, "sweep.variants");
+                }
+                if let Some(v) = map.get("alternatives") {
+                    sweep.alternatives = alternatives(&mut w, v, &numerics);
                 }
             }
         }
@@ -727,6 +893,7 @@ impl CampaignSpec {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::engine::scene::Scene;
 
     #[test]
     fn every_problem_is_reported_with_its_path() {
@@ -784,6 +951,79 @@ mod tests {
                 e.problems
             );
         }
+    }
+
+    #[test]
+    fn alternatives_overlay_the_base_numerics_and_name_their_kind() {
+        let spec = parse(
+            r#"{"name": "a", "scene": {"base": "paper", "roi_half_width_mm": 160}, "travel_mm": 5,
+                "numerics": {"dt": 3.2e-6, "sample_interval_mm": 0.2},
+                "sweep": {"velocities_mm_s": [2.7], "seeds": [1],
+                  "alternatives": {
+                    "coarse": {"numerics": {"dt": 1e-5}},
+                    "soft": {"numerics": {"stiffness_scale": 0.1, "dt": 1e-5}},
+                    "lazy": {"numerics": {"sleep_spin": 1e-3}},
+                    "small cell": {"scene": {"box_side_mm": 120, "intruder_start_mm": -20}}}}}"#,
+            "a.json",
+        )
+        .unwrap();
+        assert_eq!(spec.scene.scene.grain_count(), Scene::paper().grain_count());
+        assert_eq!(spec.scene.label, "paper (ROI ±160 mm)");
+        let by_name = |n: &str| {
+            spec.sweep
+                .alternatives
+                .iter()
+                .find(|a| a.name == n)
+                .unwrap()
+        };
+        assert_eq!(by_name("coarse").kind, AlternativeKind::TimeStep);
+        assert_eq!(by_name("coarse").numerics.dt, 1e-5);
+        assert_eq!(
+            by_name("coarse").numerics.sample_interval,
+            0.2e-3,
+            "the base numerics carry over"
+        );
+        assert_eq!(by_name("soft").kind, AlternativeKind::Stiffness);
+        assert_eq!(by_name("lazy").kind, AlternativeKind::Sleep);
+        let cell = by_name("small cell");
+        assert_eq!(cell.kind, AlternativeKind::Cell);
+        assert_eq!(cell.scene.as_ref().unwrap().label, "scaled 120 mm");
+        assert_eq!(cell.numerics, spec.numerics);
+    }
+
+    #[test]
+    fn bad_alternatives_are_reported_at_their_path() {
+        let e = parse(
+            r#"{"name": "a", "scene": "small",
+                "sweep": {"velocities_mm_s": [2.7], "seeds": [1],
+                  "alternatives": {
+                    "none": {},
+                    "neg": {"numerics": {"dt": -1}},
+                    "ckpt": {"numerics": {"checkpoint_seconds": 5}},
+                    "cell": {"scene": {"box_side_mm": -3}}}}}"#,
+            "a.json",
+        )
+        .unwrap_err();
+        let all = e.problems.join("\n");
+        for needle in [
+            "sweep.alternatives.none: changes nothing",
+            "sweep.alternatives.neg.numerics.dt: -1 must be positive",
+            "sweep.alternatives.ckpt.numerics.checkpoint_seconds: unknown field",
+            "sweep.alternatives.cell.scene.box_side_mm: -3 must be positive",
+        ] {
+            assert!(all.contains(needle), "missing «{needle}» in:\n{all}");
+        }
+        let both = parse(
+            r#"{"name": "a", "scene": {"base": "paper", "box_side_mm": 100},
+                "sweep": {"velocities_mm_s": [2.7], "seeds": [1]}}"#,
+            "a.json",
+        )
+        .unwrap_err();
+        assert!(
+            both.problems[0].contains("either base"),
+            "{:?}",
+            both.problems
+        );
     }
 
     #[test]

@@ -6,6 +6,7 @@
 //! `PRAGMA user_version`; pragmas are set outside it. A database written by a
 //! newer grainsweep is refused.
 
+pub mod accuracy;
 pub mod merge;
 pub mod writer;
 
@@ -26,6 +27,10 @@ pub const MIGRATIONS: &[(&str, &str)] = &[
     (
         "0003_model_variants",
         include_str!("../../schema/0003_model_variants.sql"),
+    ),
+    (
+        "0004_numerics_alternatives",
+        include_str!("../../schema/0004_numerics_alternatives.sql"),
     ),
 ];
 
