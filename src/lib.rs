@@ -9,6 +9,7 @@
 //! - [`fault`]: faults on purpose for the resumption tests (`GRAINSWEEP_FAULT`).
 //! - [`cluster`]: SLURM job arrays of a campaign's shards, one database each.
 
+pub mod accuracy;
 pub mod app;
 pub mod bench;
 pub mod campaign;

@@ -414,6 +414,8 @@ pub struct ReportData {
     pub series_asked: bool,
     /// What the time series are plotted against.
     pub series_axis: SeriesAxis,
+    /// The speed–accuracy study, when the campaign has numerics alternatives.
+    pub accuracy: Option<crate::accuracy::Study>,
 }
 
 /// The abscissa of the time-series plots.
@@ -547,6 +549,11 @@ pub fn load(
     let without_roi = without_roi(conn, name)?;
     let series_asked = !matches!(series, SeriesChoice::BaseAtEveryVelocity);
     let series = load_series(conn, campaign_id, series)?;
+    let accuracy = if crate::store::accuracy::has_alternatives(conn, name)? {
+        crate::accuracy::study(name, &crate::store::accuracy::study_jobs(conn, name)?)
+    } else {
+        None
+    };
     Ok(ReportData {
         campaign,
         states,
@@ -563,6 +570,7 @@ pub fn load(
         series,
         series_asked,
         series_axis: SeriesAxis::default(),
+        accuracy,
     })
 }
 

@@ -266,6 +266,13 @@ pub fn render(data: &ReportData, plots: &[Plot], files: &[String]) -> String {
         out.push_str(&figure(plots, "variants.svg"));
     }
 
+    if data.accuracy.is_some() {
+        let t = tables::accuracy(data);
+        out.push_str(&format!("\n## {}\n\n", escape(&t.title)));
+        out.push_str(&figure(plots, "accuracy.svg"));
+        out.push_str(&table(&t));
+    }
+
     if !data.series.is_empty() && (data.series_asked || !plots.is_empty()) {
         out.push_str("\n## Time series\n\n");
         out.push_str(

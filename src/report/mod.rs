@@ -179,6 +179,13 @@ pub fn write_dir(data: &ReportData, dir: &Path) -> Result<Vec<PathBuf>, ReportEr
     for p in &plots {
         written.push(write(dir.join(&p.file), &p.svg)?);
     }
+    if let Some(study) = &data.accuracy {
+        // The study as `numerics: "auto"` reads it (docs/model.md).
+        written.push(write(
+            dir.join("study.json"),
+            &(serde_json::to_string_pretty(study).expect("a study serialises") + "\n"),
+        )?);
+    }
     written.push(write(
         dir.join("report.json"),
         &json::to_text(&json::report(data, &ts)),

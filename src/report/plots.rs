@@ -1138,6 +1138,229 @@ pub fn variants(data: &ReportData) -> Result<Option<Plot>, PlotError> {
 }
 
 /// Every plot the data allows, in report order.
+/// The speed–accuracy chart: each alternative at its cost (wall seconds per
+/// mm, log) and its |error of ⟨F⟩| (log), one marker per kind, its seed
+/// noise as a bar; the reference's own seed noise (2 SEM) as a band; the
+/// Pareto front as steps, down to the reference's cost.
+pub fn accuracy(data: &ReportData) -> Result<Option<Plot>, PlotError> {
+    use crate::domain::AlternativeKind;
+    let Some(study) = &data.accuracy else {
+        return Ok(None);
+    };
+    let points: Vec<(&crate::accuracy::StudyPoint, f64, f64, Option<f64>)> = study
+        .points
+        .iter()
+        .filter_map(|p| {
+            let e = p.errors.drag?;
+            Some((p, p.cost?.wall_seconds_per_mm, e.relative.abs(), e.noise))
+        })
+        .collect();
+    let reference_cost = study.reference.cost.map(|c| c.wall_seconds_per_mm);
+    if points.is_empty() {
+        return Ok(None);
+    }
+    let band = study.reference.drag_noise().map(|n| 2.0 * n);
+    let costs: Vec<f64> = points.iter().map(|p| p.1).chain(reference_cost).collect();
+    let (x0, x1) = costs
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &c| (a.min(c), b.max(c)));
+    let errors: Vec<f64> = points
+        .iter()
+        .flat_map(|p| [p.2, p.2 + p.3.unwrap_or(0.0)])
+        .chain(band)
+        .filter(|e| *e > 0.0)
+        .collect();
+    let (e0, e1) = errors
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &e| (a.min(e), b.max(e)));
+    let (x0, x1) = (x0 / 1.6, x1 * 1.6);
+    // Errors below 1e-4 (0.01 %) are drawn at the floor.
+    let floor = (e0 / 3.0).max(1e-4);
+    let (y0, y1) = (floor, (e1 * 2.0).max(floor * 10.0));
+    let at_floor = |e: f64| e.max(y0);
+    let kinds: Vec<AlternativeKind> = AlternativeKind::ALL
+        .into_iter()
+        .filter(|k| points.iter().any(|p| p.0.kind == *k))
+        .collect();
+    let title = format!(
+        "Speed against accuracy: |error of <F>| against cost, campaign {}",
+        data.campaign.name
+    );
+    let unstable: Vec<String> = study
+        .points
+        .iter()
+        .filter(|p| p.unstable_seeds > 0)
+        .map(|p| format!("{} ({} of its seeds)", p.name, p.unstable_seeds))
+        .collect();
+    let svg = svg((960, 660), |root| {
+        let (main, foot) = root.split_vertically(610);
+        let mut chart = ChartBuilder::on(&main)
+            .caption(&title, (FONT, 22))
+            .margin(18)
+            .x_label_area_size(55)
+            .y_label_area_size(90)
+            .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
+        chart
+            .configure_mesh()
+            .x_desc("cost [wall seconds per mm of travel]")
+            .y_desc("|error of <F>| against the reference")
+            .label_style((FONT, 16))
+            .axis_desc_style((FONT, 18))
+            .light_line_style(WHITE)
+            .bold_line_style(LIGHT)
+            .x_label_formatter(&|v| short(*v, 3))
+            .y_label_formatter(&|v| format!("{} %", short(*v * 100.0, 3)))
+            .draw()?;
+        if let Some(b) = band {
+            let top = b.max(y0);
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(x0, y0), (x1, top)],
+                    RGBColor(200, 200, 200).mix(0.45).filled(),
+                )))?
+                .label(format!(
+                    "reference's seed noise, 2 SEM = {} %",
+                    short(b * 100.0, 3)
+                ))
+                .legend(|(x, y)| {
+                    Rectangle::new(
+                        [(x, y - 5), (x + 16, y + 5)],
+                        RGBColor(200, 200, 200).filled(),
+                    )
+                });
+        }
+        if let Some(rc) = reference_cost {
+            chart
+                .draw_series(DashedLineSeries::new(
+                    vec![(rc, y0), (rc, y1)],
+                    5,
+                    4,
+                    BLACK.stroke_width(1),
+                ))?
+                .label("reference cost (its error is 0)")
+                .legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 16, y)], BLACK.stroke_width(1))
+                });
+        }
+        // The Pareto front as steps: each front point holds until a cheaper
+        // one, the last drops at the reference's cost.
+        let mut front: Vec<(f64, f64)> = points
+            .iter()
+            .filter(|p| p.0.pareto)
+            .map(|p| (p.1, at_floor(p.2)))
+            .collect();
+        front.sort_by(|a, b| a.0.total_cmp(&b.0));
+        if !front.is_empty() {
+            let mut steps = Vec::new();
+            for (i, &(c, e)) in front.iter().enumerate() {
+                steps.push((c, e));
+                let next = front.get(i + 1).map(|p| p.0).or(reference_cost);
+                if let Some(nc) = next {
+                    if nc > c {
+                        steps.push((nc, e));
+                    }
+                }
+            }
+            if let (Some(rc), Some(&(_, e))) = (reference_cost, front.last()) {
+                if rc > front.last().map_or(rc, |p| p.0) {
+                    steps.push((rc, e));
+                    steps.push((rc, y0));
+                }
+            }
+            chart
+                .draw_series(LineSeries::new(steps, GREY.stroke_width(2)))?
+                .label("Pareto front")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], GREY.stroke_width(2)));
+        }
+        for (k, kind) in kinds.iter().enumerate() {
+            let color = PALETTE[k % PALETTE.len()];
+            let mine: Vec<_> = points.iter().filter(|p| p.0.kind == *kind).collect();
+            for p in &mine {
+                if let Some(n) = p.3 {
+                    let lo = at_floor(p.2 - n);
+                    let hi = at_floor(p.2 + n);
+                    chart.draw_series(std::iter::once(PathElement::new(
+                        vec![(p.1, lo), (p.1, hi)],
+                        color.stroke_width(1),
+                    )))?;
+                }
+            }
+            let label = kind.to_string();
+            let at =
+                |p: &&&(&crate::accuracy::StudyPoint, f64, f64, Option<f64>)| (p.1, at_floor(p.2));
+            let style = color.filled();
+            // One marker shape per kind (in the legend too), each its own type.
+            match k % 4 {
+                0 => {
+                    chart
+                        .draw_series(mine.iter().map(|p| Circle::new(at(&p), 6, style)))?
+                        .label(label)
+                        .legend(move |(x, y)| Circle::new((x + 8, y), 5, style));
+                }
+                1 => {
+                    chart
+                        .draw_series(mine.iter().map(|p| TriangleMarker::new(at(&p), 7, style)))?
+                        .label(label)
+                        .legend(move |(x, y)| TriangleMarker::new((x + 8, y), 6, style));
+                }
+                2 => {
+                    chart
+                        .draw_series(mine.iter().map(|p| {
+                            EmptyElement::at(at(&p)) + Rectangle::new([(-5, -5), (5, 5)], style)
+                        }))?
+                        .label(label)
+                        .legend(move |(x, y)| {
+                            EmptyElement::at((x + 8, y)) + Rectangle::new([(-4, -4), (4, 4)], style)
+                        });
+                }
+                _ => {
+                    let stroke = color.stroke_width(3);
+                    chart
+                        .draw_series(mine.iter().map(|p| Cross::new(at(&p), 6, stroke)))?
+                        .label(label)
+                        .legend(move |(x, y)| Cross::new((x + 8, y), 5, stroke));
+                }
+            }
+            for p in &mine {
+                let (px, py) = chart.backend_coord(&(p.1, at_floor(p.2)));
+                main.draw_text(
+                    &p.0.name,
+                    &text_style(13, HPos::Left, VPos::Center),
+                    (px + 9, py - 9),
+                )?;
+            }
+        }
+        chart
+            .configure_series_labels()
+            .background_style(WHITE.mix(0.9))
+            .border_style(GREY)
+            .label_font((FONT, 14))
+            .position(SeriesLabelPosition::LowerLeft)
+            .draw()?;
+        let note = format!(
+            "{}, {} grains, V0 = {} mm/s, {} mm of travel, static_friction = {}; bars: ± 1 seed-noise SEM of the error; errors below {} % drawn at the floor{}",
+            study.scene,
+            study.grains,
+            short(study.v0 * 1e3, 4),
+            short(study.travel * 1e3, 4),
+            study.reading(),
+            short(y0 * 100.0, 2),
+            if unstable.is_empty() {
+                String::new()
+            } else {
+                format!("; unstable: {}", unstable.join(", "))
+            }
+        );
+        foot.draw_text(&note, &text_style(13, HPos::Left, VPos::Top), (18, 8))?;
+        Ok(())
+    })?;
+    Ok(Some(Plot {
+        file: "accuracy.svg".into(),
+        title,
+        svg,
+    }))
+}
+
 pub fn all(data: &ReportData) -> Result<Vec<Plot>, PlotError> {
     let mut out = Vec::new();
     out.extend(force_velocity(data)?);
@@ -1145,6 +1368,7 @@ pub fn all(data: &ReportData) -> Result<Vec<Plot>, PlotError> {
     out.extend(tornado(data)?);
     out.extend(grid(data)?);
     out.extend(variants(data)?);
+    out.extend(accuracy(data)?);
     for s in &data.series {
         out.extend(series(s, data.series_axis)?);
     }

@@ -800,6 +800,9 @@ pub fn all(data: &ReportData) -> Vec<Table> {
     if !data.variants.is_empty() {
         out.push(variants(data));
     }
+    if data.accuracy.is_some() {
+        out.push(accuracy(data));
+    }
     if !data.missing.is_empty() {
         out.push(missing(data));
     }
@@ -808,6 +811,161 @@ pub fn all(data: &ReportData) -> Vec<Table> {
     }
     out.extend(data.series.iter().map(series));
     out
+}
+
+/// The speed–accuracy study: the reference, then every alternative with its
+/// cost and its errors against the reference.
+pub fn accuracy(data: &ReportData) -> Table {
+    use crate::accuracy::RelativeError;
+    let mut columns = vec![
+        col("alternative", "", "alternative", Kind::Text),
+        col("kind", "", "kind", Kind::Text),
+        col("law", "", "law", Kind::Text),
+        col("dt", "s", "dt [s]", Kind::Exact),
+        col("dt_over_network", "-", "dt/dt_net", Kind::Number),
+        varying(col("stiffness_scale", "-", "E x", Kind::Short)),
+        varying(col("inertia_scale", "-", "m x", Kind::Short)),
+        varying(col("sleep_spin", "rad/s", "sleep ω [rad/s]", Kind::Exact)),
+        varying(col("wake_force", "N", "wake F [N]", Kind::Exact)),
+        varying(col("scene", "", "cell", Kind::Text)),
+        col("seeds", "-", "seeds", Kind::Int),
+        col("unstable_seeds", "-", "unstable", Kind::Int),
+        col("wall_seconds_per_mm", "s/mm", "cost [s/mm]", Kind::Number),
+        col("particle_steps", "-", "particle-steps", Kind::Number),
+        col("drag_mean", "N", "<F> [N]", Kind::Force),
+    ];
+    for (key, label) in [
+        ("drag", "<F>"),
+        ("drag_std", "std(F)"),
+        ("z", "<Z>"),
+        ("rho", "<ρ>"),
+        ("n", "N"),
+    ] {
+        columns.push(col(
+            &format!("{key}_error"),
+            "-",
+            &format!("Δ{label} [%]"),
+            Kind::Percent,
+        ));
+        columns.push(col(&format!("{key}_noise"), "-", "± [%]", Kind::Share));
+    }
+    columns.push(col("drag_verdict", "", "<F> verdict", Kind::Text));
+    columns.push(col("pareto", "", "Pareto", Kind::Text));
+    let Some(study) = &data.accuracy else {
+        return Table {
+            name: "accuracy".into(),
+            title: "Speed against accuracy".into(),
+            notes: Vec::new(),
+            columns,
+            rows: Vec::new(),
+            footer: Vec::new(),
+        };
+    };
+    let numerics = |n: &crate::engine::scene::Numerics, dt_over: Option<f64>| {
+        vec![
+            Value::Text(n.law.name().to_string()),
+            Value::Real(n.dt),
+            Value::real(dt_over),
+            Value::Real(n.stiffness_scale),
+            Value::Real(n.inertia_scale),
+            Value::Real(n.sleep.spin),
+            Value::Real(n.sleep.wake_force),
+        ]
+    };
+    let errors = |e: [Option<RelativeError>; 5]| -> Vec<Value> {
+        e.iter()
+            .flat_map(|x| {
+                [
+                    Value::real(x.map(|x| x.relative)),
+                    Value::real(x.and_then(|x| x.noise)),
+                ]
+            })
+            .collect()
+    };
+    let r = &study.reference;
+    let mut rows = Vec::new();
+    let mut row = vec![
+        Value::Text("reference".into()),
+        Value::Text("reference".into()),
+    ];
+    row.extend(numerics(
+        &r.numerics,
+        r.dt_network.map(|d| r.numerics.dt / d),
+    ));
+    row.extend([
+        Value::Text(study.scene.clone()),
+        Value::Int(r.seeds as i64),
+        Value::Int(0),
+        Value::real(r.cost.map(|c| c.wall_seconds_per_mm)),
+        Value::real(r.cost.map(|c| c.particle_steps)),
+        Value::real(r.drag.map(|d| d.mean)),
+    ]);
+    // The reference's own seed noise in the error columns: what an error
+    // must exceed to be seen.
+    let own = |m: Option<crate::accuracy::MeanSem>| {
+        [
+            Value::Blank,
+            Value::real(m.and_then(|m| Some(m.sem? / m.mean.abs()))),
+        ]
+    };
+    for m in [r.drag, r.drag_std, r.z, r.rho, r.n] {
+        row.extend(own(m));
+    }
+    row.extend([Value::Blank, Value::Blank]);
+    rows.push(row);
+    for p in &study.points {
+        let mut row = vec![Value::Text(p.name.clone()), Value::Text(p.kind.to_string())];
+        row.extend(numerics(&p.numerics, p.dt_over_network));
+        row.extend([
+            Value::Text(p.scene.clone()),
+            Value::Int(p.seeds as i64),
+            Value::Int(p.unstable_seeds as i64),
+            Value::real(p.cost.map(|c| c.wall_seconds_per_mm)),
+            Value::real(p.cost.map(|c| c.particle_steps)),
+            Value::real(p.errors.drag.map(|d| d.value)),
+        ]);
+        let e = &p.errors;
+        row.extend(errors([e.drag, e.drag_std, e.z, e.rho, e.n]));
+        row.push(match p.errors.drag.and_then(|d| d.within_noise()) {
+            Some(true) => Value::Text("within noise".into()),
+            Some(false) => Value::Text("differs".into()),
+            None if p.unstable_seeds > 0 => Value::Text("unstable".into()),
+            None => Value::Text("noise unknown".into()),
+        });
+        row.push(Value::Text(if p.pareto { "yes" } else { "" }.into()));
+        rows.push(row);
+    }
+    let notes = vec![
+        format!(
+            "scene {}, {} grains, V0 = {} mm/s, {} mm of travel; model: static_friction = {} (docs/model.md)",
+            study.scene,
+            study.grains,
+            short(study.v0 * 1e3, 6),
+            short(study.travel * 1e3, 6),
+            study.reading()
+        ),
+        "the reference is the campaign's base (the study's numerics); its error columns hold its own \
+         seed noise, SEM / mean"
+            .into(),
+        "ΔX = (X_alternative − X_reference) / X_reference, each X the mean over seeds; ± its standard \
+         error, from the per-seed differences on the same packings (the cell alternatives run other \
+         packings: from both SEMs); within noise: |Δ<F>| < 2 ±"
+            .into(),
+        "cost: wall seconds per mm of travel (mean over seeds; the machine is shared, so it moves by \
+         tens of percent) and particle-steps integrated per job (grains × steps × awake fraction); \
+         dt/dt_net: dt over the contact network's critical step at the start"
+            .into(),
+        "<Z>, <ρ>, N: whole cell over the run; N is not compared across cells".into(),
+        "Pareto: no other point (nor the reference, error 0) is both cheaper and closer".into(),
+    ];
+    Table {
+        name: "accuracy".into(),
+        title: "Speed against accuracy".into(),
+        notes,
+        columns,
+        rows,
+        footer: Vec::new(),
+    }
 }
 
 /// The mark of an effect in the compact heat map: its sign repeated by size

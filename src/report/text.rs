@@ -353,6 +353,9 @@ pub fn render(data: &ReportData) -> String {
             parts.push(maps.trim_end().to_string() + "\n");
         }
     }
+    if data.accuracy.is_some() {
+        parts.push(table(&tables::accuracy(data)));
+    }
     if !data.variants.is_empty() {
         parts.push(table(&tables::variants(data)));
     }
