@@ -416,6 +416,26 @@ fn mark_pareto(points: &mut [StudyPoint], reference: Option<Cost>) {
     }
 }
 
+/// The studies shipped with grainsweep: `reports/accuracy/*/study.json`,
+/// written by `grainsweep report --out` on the campaigns
+/// `campaigns/accuracy-hold.json` and `campaigns/accuracy-reset.json`.
+pub fn shipped() -> Vec<(Study, &'static str)> {
+    static SHIPPED: std::sync::OnceLock<Vec<Study>> = std::sync::OnceLock::new();
+    SHIPPED
+        .get_or_init(|| {
+            [
+                include_str!("../reports/accuracy/hold/study.json"),
+                include_str!("../reports/accuracy/reset/study.json"),
+            ]
+            .iter()
+            .map(|text| serde_json::from_str(text).expect("a shipped study reads back"))
+            .collect()
+        })
+        .iter()
+        .map(|s| (s.clone(), "shipped"))
+        .collect()
+}
+
 /// What `numerics: "auto"` chose for a job, and the evidence: stored in the
 /// job's row (`jobs.numerics_choice`) and shown by `check`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

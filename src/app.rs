@@ -805,7 +805,15 @@ fn run_exit(outcome: &runner::RunOutcome, args: &RunArgs) -> Result<()> {
 fn check_command(args: CheckArgs) -> Result<()> {
     let spec = spec::load(&args.spec)?;
     check_db_directory(&args.db)?;
-    let jobs = crate::campaign::expand::expand(&spec);
+    // `auto` prefers the studies of the database (read only), as `run` does.
+    let studies = match (spec.auto, args.db.exists()) {
+        (Some(_), true) => {
+            let store = Store::open_read_only(&args.db)?;
+            crate::campaign::runner::studies_for_auto(&store)?
+        }
+        _ => crate::accuracy::shipped(),
+    };
+    let jobs = crate::campaign::expand::expand_with(&spec, &studies);
     let scene = &spec.scene.scene;
     println!(
         "campaign '{}': scene {} ({} grains, cell {:.3} mm, phi = {}), travel {} mm",
@@ -870,6 +878,9 @@ fn check_command(args: CheckArgs) -> Result<()> {
         .iter()
         .map(|j| j.config.scene.grain_count() as f64 * j.config.step_count() as f64)
         .sum();
+    for line in crate::campaign::auto::check_lines(&spec, &jobs, &studies) {
+        println!("{line}");
+    }
     println!("cost: {particle_steps:.3e} particle-steps");
     if whole_travel > particle_steps {
         println!(

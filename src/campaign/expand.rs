@@ -7,6 +7,7 @@
 //! parameters they were not computed with.
 
 use super::spec::CampaignSpec;
+use crate::accuracy::{self, AutoChoice, Study};
 use crate::domain::{Coefficient, Role};
 use crate::engine::scene::{Coefficients, Numerics, Scene, SimConfig};
 use crate::engine::snapshot::fnv1a64;
@@ -27,6 +28,8 @@ pub struct Job {
     pub scene_label: String,
     /// Why the campaign holds it (a base point may also be a level of a coefficient).
     pub roles: Vec<Membership>,
+    /// What `numerics: "auto"` chose for it, and on what evidence.
+    pub numerics_choice: Option<AutoChoice>,
 }
 
 /// The stable id of a configuration.
@@ -137,8 +140,16 @@ fn variations(spec: &CampaignSpec) -> Vec<Variation> {
     out
 }
 
-/// Every job of the spec, base points first; jobs with equal parameters are merged.
+/// Every job of the spec, base points first; jobs with equal parameters are
+/// merged. `numerics: "auto"` chooses from the studies shipped with grainsweep.
 pub fn expand(spec: &CampaignSpec) -> Vec<Job> {
+    expand_with(spec, &crate::accuracy::shipped())
+}
+
+/// [`expand`], with `numerics: "auto"` choosing from `studies` (the first
+/// that holds for a job's model counts: put a campaign's stored studies
+/// before the shipped ones).
+pub fn expand_with(spec: &CampaignSpec, studies: &[(Study, &str)]) -> Vec<Job> {
     let mut jobs: Vec<Job> = Vec::new();
     for variation in variations(spec) {
         let mut coefficients = spec.coefficients;
@@ -167,6 +178,15 @@ pub fn expand(spec: &CampaignSpec) -> Vec<Job> {
             .clone()
             .unwrap_or_else(|| (spec.scene.label.clone(), spec.scene.scene.clone()));
         for &numerics in &numerics_list {
+            let (numerics, numerics_choice) = match spec.auto {
+                None => (numerics, None),
+                Some(auto) => {
+                    let (n, c) =
+                        accuracy::choose(studies, &variation.model, auto.tolerance, &numerics)
+                            .expect("the spec's validation found a study for every model");
+                    (n, Some(c))
+                }
+            };
             for &v0 in &spec.sweep.velocities {
                 for &seed in &spec.sweep.seeds {
                     let config = SimConfig {
@@ -196,6 +216,7 @@ pub fn expand(spec: &CampaignSpec) -> Vec<Job> {
                             config_json,
                             scene_label: scene_label.clone(),
                             roles: vec![role],
+                            numerics_choice: numerics_choice.clone(),
                         }),
                     }
                 }
@@ -225,6 +246,11 @@ impl Job {
             law: c.numerics.law.name().to_string(),
             coefficients,
             total_steps: c.run_steps(),
+            numerics_choice: self
+                .numerics_choice
+                .as_ref()
+                .map(|c| serde_json::to_string(c).expect("a choice serialises"))
+                .unwrap_or_default(),
         }
     }
 }

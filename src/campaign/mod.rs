@@ -1,6 +1,7 @@
 //! Campaigns: a JSON spec expanded into jobs that run in parallel, survive
 //! interruptions and write their results to the store.
 
+pub mod auto;
 pub mod expand;
 pub mod runner;
 pub mod shard;

@@ -304,14 +304,31 @@ impl Shared<'_> {
     }
 }
 
+/// The studies `numerics: "auto"` chooses from: those stored in the
+/// campaign's database first, then the shipped ones.
+pub fn studies_for_auto(
+    store: &Store,
+) -> Result<Vec<(crate::accuracy::Study, &'static str)>, RunError> {
+    let mut studies: Vec<_> = store
+        .accuracy_studies()?
+        .into_iter()
+        .map(|s| (s, "stored"))
+        .collect();
+    studies.extend(crate::accuracy::shipped());
+    Ok(studies)
+}
+
 /// Register the spec's jobs and run them until none is left or `stop` is set.
 pub fn run(
     spec: &CampaignSpec,
     options: &RunOptions,
     stop: &AtomicBool,
 ) -> Result<RunOutcome, RunError> {
-    let all = super::expand::expand(spec);
     let mut store = Store::open(&options.db)?;
+    let all = match spec.auto {
+        None => super::expand::expand(spec),
+        Some(_) => super::expand::expand_with(spec, &studies_for_auto(&store)?),
+    };
     let jobs = match options.shard {
         None => all,
         Some(s) => {

@@ -81,6 +81,17 @@ pub struct CampaignSpec {
     pub checkpoint_steps: Option<u64>,
     /// The sweep.
     pub sweep: Sweep,
+    /// `numerics: {"auto": ...}`: each job's numerics chosen from an
+    /// accuracy study (docs/model.md, "Speed against accuracy").
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub auto: Option<AutoNumerics>,
+}
+
+/// What `numerics: {"auto": {"tolerance": 0.02}}` asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct AutoNumerics {
+    /// The largest error of ⟨F⟩ accepted, relative, at about 95 % confidence.
+    pub tolerance: f64,
 }
 
 /// What varies across the jobs of a campaign.
@@ -506,6 +517,67 @@ fn alternatives(w: &mut Walk, v: &Value, base: &Numerics) -> Vec<Alternative> {
     out
 }
 
+/// The settings `auto` chooses; a spec that asks for `auto` leaves them out.
+const AUTO_CHOOSES: [&str; 6] = [
+    "dt",
+    "law",
+    "sleep_spin",
+    "wake_force",
+    "stiffness_scale",
+    "inertia_scale",
+];
+
+fn auto_numerics(w: &mut Walk, v: &Value, numerics: &Map<String, Value>) -> Option<AutoNumerics> {
+    let path = "numerics.auto";
+    let map = w.object(v, path, &["tolerance"])?;
+    for key in AUTO_CHOOSES {
+        if numerics.contains_key(key) {
+            w.problem(
+                &join("numerics", key),
+                "auto chooses it: give either auto or the setting",
+            );
+        }
+    }
+    let Some(t) = map.get("tolerance") else {
+        w.problem(
+            &join(path, "tolerance"),
+            "missing: the largest relative error of <F> to accept, e.g. 0.02",
+        );
+        return None;
+    };
+    let t = w.positive(t, &join(path, "tolerance"), "a relative error, e.g. 0.02")?;
+    Some(AutoNumerics { tolerance: t })
+}
+
+/// What stops `auto` on this spec: sweeps of the numerics it chooses, and
+/// models no study holds for.
+fn auto_problems(spec: &CampaignSpec, _auto: AutoNumerics) -> Vec<String> {
+    let mut out = Vec::new();
+    if spec.sweep.dts.len() > 1 || spec.sweep.laws.len() > 1 || !spec.sweep.alternatives.is_empty()
+    {
+        out.push(
+            "numerics.auto: auto chooses dt and the law; a spec with auto sweeps neither (nor alternatives)"
+                .to_string(),
+        );
+    }
+    let studies = crate::accuracy::shipped();
+    let mut models = vec![spec.model];
+    for (key, names) in &spec.sweep.variants {
+        for name in names {
+            let mut m = spec.model;
+            if m.set(key, name).is_ok() {
+                models.push(m);
+            }
+        }
+    }
+    for m in models {
+        if let Err(e) = crate::accuracy::choose(&studies, &m, 1.0, &spec.numerics) {
+            out.push(format!("numerics.auto: {e}"));
+        }
+    }
+    out
+}
+
 fn scene(w: &mut Walk, v: &Value) -> Option<SceneChoice> {
     if let Some(name) = v.as_str() {
         return match name {
@@ -700,10 +772,19 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
     let mut numerics = Numerics::default();
     let mut checkpoint_seconds = DEFAULT_CHECKPOINT_SECONDS;
     let mut checkpoint_steps = None;
-    if let Some(v) = root.get("numerics") {
+    let mut auto = None;
+    if root.get("numerics").and_then(Value::as_str) == Some("auto") {
+        w.problem(
+            "numerics",
+            "\"auto\" needs a tolerance on <F>: {\"auto\": {\"tolerance\": 0.02}} (a relative error)",
+        );
+    } else if let Some(v) = root.get("numerics") {
         let mut allowed = NUMERICS_KEYS.to_vec();
-        allowed.extend(["checkpoint_seconds", "checkpoint_steps"]);
+        allowed.extend(["checkpoint_seconds", "checkpoint_steps", "auto"]);
         if let Some(map) = w.object(v, "numerics", &allowed) {
+            if let Some(a) = map.get("auto") {
+                auto = auto_numerics(&mut w, a, map);
+            }
             numerics_overrides(&mut w, map, "numerics", &mut numerics);
             if let Some(x) = map
                 .get("checkpoint_seconds")
@@ -856,7 +937,14 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
         checkpoint_seconds,
         checkpoint_steps,
         sweep,
+        auto,
     };
+    if let Some(a) = spec.auto {
+        let p = auto_problems(&spec, a);
+        if !p.is_empty() {
+            return Err(fail(p));
+        }
+    }
     // The engine's own checks, once more on the base point.
     let base = SimConfig {
         scene: spec.scene.scene.clone(),

@@ -1204,6 +1204,8 @@ pub fn accuracy(data: &ReportData) -> Result<Option<Plot>, PlotError> {
             .configure_mesh()
             .x_desc("cost [wall seconds per mm of travel]")
             .y_desc("|error of <F>| against the reference")
+            .x_labels(14)
+            .y_labels(14)
             .label_style((FONT, 16))
             .axis_desc_style((FONT, 18))
             .light_line_style(WHITE)

@@ -1,7 +1,7 @@
 //! The reads of an accuracy study: the base and alternative jobs of a
 //! campaign with the figures [`crate::accuracy`] compares.
 
-use crate::accuracy::{JobFigures, StudyJob};
+use crate::accuracy::{study, JobFigures, Study, StudyJob};
 use crate::domain::{JobState, Role, RoleKind};
 use crate::engine::scene::SimConfig;
 use rusqlite::{params, Connection};
@@ -84,4 +84,33 @@ pub fn study_jobs(conn: &Connection, name: &str) -> rusqlite::Result<Vec<StudyJo
         },
     )?;
     rows.collect()
+}
+
+/// The accuracy study of every campaign of the database with numerics
+/// alternatives and finished reference jobs, most recently updated first.
+pub fn stored_studies(conn: &Connection) -> rusqlite::Result<Vec<Study>> {
+    let mut stmt = conn.prepare(
+        "SELECT c.name FROM campaigns c
+         WHERE EXISTS (SELECT 1 FROM campaign_jobs cj WHERE cj.campaign_id = c.id AND cj.role = ?1)
+         ORDER BY c.updated_at DESC, c.id DESC",
+    )?;
+    let names: Vec<String> = stmt
+        .query_map(params![RoleKind::Alternative], |r| r.get(0))?
+        .collect::<rusqlite::Result<_>>()?;
+    let mut out = Vec::new();
+    for name in names {
+        if let Some(s) = study(&name, &study_jobs(conn, &name)?) {
+            if s.reference.seeds > 0 {
+                out.push(s);
+            }
+        }
+    }
+    Ok(out)
+}
+
+impl super::Store {
+    /// [`stored_studies`] of this database.
+    pub fn accuracy_studies(&self) -> Result<Vec<Study>, super::StoreError> {
+        Ok(stored_studies(&self.conn)?)
+    }
 }

@@ -224,6 +224,8 @@ pub struct NewJob {
     pub coefficients: [f64; 10],
     /// Steps of the travel.
     pub total_steps: u64,
+    /// JSON of the choice `numerics: "auto"` made for it, else empty.
+    pub numerics_choice: String,
 }
 
 /// Why a job belongs to a campaign.
@@ -453,8 +455,8 @@ impl Store {
             let mut insert = tx.prepare_cached(
                 "INSERT OR IGNORE INTO jobs (id, model_version, config_json, scene, grains, v0, travel, seed, dt, law,
                      mu_gg, mu_gi, mu_gw, e_gg, e_gi, e_gw, mu_base_dyn_g, mu_base_stat_g, mu_base_dyn_i, v_threshold,
-                     total_steps, created_at)
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18, ?19, ?20, ?21, ?22)",
+                     total_steps, created_at, numerics_choice)
+                 VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, ?18, ?19, ?20, ?21, ?22, ?23)",
             )?;
             for j in jobs {
                 let c = &j.coefficients;
@@ -480,8 +482,17 @@ impl Store {
                     c[8],
                     c[9],
                     j.total_steps as i64,
-                    now
+                    now,
+                    j.numerics_choice
                 ])?;
+            }
+            // A job another campaign already holds keeps its results; the
+            // choice of `auto` that led here is recorded on it all the same.
+            let mut choice = tx.prepare_cached(
+                "UPDATE jobs SET numerics_choice = ?2 WHERE id = ?1 AND ?2 != '' AND numerics_choice != ?2",
+            )?;
+            for j in jobs {
+                choice.execute(params![j.id, j.numerics_choice])?;
             }
         }
         tx.execute("CREATE TEMP TABLE IF NOT EXISTS spec_members (job_id TEXT, role TEXT, coefficient TEXT, grid_point TEXT)", [])?;
