@@ -1495,6 +1495,15 @@ fn stability_command(args: StabilityArgs) -> Result<()> {
         );
     })?;
     eprintln!("map done in {:.0} s", t0.elapsed().as_secs_f64());
+    if let Some(db) = &args.db {
+        let mut store = Store::open(db)?;
+        store.save_stability_map(&points)?;
+        eprintln!(
+            "stored {} point(s) in {}: `grainsweep report --db` draws them",
+            points.len(),
+            db.display()
+        );
+    }
     if args.json {
         println!("{}", serde_json::to_string_pretty(&points)?);
     } else {
@@ -1502,7 +1511,7 @@ fn stability_command(args: StabilityArgs) -> Result<()> {
     }
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        let svg = stability_map::svg(&points).map_err(anyhow::Error::msg)?;
+        let svg = crate::report::plots::stability_map(&points).map_err(anyhow::Error::msg)?;
         let command = std::iter::once("grainsweep".to_string())
             .chain(std::env::args().skip(1))
             .collect::<Vec<_>>()

@@ -90,6 +90,10 @@ pub struct StabilityArgs {
     /// Print the map as JSON on stdout instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Also store the map in this database (a point replaces the one of the
+    /// same law, e, mu and scaling); `grainsweep report` draws it.
+    #[arg(long, value_name = "DB")]
+    pub db: Option<PathBuf>,
     /// Steps of each trial run on the test scene.
     #[arg(long, default_value_t = 5000)]
     pub steps: u64,

@@ -194,3 +194,43 @@ fn an_auto_spec_says_what_is_wrong_with_it() {
     );
     assert!(e.contains("no accuracy study holds for this model"), "{e}");
 }
+
+#[test]
+fn a_stored_stability_map_is_drawn_by_the_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("study.json"), STUDY).unwrap();
+    ok(grainsweep(d).args(["run", "--db", "db.sqlite", "study.json"]));
+    let args = [
+        "stability",
+        "--db",
+        "db.sqlite",
+        "--law",
+        "hooke",
+        "--e",
+        "0.5",
+        "--mu",
+        "0.4",
+        "--steps",
+        "300",
+        "--halvings",
+        "2",
+    ];
+    ok(grainsweep(d).args(args));
+    let again = ok(grainsweep(d).args(args));
+    assert!(again.contains("stored 1 point(s)"), "{again}");
+    let c = Connection::open(d.join("db.sqlite")).unwrap();
+    let n: i64 = c
+        .query_row("SELECT COUNT(*) FROM stability_map", [], |r| r.get(0))
+        .unwrap();
+    assert_eq!(n, 1, "a point measured again replaces the old one");
+    drop(c);
+    ok(grainsweep(d).args(["report", "--db", "db.sqlite", "--out", "out"]));
+    assert!(d.join("out/stability.svg").is_file());
+    let csv = std::fs::read_to_string(d.join("out/stability.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 2, "{csv}");
+    assert!(
+        csv.lines().nth(1).unwrap().starts_with("hooke,0.5,0.4"),
+        "{csv}"
+    );
+}

@@ -416,6 +416,8 @@ pub struct ReportData {
     pub series_axis: SeriesAxis,
     /// The speed–accuracy study, when the campaign has numerics alternatives.
     pub accuracy: Option<crate::accuracy::Study>,
+    /// The stability map stored in the database (`grainsweep stability --db`).
+    pub stability: Vec<crate::stability_map::MapPoint>,
 }
 
 /// The abscissa of the time-series plots.
@@ -571,6 +573,7 @@ pub fn load(
         series_asked,
         series_axis: SeriesAxis::default(),
         accuracy,
+        stability: crate::store::stability::stability_map(conn)?,
     })
 }
 

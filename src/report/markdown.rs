@@ -273,6 +273,13 @@ pub fn render(data: &ReportData, plots: &[Plot], files: &[String]) -> String {
         out.push_str(&table(&t));
     }
 
+    if !data.stability.is_empty() {
+        let t = tables::stability(data);
+        out.push_str(&format!("\n## {}\n\n", escape(&t.title)));
+        out.push_str(&figure(plots, "stability.svg"));
+        out.push_str(&table(&t));
+    }
+
     if !data.series.is_empty() && (data.series_asked || !plots.is_empty()) {
         out.push_str("\n## Time series\n\n");
         out.push_str(

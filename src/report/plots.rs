@@ -5,6 +5,8 @@
 use super::load::{MeanSem, Numerics, ReportData, Series, SeriesAxis, VariantRow, Verdict};
 use super::tables::{self, exact, short};
 use super::text::{column_base, column_label, effect_at, effect_columns, effect_rows};
+use crate::engine::contact_law::ContactLaw;
+use crate::stability_map::MapPoint;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -1363,6 +1365,116 @@ pub fn accuracy(data: &ReportData) -> Result<Option<Plot>, PlotError> {
     }))
 }
 
+/// One panel per law: the largest stable Δt against e, one colour per μ
+/// (solid, dots), the network estimate (dashed) and the pair's (grey), for
+/// the first stiffness scaling of the map.
+pub fn stability_map(points: &[MapPoint]) -> Result<String, String> {
+    let first = points.first().map_or(1.0, |p| p.stiffness_scale);
+    let points: Vec<MapPoint> = points
+        .iter()
+        .filter(|p| p.stiffness_scale == first)
+        .cloned()
+        .collect();
+    let points = &points[..];
+    let mut laws: Vec<ContactLaw> = Vec::new();
+    for p in points {
+        if !laws.contains(&p.law) {
+            laws.push(p.law);
+        }
+    }
+    let mut frictions: Vec<f64> = Vec::new();
+    for p in points {
+        if !frictions.contains(&p.mu) {
+            frictions.push(p.mu);
+        }
+    }
+    let values = points
+        .iter()
+        .flat_map(|p| [p.dt_stable, p.dt_network, p.dt_pair])
+        .filter(|v| v.is_finite() && *v > 0.0);
+    let (lo, hi) = values.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+    if !(lo.is_finite() && hi > 0.0) {
+        return Err("no finite steps to draw".into());
+    }
+    let (y0, y1) = (lo * 0.8 * 1e6, hi * 1.25 * 1e6);
+    let mut buf = String::new();
+    {
+        let width = 420 * laws.len().max(1) as u32;
+        let root = SVGBackend::with_string(&mut buf, (width, 420)).into_drawing_area();
+        let err = |e: DrawingAreaErrorKind<std::io::Error>| e.to_string();
+        root.fill(&WHITE).map_err(err)?;
+        let panels = root.split_evenly((1, laws.len().max(1)));
+        for (area, &law) in panels.iter().zip(&laws) {
+            let mut chart = ChartBuilder::on(area)
+                .caption(format!("{law} law: largest stable dt"), ("sans-serif", 16))
+                .margin(10)
+                .x_label_area_size(35)
+                .y_label_area_size(55)
+                .build_cartesian_2d(0.0..1.05f64, (y0..y1).log_scale())
+                .map_err(err)?;
+            chart
+                .configure_mesh()
+                .x_desc("restitution e")
+                .y_desc("dt [µs]")
+                .draw()
+                .map_err(err)?;
+            for (k, &mu) in frictions.iter().enumerate() {
+                let color = PALETTE[k % PALETTE.len()];
+                let mut row: Vec<&MapPoint> = points
+                    .iter()
+                    .filter(|p| p.law == law && p.mu == mu)
+                    .collect();
+                row.sort_by(|a, b| a.e.total_cmp(&b.e));
+                let measured: Vec<(f64, f64)> =
+                    row.iter().map(|p| (p.e, p.dt_stable * 1e6)).collect();
+                chart
+                    .draw_series(LineSeries::new(measured.clone(), color.stroke_width(2)))
+                    .map_err(err)?
+                    .label(format!("mu = {mu} measured"))
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 16, y)], color.stroke_width(2))
+                    });
+                chart
+                    .draw_series(
+                        measured
+                            .iter()
+                            .map(|&(x, y)| Circle::new((x, y), 3, color.filled())),
+                    )
+                    .map_err(err)?;
+                let estimate: Vec<(f64, f64)> =
+                    row.iter().map(|p| (p.e, p.dt_network * 1e6)).collect();
+                chart
+                    .draw_series(DashedLineSeries::new(estimate, 4, 3, color.stroke_width(1)))
+                    .map_err(err)?;
+            }
+            let mut pair: Vec<(f64, f64)> = points
+                .iter()
+                .filter(|p| p.law == law && p.mu == frictions[frictions.len() - 1])
+                .map(|p| (p.e, p.dt_pair * 1e6))
+                .collect();
+            pair.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let grey = RGBColor(120, 120, 120);
+            chart
+                .draw_series(LineSeries::new(pair, grey.stroke_width(1)))
+                .map_err(err)?
+                .label("one pair (dashed: network estimate)")
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 16, y)], grey.stroke_width(1))
+                });
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 11))
+                .position(SeriesLabelPosition::LowerRight)
+                .draw()
+                .map_err(err)?;
+        }
+        root.present().map_err(err)?;
+    }
+    Ok(buf)
+}
+
 pub fn all(data: &ReportData) -> Result<Vec<Plot>, PlotError> {
     let mut out = Vec::new();
     out.extend(force_velocity(data)?);
@@ -1371,6 +1483,13 @@ pub fn all(data: &ReportData) -> Result<Vec<Plot>, PlotError> {
     out.extend(grid(data)?);
     out.extend(variants(data)?);
     out.extend(accuracy(data)?);
+    if !data.stability.is_empty() {
+        out.push(Plot {
+            file: "stability.svg".into(),
+            title: "Stability map: the largest stable dt against e".into(),
+            svg: stability_map(&data.stability).map_err(PlotError)?,
+        });
+    }
     for s in &data.series {
         out.extend(series(s, data.series_axis)?);
     }

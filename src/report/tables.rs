@@ -803,6 +803,9 @@ pub fn all(data: &ReportData) -> Vec<Table> {
     if data.accuracy.is_some() {
         out.push(accuracy(data));
     }
+    if !data.stability.is_empty() {
+        out.push(stability(data));
+    }
     if !data.missing.is_empty() {
         out.push(missing(data));
     }
@@ -811,6 +814,56 @@ pub fn all(data: &ReportData) -> Vec<Table> {
     }
     out.extend(data.series.iter().map(series));
     out
+}
+
+/// The stored stability map: the largest stable Δt found by bisection next
+/// to the estimates, per law, e, μ and stiffness scaling.
+pub fn stability(data: &ReportData) -> Table {
+    let columns = vec![
+        col("law", "", "law", Kind::Text),
+        col("e", "-", "e", Kind::Short),
+        col("mu", "-", "μ", Kind::Short),
+        varying(col("stiffness_scale", "-", "E x", Kind::Short)),
+        col("dt_pair", "s", "pair [s]", Kind::Number),
+        col("dt_network", "s", "network [s]", Kind::Number),
+        col("dt_network_bound", "s", "bound [s]", Kind::Number),
+        col("dt_stable", "s", "stable [s]", Kind::Number),
+        col("dt_unstable", "s", "unstable [s]", Kind::Number),
+        col(
+            "measured_over_estimate",
+            "-",
+            "stable/network",
+            Kind::Number,
+        ),
+        col("failure", "", "failure", Kind::Text),
+    ];
+    let rows = data
+        .stability
+        .iter()
+        .map(|p| {
+            vec![
+                Value::Text(p.law.name().to_string()),
+                Value::Real(p.e),
+                Value::Real(p.mu),
+                Value::Real(p.stiffness_scale),
+                Value::Real(p.dt_pair),
+                Value::Real(p.dt_network),
+                Value::Real(p.dt_network_bound),
+                Value::Real(p.dt_stable),
+                Value::real(p.dt_unstable.is_finite().then_some(p.dt_unstable)),
+                Value::Real(p.measured_over_estimate),
+                Value::Text(p.failure.clone()),
+            ]
+        })
+        .collect();
+    Table {
+        name: "stability".into(),
+        title: "Stability map".into(),
+        notes: vec![crate::stability_map::DESCRIPTION.trim().to_string()],
+        columns,
+        rows,
+        footer: Vec::new(),
+    }
 }
 
 /// The speed–accuracy study: the reference, then every alternative with its

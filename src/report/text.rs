@@ -356,6 +356,9 @@ pub fn render(data: &ReportData) -> String {
     if data.accuracy.is_some() {
         parts.push(table(&tables::accuracy(data)));
     }
+    if !data.stability.is_empty() {
+        parts.push(table(&tables::stability(data)));
+    }
     if !data.variants.is_empty() {
         parts.push(table(&tables::variants(data)));
     }

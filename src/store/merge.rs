@@ -35,7 +35,7 @@ const WALL_CLOCK_COLUMNS: [&str; 3] = ["wall_seconds", "particle_steps_per_secon
 
 /// The tables a merge copies; every table of the schema is here or in
 /// [`NOT_MERGED`] (a test checks it).
-pub const MERGED: [&str; 7] = [
+pub const MERGED: [&str; 8] = [
     "campaigns",
     "jobs",
     "campaign_jobs",
@@ -43,6 +43,7 @@ pub const MERGED: [&str; 7] = [
     "samples",
     "checkpoints",
     "packings",
+    "stability_map",
 ];
 
 /// Tables of the schema a merge leaves alone: `columns` (units and meanings)
@@ -511,6 +512,8 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<MergeReport, MergeError> 
             ("results", "", Some(&mut report.results)),
             ("samples", "", Some(&mut report.samples)),
             ("packings", "", None),
+            // A point of the map the output already holds is kept.
+            ("stability_map", "", None),
             // Checkpoints only of the jobs this shard has not finished.
             (
                 "checkpoints",

@@ -8,6 +8,7 @@
 
 pub mod accuracy;
 pub mod merge;
+pub mod stability;
 pub mod writer;
 
 use crate::domain::{JobState, Role};
@@ -31,6 +32,10 @@ pub const MIGRATIONS: &[(&str, &str)] = &[
     (
         "0004_numerics_alternatives",
         include_str!("../../schema/0004_numerics_alternatives.sql"),
+    ),
+    (
+        "0005_stability_map",
+        include_str!("../../schema/0005_stability_map.sql"),
     ),
 ];
 
