@@ -85,10 +85,15 @@ impl MeanSem {
 /// What a point costs, as the mean over its finished seeds.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Cost {
-    /// Wall seconds per mm of travel.
+    /// Wall seconds per mm of travel (on a shared machine it moves by
+    /// whole factors with the load).
     pub wall_seconds_per_mm: f64,
     /// Particle-steps integrated per job.
     pub particle_steps: f64,
+    /// Particle-steps integrated per mm of travel: the cost the chart, the
+    /// Pareto front and `auto` compare, since it does not depend on the
+    /// machine or its load.
+    pub particle_steps_per_mm: f64,
 }
 
 /// The error of one figure against the reference.
@@ -296,6 +301,11 @@ fn cost(jobs: &[&StudyJob]) -> Option<Cost> {
             .map(|f| f.integrated_particle_steps)
             .sum::<f64>()
             / n,
+        particle_steps_per_mm: done
+            .iter()
+            .map(|f| f.integrated_particle_steps / (f.travel * 1e3))
+            .sum::<f64>()
+            / n,
     })
 }
 
@@ -396,15 +406,15 @@ pub fn study(campaign: &str, jobs: &[StudyJob]) -> Option<Study> {
 }
 
 /// Marks the points that no other point (nor the reference, whose error is
-/// zero) beats in both wall cost and |error of ⟨F⟩|.
+/// zero) beats in both cost (particle-steps per mm) and |error of ⟨F⟩|.
 fn mark_pareto(points: &mut [StudyPoint], reference: Option<Cost>) {
     let key = |p: &StudyPoint| -> Option<(f64, f64)> {
-        Some((p.cost?.wall_seconds_per_mm, p.errors.drag?.relative.abs()))
+        Some((p.cost?.particle_steps_per_mm, p.errors.drag?.relative.abs()))
     };
     let keys: Vec<Option<(f64, f64)>> = points.iter().map(key).collect();
     let mut others: Vec<(f64, f64)> = keys.iter().flatten().copied().collect();
     if let Some(c) = reference {
-        others.push((c.wall_seconds_per_mm, 0.0));
+        others.push((c.particle_steps_per_mm, 0.0));
     }
     for (p, k) in points.iter_mut().zip(&keys) {
         p.pareto = match *k {
@@ -454,7 +464,7 @@ pub struct AutoChoice {
     pub drag_error: f64,
     /// The seed noise of that error (0 for the reference).
     pub drag_noise: f64,
-    /// Its cost over the reference's, in wall seconds per mm.
+    /// Its cost over the reference's, in particle-steps integrated per mm.
     pub cost_ratio: f64,
     /// Why the cheaper alternatives were not chosen, one line each.
     pub rejected: Vec<String>,
@@ -471,7 +481,7 @@ impl AutoChoice {
             )
         } else {
             format!(
-                "'{}' from {}: error of ⟨F⟩ {:+.1} % ± {:.1} % (seed noise), {:.2}× the reference's wall time per mm",
+                "'{}' from {}: error of ⟨F⟩ {:+.1} % ± {:.1} % (seed noise), {:.2}× the reference's particle-steps per mm",
                 self.chosen,
                 self.study,
                 self.drag_error * 100.0,
@@ -506,7 +516,7 @@ pub fn choose(
             if have.is_empty() { "none".to_string() } else { have.join(", ") }
         ));
     };
-    let reference_cost = study.reference.cost.map(|c| c.wall_seconds_per_mm);
+    let reference_cost = study.reference.cost.map(|c| c.particle_steps_per_mm);
     let mut rejected = Vec::new();
     let mut candidates: Vec<(&StudyPoint, RelativeError, f64)> = Vec::new();
     for p in &study.points {
@@ -520,7 +530,7 @@ pub fn choose(
             match (p.errors.drag, p.cost) {
                 (Some(e), Some(c)) => match e.bound() {
                     Some(b) if b <= tolerance => {
-                        candidates.push((p, e, c.wall_seconds_per_mm));
+                        candidates.push((p, e, c.particle_steps_per_mm));
                         None
                     }
                     Some(b) => Some(format!(
@@ -686,6 +696,7 @@ mod tests {
         assert!(broken.errors.drag.is_none());
         assert!(close.pareto && far.pareto && !broken.pareto);
         assert_eq!(close.cost.unwrap().wall_seconds_per_mm, 3.0);
+        assert_eq!(close.cost.unwrap().particle_steps_per_mm, 3.0e7);
         assert!((close.dt_over_network.unwrap() - 1e-5 / 3e-5).abs() < 1e-15);
     }
 

@@ -111,12 +111,12 @@ fn an_accuracy_campaign_reports_its_points_and_chart_and_auto_reads_it_back() {
         .min_by(|a, b| {
             a.cost
                 .unwrap()
-                .wall_seconds_per_mm
-                .total_cmp(&b.cost.unwrap().wall_seconds_per_mm)
+                .particle_steps_per_mm
+                .total_cmp(&b.cost.unwrap().particle_steps_per_mm)
         })
         .unwrap();
-    let reference_cost = study.reference.cost.unwrap().wall_seconds_per_mm;
-    if cheapest.cost.unwrap().wall_seconds_per_mm < reference_cost {
+    let reference_cost = study.reference.cost.unwrap().particle_steps_per_mm;
+    if cheapest.cost.unwrap().particle_steps_per_mm < reference_cost {
         assert_eq!(choice.chosen, cheapest.name);
         assert_eq!(config.numerics.dt, cheapest.numerics.dt);
         assert_eq!(config.numerics.law, cheapest.numerics.law);

@@ -1140,8 +1140,8 @@ pub fn variants(data: &ReportData) -> Result<Option<Plot>, PlotError> {
 }
 
 /// Every plot the data allows, in report order.
-/// The speed–accuracy chart: each alternative at its cost (wall seconds per
-/// mm, log) and its |error of ⟨F⟩| (log), one marker per kind, its seed
+/// The speed–accuracy chart: each alternative at its cost (particle-steps
+/// integrated per mm, log) and its |error of ⟨F⟩| (log), one marker per kind, its seed
 /// noise as a bar; the reference's own seed noise (2 SEM) as a band; the
 /// Pareto front as steps, down to the reference's cost.
 pub fn accuracy(data: &ReportData) -> Result<Option<Plot>, PlotError> {
@@ -1154,10 +1154,10 @@ pub fn accuracy(data: &ReportData) -> Result<Option<Plot>, PlotError> {
         .iter()
         .filter_map(|p| {
             let e = p.errors.drag?;
-            Some((p, p.cost?.wall_seconds_per_mm, e.relative.abs(), e.noise))
+            Some((p, p.cost?.particle_steps_per_mm, e.relative.abs(), e.noise))
         })
         .collect();
-    let reference_cost = study.reference.cost.map(|c| c.wall_seconds_per_mm);
+    let reference_cost = study.reference.cost.map(|c| c.particle_steps_per_mm);
     if points.is_empty() {
         return Ok(None);
     }
@@ -1204,7 +1204,7 @@ pub fn accuracy(data: &ReportData) -> Result<Option<Plot>, PlotError> {
             .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
         chart
             .configure_mesh()
-            .x_desc("cost [wall seconds per mm of travel]")
+            .x_desc("cost [particle-steps integrated per mm of travel]")
             .y_desc("|error of <F>| against the reference")
             .x_labels(14)
             .y_labels(14)
@@ -1212,7 +1212,7 @@ pub fn accuracy(data: &ReportData) -> Result<Option<Plot>, PlotError> {
             .axis_desc_style((FONT, 18))
             .light_line_style(WHITE)
             .bold_line_style(LIGHT)
-            .x_label_formatter(&|v| short(*v, 3))
+            .x_label_formatter(&|v| format!("{v:.1e}"))
             .y_label_formatter(&|v| format!("{} %", short(*v * 100.0, 3)))
             .draw()?;
         if let Some(b) = band {

@@ -885,6 +885,7 @@ pub fn accuracy(data: &ReportData) -> Table {
         col("unstable_seeds", "-", "unstable", Kind::Int),
         col("wall_seconds_per_mm", "s/mm", "cost [s/mm]", Kind::Number),
         col("particle_steps", "-", "particle-steps", Kind::Number),
+        col("particle_steps_per_mm", "1/mm", "p-steps/mm", Kind::Number),
         col("drag_mean", "N", "<F> [N]", Kind::Force),
     ];
     for (key, label) in [
@@ -951,6 +952,7 @@ pub fn accuracy(data: &ReportData) -> Table {
         Value::Int(0),
         Value::real(r.cost.map(|c| c.wall_seconds_per_mm)),
         Value::real(r.cost.map(|c| c.particle_steps)),
+        Value::real(r.cost.map(|c| c.particle_steps_per_mm)),
         Value::real(r.drag.map(|d| d.mean)),
     ]);
     // The reference's own seed noise in the error columns: what an error
@@ -975,6 +977,7 @@ pub fn accuracy(data: &ReportData) -> Table {
             Value::Int(p.unstable_seeds as i64),
             Value::real(p.cost.map(|c| c.wall_seconds_per_mm)),
             Value::real(p.cost.map(|c| c.particle_steps)),
+            Value::real(p.cost.map(|c| c.particle_steps_per_mm)),
             Value::real(p.errors.drag.map(|d| d.value)),
         ]);
         let e = &p.errors;
@@ -1004,9 +1007,11 @@ pub fn accuracy(data: &ReportData) -> Table {
          error, from the per-seed differences on the same packings (the cell alternatives run other \
          packings: from both SEMs); within noise: |Δ<F>| < 2 ±"
             .into(),
-        "cost: wall seconds per mm of travel (mean over seeds; the machine is shared, so it moves by \
-         tens of percent) and particle-steps integrated per job (grains × steps × awake fraction); \
-         dt/dt_net: dt over the contact network's critical step at the start"
+        "cost: particle-steps integrated per job and per mm of travel (grains × steps × awake \
+         fraction; the chart, the Pareto front and auto compare this one, which does not depend on \
+         the machine) and wall seconds per mm (mean over seeds; on a shared machine it moves by \
+         whole factors with the load); dt/dt_net: dt over the contact network's critical step at \
+         the start"
             .into(),
         "<Z>, <ρ>, N: whole cell over the run; N is not compared across cells".into(),
         "Pareto: no other point (nor the reference, error 0) is both cheaper and closer".into(),
