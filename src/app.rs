@@ -269,7 +269,7 @@ fn sim(args: SimArgs) -> Result<()> {
     let network = world.network_step();
     eprintln!(
         "{} grains, V0 = {} mm/s, travel {} mm, {} law: dt = {:.3e} s, critical step {:.3e} s ({}), dt/dt_crit = {:.3}, {} steps",
-        world.grains.len(),
+        world.grains().len(),
         cfg.v0 * 1e3,
         cfg.travel * 1e3,
         cfg.numerics.law,

@@ -77,14 +77,14 @@ pub fn measure(
     repeats: usize,
 ) -> Result<BenchFigure, EngineError> {
     let repeats = repeats.max(1);
-    let grains = start.grains.len();
+    let grains = start.grains().len();
     let mut runs = Vec::with_capacity(repeats);
     for _ in 0..repeats {
         let mut w = start.clone();
         let t0 = Instant::now();
         w.advance(steps)?;
         let wall = t0.elapsed().as_secs_f64();
-        runs.push((wall, *w.timings()));
+        runs.push((wall, w.timings()));
     }
     let mut walls: Vec<f64> = runs.iter().map(|r| r.0).collect();
     let median_wall = median(&mut walls);
@@ -182,7 +182,7 @@ fn run_segments(
 ) -> Result<Vec<TravelSegment>, EngineError> {
     let config = w.config().clone();
     let steps_per_segment = ((segment / config.v0 / config.numerics.dt).ceil() as u64).max(1);
-    let n = w.grains.len() as f64;
+    let n = w.grains().len() as f64;
     let mut segments = Vec::new();
     while w.travel() < travel - 1e-12 && !w.is_finished() {
         let (x0, i0) = (w.travel(), w.integrated_grain_steps());
@@ -202,15 +202,6 @@ fn run_segments(
         });
     }
     Ok(segments)
-}
-
-/// Bits of every grain's state: equal runs give equal lists.
-fn state_bits(w: &World) -> Vec<u64> {
-    let g = &w.grains;
-    [&g.x, &g.y, &g.vx, &g.vy, &g.omega, &g.fx, &g.fy, &g.torque]
-        .iter()
-        .flat_map(|v| v.iter().map(|x| x.to_bits()))
-        .collect()
 }
 
 /// Time `start` over `steps` steps with and without the active set
@@ -236,7 +227,7 @@ pub fn active_set(
             let t0 = Instant::now();
             w.advance(compare_steps)?;
             walls.push(t0.elapsed().as_secs_f64());
-            ends.push(state_bits(&w));
+            ends.push(w.state().motion_bytes());
         }
         identical &= ends[0] == ends[1];
     }
@@ -276,7 +267,7 @@ pub fn active_set(
         .last()
         .map_or(f64::NAN, |s| s.wall_seconds / s.steps as f64);
     Ok(ActiveSetFigures {
-        grains: start.grains.len(),
+        grains: start.grains().len(),
         v0: config.v0,
         dt: config.numerics.dt,
         compare_travel: compare_steps as f64 * config.numerics.dt * config.v0,
@@ -339,7 +330,7 @@ fn moving_everywhere(
     config.coefficients.v_threshold = 1e-9;
     let mut world = World::new(config, packing)?;
     let mut rng = Rng::new(7);
-    let g = &mut world.grains;
+    let g = world.grains_mut();
     for i in 0..g.len() {
         let angle = 2.0 * std::f64::consts::PI * rng.uniform();
         g.vx[i] = 5e-3 * angle.cos();

@@ -4,30 +4,6 @@
 
 use grainsweep::engine::{packing, Scene, SimConfig, World};
 
-/// Everything a run's results are made of, as bits: observations, samples
-/// and the final state of every grain.
-pub(crate) fn fingerprint(w: &World) -> Vec<u64> {
-    let o = w.observations();
-    let mut out: Vec<u64> = vec![o.drag.count, o.drag.mean.to_bits(), o.drag.m2.to_bits()];
-    out.extend([o.lift.mean.to_bits(), o.cell_z.mean.to_bits()]);
-    out.extend([o.cell_rho.mean.to_bits(), o.held_fraction.mean.to_bits()]);
-    for s in &o.samples {
-        out.extend([s.time.to_bits(), s.drag.to_bits(), s.lift.to_bits()]);
-        out.extend([
-            s.cell.z.to_bits(),
-            s.cell.rho.to_bits(),
-            s.roi.rho.to_bits(),
-        ]);
-        out.extend([s.cell.rattlers as u64, s.held_fraction.to_bits()]);
-    }
-    let g = &w.grains;
-    for v in [&g.x, &g.y, &g.vx, &g.vy, &g.omega, &g.fx, &g.fy, &g.torque] {
-        out.extend(v.iter().map(|x| x.to_bits()));
-    }
-    out.push(w.intruder_work().to_bits());
-    out
-}
-
 pub(crate) fn small_world(config: &SimConfig, cache: &std::path::Path) -> World {
     let pk = packing::load_or_build(&config.scene, config.seed, cache).unwrap();
     World::new(config.clone(), &pk).unwrap()
@@ -57,7 +33,7 @@ fn sleeping_grains_change_nothing_over_a_long_travel() {
     );
     assert!(active.wake_count() > 100, "{} wakes", active.wake_count());
     assert_eq!(all.summary(1.0).awake_fraction, 1.0);
-    assert!(fingerprint(&all) == fingerprint(&active));
+    assert!(all.state().motion_bytes() == active.state().motion_bytes());
 }
 
 #[test]
@@ -75,11 +51,11 @@ fn an_avalanche_far_from_the_intruder_wakes_the_grains_it_reaches() {
     }
     let before = active.awake_count();
     assert!(
-        before < active.grains.len() / 2,
+        before < active.grains().len() / 2,
         "most grains sleep before the kick: {before} awake"
     );
     // The grain farthest right, kicked towards the bulk at 0.3 m/s.
-    let g = &active.grains;
+    let g = active.grains();
     let far = (0..g.len())
         .max_by(|&a, &b| g.x[a].total_cmp(&g.x[b]))
         .unwrap();
@@ -93,7 +69,7 @@ fn an_avalanche_far_from_the_intruder_wakes_the_grains_it_reaches() {
             w.advance(1000).unwrap();
         }
         most_awake = most_awake.max(active.awake_count());
-        assert!(fingerprint(&all) == fingerprint(&active));
+        assert!(all.state().motion_bytes() == active.state().motion_bytes());
     }
     assert!(
         active.wake_count() - wakes_before > 10,
@@ -118,7 +94,7 @@ fn thread_count_changes_nothing() {
         assert_eq!(w.thread_count(), threads);
         w.advance(u64::MAX).unwrap();
         assert!(!active || w.summary(1.0).awake_fraction < 1.0);
-        fingerprint(&w)
+        w.state().motion_bytes()
     };
     let reference = run(1, false);
     // Every grain integrated on 2 and 3 threads: the split steps of
@@ -160,6 +136,6 @@ fn production_crowding_limits_and_the_list_path_change_nothing() {
     );
     // Two builds come with the start; the others happened on the way.
     assert!(s.neighbor_rebuilds > 3, "{} rebuilds", s.neighbor_rebuilds);
-    assert!(fingerprint(&all) == fingerprint(&active));
-    assert!(fingerprint(&all) == fingerprint(&lists));
+    assert!(all.state().motion_bytes() == active.state().motion_bytes());
+    assert!(all.state().motion_bytes() == lists.state().motion_bytes());
 }

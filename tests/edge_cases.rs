@@ -15,8 +15,8 @@ fn head_on(e: f64, speed: f64, steps: u64) -> Result<World, EngineError> {
     config.coefficients.mu_gg = 0.0;
     let r = config.scene.small_diameter / 2.0;
     let mut w = world(config, &[(-r - 0.1e-3, 0.03, 0), (r + 0.1e-3, 0.03, 0)]);
-    w.grains.vx[0] = speed;
-    w.grains.vx[1] = -speed;
+    w.grains_mut().vx[0] = speed;
+    w.grains_mut().vx[1] = -speed;
     w.advance(steps)?;
     Ok(w)
 }
@@ -41,21 +41,21 @@ fn restitution_zero_is_refused_with_a_clear_message() {
 #[test]
 fn restitution_near_zero_makes_the_pair_stick() {
     let w = head_on(1e-6, 0.02, 20_000).unwrap();
-    let relative = w.grains.vx[1] - w.grains.vx[0];
+    let relative = w.grains().vx[1] - w.grains().vx[0];
     assert!(
         relative.abs() < 0.01 * 0.04,
         "relative speed {relative} m/s"
     );
-    let gap = w.grains.x[1] - w.grains.x[0] - 4e-3;
+    let gap = w.grains().x[1] - w.grains().x[0] - 4e-3;
     assert!(gap < 1e-6, "they did not bounce apart: gap {gap} m");
-    assert!(w.grains.vx.iter().all(|v| v.is_finite()));
+    assert!(w.grains().vx.iter().all(|v| v.is_finite()));
 }
 
 /// e = 1: no damping at all: the pair leaves at its approach speed.
 #[test]
 fn restitution_one_gives_back_the_approach_speed() {
     let w = head_on(1.0, 0.02, 20_000).unwrap();
-    let after = w.grains.vx[1] - w.grains.vx[0];
+    let after = w.grains().vx[1] - w.grains().vx[0];
     assert!((after - 0.04).abs() < 1e-3 * 0.04, "{after} m/s");
 }
 
@@ -81,8 +81,8 @@ fn without_friction_no_grain_spins() {
     let c = &mut config.coefficients;
     (c.mu_gg, c.mu_gi, c.mu_gw) = (0.0, 0.0, 0.0);
     let w = small_run(config, 20_000).unwrap();
-    assert!(w.grains.omega.iter().all(|&o| o == 0.0));
-    assert!(w.grains.vx.iter().any(|&v| v != 0.0));
+    assert!(w.grains().omega.iter().all(|&o| o == 0.0));
+    assert!(w.grains().vx.iter().any(|&v| v != 0.0));
     assert!(w.drag() > 0.0);
 }
 
@@ -119,17 +119,17 @@ fn launched(v_threshold: f64) -> World {
 fn the_switch_speed_at_its_extremes() {
     let slow = launched(1e-9);
     let expected = 0.1f64.powi(2) / (2.0 * 0.4 * 9.81);
-    let travelled = slow.grains.x[0];
+    let travelled = slow.grains().x[0];
     assert!(
         (travelled - expected).abs() < 0.01 * expected,
         "slid {travelled} m, closed form {expected} m"
     );
-    assert_eq!(slow.grains.vx[0], 0.0);
+    assert_eq!(slow.grains().vx[0], 0.0);
     let held = launched(10.0);
     assert!(
-        held.grains.x[0].abs() < 0.1 * 3.2e-6,
+        held.grains().x[0].abs() < 0.1 * 3.2e-6,
         "{}",
-        held.grains.x[0]
+        held.grains().x[0]
     );
     assert!(held.is_held(0));
 }
@@ -184,10 +184,10 @@ fn a_grain_that_starts_in_a_wall() {
     let mut w = world(config.clone(), &[(-half + r - 0.5e-3, 0.02, 1)]);
     let stored = w.elastic_energy_bound();
     w.advance(1000).unwrap();
-    assert!(w.grains.x[0] - r > -half, "pushed out of the wall");
-    assert!(w.grains.vx[0] > 0.0);
+    assert!(w.grains().x[0] - r > -half, "pushed out of the wall");
+    assert!(w.grains().vx[0] > 0.0);
     // It leaves with at most the elastic energy it was placed with.
-    let kinetic = w.grains.kinetic_energy();
+    let kinetic = w.grains().kinetic_energy();
     assert!(
         kinetic > 0.0 && kinetic <= stored,
         "{kinetic} J of {stored} J"

@@ -42,12 +42,12 @@ pub(crate) fn head_on_with(
     let centres = [(-r - gap, 0.03, 0), (r + gap, 0.03, 0)];
     config.numerics.dt = dt_fraction * world(config.clone(), &centres).critical_step().dt;
     let mut w = world(config, &centres);
-    w.grains.vx[0] = speed;
-    w.grains.vx[1] = -speed;
+    w.grains_mut().vx[0] = speed;
+    w.grains_mut().vx[1] = -speed;
     let mut touched = false;
     for _ in 0..10_000_000u64 {
         w.step().unwrap();
-        let d = w.grains.x[1] - w.grains.x[0];
+        let d = w.grains().x[1] - w.grains().x[0];
         if d < 2.0 * r {
             touched = true;
         } else if touched {
@@ -55,7 +55,7 @@ pub(crate) fn head_on_with(
         }
     }
     assert!(touched, "the grains never met");
-    (w.grains.vx[1] - w.grains.vx[0]) / (2.0 * speed)
+    (w.grains().vx[1] - w.grains().vx[0]) / (2.0 * speed)
 }
 
 #[test]
@@ -92,7 +92,7 @@ fn reference_restitution(w: &World, law: ContactLaw, e: f64, v: f64) -> f64 {
     };
     let s = &w.config().scene;
     let r = s.small_diameter / 2.0;
-    let m = w.grains.mass[0];
+    let m = w.grains().mass[0];
     let mc = m / 2.0;
     let gm = s.grain_material;
     let p = PairParams::new(
@@ -171,13 +171,13 @@ fn energy_is_conserved_without_damping_or_friction() {
     config.numerics.dt = 0.05 * probe.critical_step().dt;
     let mut w = World::new(config, &pk).unwrap();
     let mut rng = packing::Rng::new(11);
-    for i in 0..w.grains.len() {
+    for i in 0..w.grains().len() {
         let a = 2.0 * std::f64::consts::PI * rng.uniform();
-        w.grains.vx[i] = 0.02 * a.cos();
-        w.grains.vy[i] = 0.02 * a.sin();
+        w.grains_mut().vx[i] = 0.02 * a.cos();
+        w.grains_mut().vy[i] = 0.02 * a.sin();
     }
     w.step().unwrap();
-    let energy = |w: &World| w.grains.kinetic_energy() + w.elastic_energy_bound();
+    let energy = |w: &World| w.grains().kinetic_energy() + w.elastic_energy_bound();
     let e0 = energy(&w);
     let mut worst: f64 = 0.0;
     let mut collisions_seen = 0;
@@ -213,18 +213,18 @@ fn a_launched_grain_stops_after_the_sliding_distance_and_never_reverses() {
     let v_switch = config.coefficients.v_threshold;
     let dt = config.numerics.dt;
     let mut w = world(config, &[(0.0, 0.02, 0)]);
-    w.grains.vx[0] = v;
+    w.grains_mut().vx[0] = v;
     let mut stopped_at = None;
     for k in 0..100_000u64 {
         w.step().unwrap();
-        assert!(w.grains.vx[0] >= 0.0, "reversed at step {k}");
-        assert_eq!(w.grains.vy[0], 0.0);
-        if w.grains.vx[0] == 0.0 && stopped_at.is_none() {
-            stopped_at = Some(w.grains.x[0]);
+        assert!(w.grains().vx[0] >= 0.0, "reversed at step {k}");
+        assert_eq!(w.grains().vy[0], 0.0);
+        if w.grains().vx[0] == 0.0 && stopped_at.is_none() {
+            stopped_at = Some(w.grains().x[0]);
         }
     }
     let stop = stopped_at.expect("the grain stopped");
-    assert_eq!(w.grains.x[0], stop, "a held grain does not move");
+    assert_eq!(w.grains().x[0], stop, "a held grain does not move");
     // Velocity Verlet is exact under a constant force; the grain is then held
     // once its speed is at or below v′, which happens within one step.
     let expected = (v * v - v_switch * v_switch) / (2.0 * mu * g);
@@ -256,7 +256,7 @@ fn pressed_against_wall(fraction: f64) -> (World, f64) {
     let config = single_grain(0.4, 0.7);
     let half = config.scene.box_side() / 2.0;
     let r = config.scene.small_diameter / 2.0;
-    let m = world(config.clone(), &[(0.0, 0.02, 0)]).grains.mass[0];
+    let m = world(config.clone(), &[(0.0, 0.02, 0)]).grains().mass[0];
     let overlap = fraction * 0.7 * m * config.scene.gravity / wall_stiffness(&config);
     let x0 = -half + r - overlap;
     (world(config, &[(x0, 0.02, 0)]), x0)
@@ -268,14 +268,14 @@ fn the_plate_holds_a_grain_pushed_below_static_friction_and_releases_it_above() 
     for _ in 0..5000 {
         w.step().unwrap();
     }
-    assert_eq!(w.grains.x[0], x0, "held grains do not move at all");
+    assert_eq!(w.grains().x[0], x0, "held grains do not move at all");
     assert!(w.is_held(0));
 
     let (mut w, x0) = pressed_against_wall(1.1);
     w.step().unwrap();
     assert!(!w.is_held(0));
     assert!(
-        w.grains.vx[0] > 0.0 && w.grains.x[0] > x0,
+        w.grains().vx[0] > 0.0 && w.grains().x[0] > x0,
         "the wall pushes the grain off"
     );
 }
@@ -288,19 +288,19 @@ fn a_spinning_grain_on_a_wall_slides_at_the_coulomb_cap_against_its_spin() {
         let half = config.scene.box_side() / 2.0;
         let r = config.scene.small_diameter / 2.0;
         let probe = world(config.clone(), &[(0.0, 0.02, 0)]);
-        let (m, inertia) = (probe.grains.mass[0], probe.grains.inertia[0]);
+        let (m, inertia) = (probe.grains().mass[0], probe.grains().inertia[0]);
         // Press on the bottom wall with F_n = 0.5 μ_s m g: with friction the
         // contact force is F_n sqrt(1 + μ²) < μ_s m g, so the plate holds it.
         let fn_target = 0.5 * 0.7 * m * config.scene.gravity;
         let overlap = fn_target / wall_stiffness(&config);
         let mut w = world(config, &[(0.0, -half + r - overlap, 0)]);
-        w.grains.omega[0] = spin;
-        let y0 = w.grains.y[0];
+        w.grains_mut().omega[0] = spin;
+        let y0 = w.grains().y[0];
         let dt = w.config().numerics.dt;
         let rate = (r - overlap / 2.0) * 0.4 * fn_target / inertia;
         for n in 1..=200u64 {
             w.step().unwrap();
-            let (fx, fy, torque) = (w.grains.fx[0], w.grains.fy[0], w.grains.torque[0]);
+            let (fx, fy, torque) = (w.grains().fx[0], w.grains().fy[0], w.grains().torque[0]);
             assert!(
                 (fy - fn_target).abs() < 1e-9 * fn_target,
                 "F_n {fy} vs {fn_target}"
@@ -315,11 +315,11 @@ fn a_spinning_grain_on_a_wall_slides_at_the_coulomb_cap_against_its_spin() {
             );
             let expected = spin - spin.signum() * rate * n as f64 * dt;
             assert!(
-                (w.grains.omega[0] - expected).abs() < 1e-9 * spin.abs(),
+                (w.grains().omega[0] - expected).abs() < 1e-9 * spin.abs(),
                 "ω {} vs {expected}",
-                w.grains.omega[0]
+                w.grains().omega[0]
             );
-            assert_eq!(w.grains.y[0], y0);
+            assert_eq!(w.grains().y[0], y0);
         }
     }
 }
@@ -340,10 +340,8 @@ fn identical_inputs_give_bitwise_identical_runs() {
     };
     let (a, b) = (run(), run());
     assert!(a.observations().drag.count > 0, "the run reached the ROI");
-    assert_eq!(a.observations(), b.observations());
-    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-    assert_eq!(bits(&a.grains.x), bits(&b.grains.x));
-    assert_eq!(bits(&a.grains.omega), bits(&b.grains.omega));
+    // The whole exact state, byte for byte (timings are not part of it).
+    assert!(a.snapshot() == b.snapshot());
     // Everything but the timings, which are wall-clock measurements.
     let untimed = |w: &World| {
         let mut s = w.summary(1.0);

@@ -64,8 +64,8 @@ fn inertia_scaling_keeps_the_plate_force_and_lengthens_the_slide() {
         let mut w = world(config, &[(0.0, 0.0, 0)]);
         w.set_grain_velocity(0, 0.05, 0.0);
         w.advance(400_000).unwrap();
-        assert_eq!(w.grains.vx[0], 0.0, "stopped");
-        (w.grains.x[0], w.grains.mass[0])
+        assert_eq!(w.grains().vx[0], 0.0, "stopped");
+        (w.grains().x[0], w.grains().mass[0])
     };
     let (d1, m1) = slide(1.0);
     let (d4, m4) = slide(4.0);

@@ -9,9 +9,9 @@ fn driven(dt_fraction: f64, cache: &std::path::Path) -> World {
     let w = driven_world(ContactLaw::Cylinder, cache).unwrap();
     let mut config = w.config().clone();
     config.numerics.dt = dt_fraction * w.critical_step().dt;
-    let mut fresh = World::with_grains(config, w.grains.clone()).unwrap();
-    fresh.grains.vx.clone_from(&w.grains.vx);
-    fresh.grains.vy.clone_from(&w.grains.vy);
+    let mut fresh = World::with_grains(config, w.grains().clone()).unwrap();
+    fresh.grains_mut().vx.clone_from(&w.grains().vx);
+    fresh.grains_mut().vy.clone_from(&w.grains().vy);
     fresh
 }
 
@@ -24,7 +24,7 @@ fn a_small_time_step_runs_clean() {
     }
     let s = w.summary(1.0);
     assert!(s.dt_over_critical < 0.051);
-    assert!(w.grains.x.iter().all(|x| x.is_finite()));
+    assert!(w.grains().x.iter().all(|x| x.is_finite()));
 }
 
 #[test]

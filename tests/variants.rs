@@ -2,7 +2,7 @@
 //! scenes, the active set exact under each, snapshots that carry them, and
 //! their place in specs and job ids.
 
-use crate::active::{fingerprint, small_world};
+use crate::active::small_world;
 use crate::common::{open_config, world};
 use crate::physics::{head_on_with, hooke_restitution, wall_stiffness};
 use grainsweep::campaign::{expand::expand, spec::parse};
@@ -48,14 +48,14 @@ fn pressed(model: ModelVariants, force: f64) -> (World, f64) {
 
 fn small_grain_mass() -> f64 {
     let config = open_config(0.1, 1, 0, ContactLaw::Hooke);
-    world(config, &[(0.0, 0.02, 0)]).grains.mass[0]
+    world(config, &[(0.0, 0.02, 0)]).grains().mass[0]
 }
 
 /// Whether the grain pushed by `force` [N] is still exactly where it was after 2000 steps.
 fn stays(model: ModelVariants, force: f64) -> bool {
     let (mut w, x0) = pressed(model, force);
     w.advance(2000).unwrap();
-    w.grains.x[0] == x0
+    w.grains().x[0] == x0
 }
 
 #[test]
@@ -85,13 +85,13 @@ fn spin_down(model: ModelVariants, omega0: f64, steps: usize) -> (Vec<f64>, f64,
     config.numerics.dt = 1e-5;
     config.model = model;
     let mut w = world(config, &[(0.0, 0.02, 0)]);
-    w.grains.omega[0] = omega0;
-    let (m, inertia) = (w.grains.mass[0], w.grains.inertia[0]);
+    w.grains_mut().omega[0] = omega0;
+    let (m, inertia) = (w.grains().mass[0], w.grains().inertia[0]);
     let mut out = Vec::new();
     for _ in 0..steps {
         w.step().unwrap();
-        out.push(w.grains.omega[0]);
-        assert_eq!((w.grains.vx[0], w.grains.vy[0]), (0.0, 0.0));
+        out.push(w.grains().omega[0]);
+        assert_eq!((w.grains().vx[0], w.grains().vy[0]), (0.0, 0.0));
     }
     (out, m, inertia)
 }
@@ -297,7 +297,10 @@ fn the_active_set_is_exact_under_every_variant() {
             "{name}: {} wakes",
             active.wake_count()
         );
-        assert!(fingerprint(&all) == fingerprint(&active), "{name}");
+        assert!(
+            all.state().motion_bytes() == active.state().motion_bytes(),
+            "{name}"
+        );
     }
 }
 
@@ -318,7 +321,7 @@ fn threads_change_nothing_under_every_variant() {
             w.set_thread_split(8);
             assert_eq!(w.thread_count(), threads);
             w.advance(u64::MAX).unwrap();
-            fingerprint(&w)
+            w.state().motion_bytes()
         };
         let one = run(1);
         assert!(run(2) == one, "{name}: 2 threads");
@@ -345,7 +348,7 @@ fn snapshots_carry_the_variants() {
     let mut resumed = World::restore(config.clone(), &pk, &snap).unwrap();
     resumed.advance(u64::MAX).unwrap();
     assert!(straight.observations().drag.count > 0);
-    assert!(fingerprint(&straight) == fingerprint(&resumed));
+    assert!(straight.snapshot() == resumed.snapshot());
     // A checkpoint of one model is refused by another.
     let mut other = config;
     other.model.static_friction = Default::default();

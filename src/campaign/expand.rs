@@ -8,8 +8,8 @@
 
 use super::spec::CampaignSpec;
 use crate::domain::{Coefficient, Role};
+use crate::engine::codec::fnv1a64;
 use crate::engine::scene::{Coefficients, SimConfig};
-use crate::engine::snapshot::fnv1a64;
 use crate::engine::variants::ModelVariants;
 use crate::engine::MODEL_VERSION;
 use crate::store::{Membership, NewJob};

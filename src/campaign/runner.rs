@@ -575,7 +575,7 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
             .expect("valid template"),
     );
     bar.set_prefix(shared.label(&job.id, Some(&config)));
-    let grains = world.grains.len() as f64;
+    let grains = world.grains().len() as f64;
     let started = Instant::now();
     let mut last_heartbeat = Instant::now();
     let mut last_checkpoint = Instant::now();

@@ -12,8 +12,7 @@
 //! ([`SleepThresholds`]) let slowly spinning grains sleep and ignore small
 //! force changes: an approximation whose error the benchmark measures.
 
-use super::contacts::ContactList;
-use super::forces::GrainForce;
+use super::contacts::{pair_entry, Adjacency, ContactList, GrainForce};
 use serde::{Deserialize, Serialize};
 
 /// Steps between two searches for grains that may sleep. Sleeping later
@@ -87,143 +86,88 @@ impl SleepThresholds {
     }
 }
 
-/// For each grain, the contacts it takes part in, in list order: the order
-/// in which it sums their forces.
-#[derive(Debug, Clone, Default)]
-pub struct Adjacency {
-    pair_start: Vec<u32>,
-    pair_items: Vec<u32>,
-    wall_start: Vec<u32>,
-    wall_items: Vec<u32>,
-    intruder_slot: Vec<u32>,
-}
-
-const NO_CONTACT: u32 = u32::MAX;
-
-/// (pair index, whether the grain is the pair's second) of an entry of
-/// [`Adjacency::pairs_of`].
-#[inline(always)]
-pub fn pair_entry(entry: u32) -> (usize, bool) {
-    ((entry >> 1) as usize, entry & 1 == 1)
-}
-
-impl Adjacency {
-    /// The adjacency of `n` grains for the lists of `contacts`.
-    pub fn build(n: usize, contacts: &ContactList) -> Adjacency {
-        let mut pair_start = vec![0u32; n + 1];
-        for &(i, j) in &contacts.pairs {
-            pair_start[i as usize + 1] += 1;
-            pair_start[j as usize + 1] += 1;
-        }
-        for k in 0..n {
-            pair_start[k + 1] += pair_start[k];
-        }
-        let mut fill = pair_start.clone();
-        let mut pair_items = vec![0u32; 2 * contacts.pairs.len()];
-        // Pair indices are visited in increasing order, so each grain's
-        // entries come out sorted: the order of the pair list. The low bit
-        // says which side of the pair the grain is (1: the second).
-        for (p, &(i, j)) in contacts.pairs.iter().enumerate() {
-            for (b, side) in [(i as usize, 0), (j as usize, 1)] {
-                pair_items[fill[b] as usize] = (p as u32) << 1 | side;
-                fill[b] += 1;
-            }
-        }
-        let mut wall_start = vec![0u32; n + 1];
-        for &(i, _) in &contacts.walls {
-            wall_start[i as usize + 1] += 1;
-        }
-        for k in 0..n {
-            wall_start[k + 1] += wall_start[k];
-        }
-        // The wall list is sorted by grain, so its indices already group.
-        let wall_items = (0..contacts.walls.len() as u32).collect();
-        let mut intruder_slot = vec![NO_CONTACT; n];
-        for (k, &i) in contacts.intruder.iter().enumerate() {
-            intruder_slot[i as usize] = k as u32;
-        }
-        Adjacency {
-            pair_start,
-            pair_items,
-            wall_start,
-            wall_items,
-            intruder_slot,
-        }
-    }
-
-    /// The grain pairs of grain `b`, increasing: pair index × 2, plus 1
-    /// where `b` is the second grain of the pair (see [`pair_entry`]).
-    #[inline(always)]
-    pub fn pairs_of(&self, b: usize) -> &[u32] {
-        &self.pair_items[self.pair_start[b] as usize..self.pair_start[b + 1] as usize]
-    }
-
-    /// Indices of the wall contacts of grain `b`, increasing.
-    #[inline(always)]
-    pub fn walls_of(&self, b: usize) -> &[u32] {
-        &self.wall_items[self.wall_start[b] as usize..self.wall_start[b + 1] as usize]
-    }
-
-    /// Index of the intruder contact of grain `b`, if it is near the intruder.
-    #[inline(always)]
-    pub fn intruder_contact_of(&self, b: usize) -> Option<usize> {
-        let k = self.intruder_slot[b];
-        (k != NO_CONTACT).then_some(k as usize)
-    }
-}
-
 /// Which grains are integrated, and the work lists that follow from that.
-#[derive(Debug, Clone, Default)]
+/// Who is awake and the grain-steps integrated are part of the run's exact
+/// state; the work lists are rebuilt from them (after a restore too: they
+/// are not serialised, and a restored set starts with stale lists).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct ActiveSet {
-    /// Whether grains may sleep at all (off: every grain is integrated).
-    pub enabled: bool,
     /// Whether each grain is integrated.
     pub awake: Vec<bool>,
+    /// Grain-steps integrated so far.
+    pub integrated: u64,
     /// The awake grains.
+    #[serde(skip)]
     pub awake_list: Vec<u32>,
     /// Whether each grain sums its force this step: awake grains and their
     /// contact partners.
+    #[serde(skip)]
     summed: Vec<bool>,
     /// The grains that sum their force.
+    #[serde(skip)]
     pub summed_list: Vec<u32>,
+    #[serde(skip)]
     pair_listed: Vec<bool>,
     /// The grain pairs with an awake grain: the pairs evaluated.
+    #[serde(skip)]
     pub pair_list: Vec<u32>,
     /// The wall contacts of awake grains.
+    #[serde(skip)]
     pub wall_list: Vec<u32>,
-    /// Whether the last step left each awake grain exactly as it was.
+    /// Whether the step under way left each awake grain exactly as it was
+    /// (written afresh by the first half kick of every step that ends with
+    /// a sleep check, so nothing of it carries over to the next step).
+    #[serde(skip)]
     pub quiet: Vec<bool>,
     /// Set when the work lists must be rebuilt from `awake`.
+    #[serde(skip, default = "stale")]
     dirty: bool,
-    /// Grain-steps integrated so far.
-    pub integrated: u64,
-    /// Sleeping grains woken by a change of their force (a diagnostic).
-    pub wakes: u64,
-    /// Fractions of awake grains above which everyone is woken, and below
-    /// which grains may fall asleep ([`WAKE_ALL_ABOVE`], [`SLEEP_BELOW`]).
-    pub crowding: (f64, f64),
+}
+
+/// A deserialised active set has no work lists yet.
+fn stale() -> bool {
+    true
+}
+
+/// When the active set wakes everyone and when it lets grains sleep: the
+/// fractions of awake grains above which everyone is woken, and below which
+/// grains may fall asleep ([`WAKE_ALL_ABOVE`], [`SLEEP_BELOW`]). A matter
+/// of speed only.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Crowding {
+    /// See [`WAKE_ALL_ABOVE`].
+    pub wake_all_above: f64,
+    /// See [`SLEEP_BELOW`].
+    pub sleep_below: f64,
+}
+
+impl Default for Crowding {
+    fn default() -> Self {
+        Crowding {
+            wake_all_above: WAKE_ALL_ABOVE,
+            sleep_below: SLEEP_BELOW,
+        }
+    }
 }
 
 impl ActiveSet {
     /// `n` grains, all awake.
-    pub fn new(n: usize, enabled: bool) -> ActiveSet {
+    pub fn new(n: usize) -> ActiveSet {
         let mut a = ActiveSet {
-            enabled,
             summed: vec![false; n],
             quiet: vec![false; n],
-            crowding: (WAKE_ALL_ABOVE, SLEEP_BELOW),
             ..ActiveSet::default()
         };
         a.wake_all(n);
         a
     }
 
-    /// Wake everyone if more than [`WAKE_ALL_ABOVE`] of the grains are awake.
-    pub fn wake_all_if_crowded(&mut self) {
+    /// Wake everyone if more than `wake_all_above` of the grains are awake.
+    pub fn wake_all_if_crowded(&mut self, wake_all_above: f64) {
         let n = self.awake.len();
         if !self.dirty
             && self.awake_list.len() < n
-            && self.awake_list.len() as f64 > self.crowding.0 * n as f64
+            && self.awake_list.len() as f64 > wake_all_above * n as f64
         {
             self.wake_all(n);
         }
@@ -247,12 +191,6 @@ impl ActiveSet {
 
     /// The work lists must be rebuilt (the contact lists changed).
     pub fn mark_lists_stale(&mut self) {
-        self.dirty = true;
-    }
-
-    /// Set who is awake (restoring a snapshot).
-    pub fn set_awake(&mut self, awake: Vec<bool>) {
-        self.awake = awake;
         self.dirty = true;
     }
 
@@ -325,17 +263,16 @@ impl ActiveSet {
 
     /// Put to sleep every awake grain that the last step left exactly as it
     /// was, that is not near the intruder and whose contacts kept their
-    /// history (only the first two with a spin threshold). Returns the grains
-    /// that fell asleep; the lists are rebuilt at the next refresh.
+    /// history (only the first two with a spin threshold), unless more than
+    /// `sleep_below` of the grains would stay awake. Returns the grains that
+    /// fell asleep; the lists are rebuilt at the next refresh.
     pub fn sleep_quiet_grains(
         &mut self,
         adjacency: &Adjacency,
         contacts: &ContactList,
         thresholds: &SleepThresholds,
+        sleep_below: f64,
     ) -> Vec<usize> {
-        if !self.enabled {
-            return Vec::new();
-        }
         let may_sleep = |b: usize| {
             self.quiet[b]
                 && adjacency.intruder_contact_of(b).is_none()
@@ -356,7 +293,7 @@ impl ActiveSet {
             .filter(|&b| may_sleep(b))
             .collect();
         let staying = self.awake_list.len() - sleepers.len();
-        if staying as f64 > self.crowding.1 * self.awake.len() as f64 {
+        if staying as f64 > sleep_below * self.awake.len() as f64 {
             return Vec::new();
         }
         for &b in &sleepers {

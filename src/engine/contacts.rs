@@ -1,13 +1,15 @@
 //! The persistent contact lists: every candidate pair with its tangential
 //! history δ_t, carried across neighbor-list rebuilds by matching the pair's
 //! grain ids. Lists are kept sorted, so the order of force evaluation, and
-//! with it every result, is fixed.
+//! with it every result, is fixed. Also what a contact exerted (its record)
+//! and, per grain, the contacts it takes part in (the adjacency). A leaf:
+//! the force, active-set and stability code build on it.
 
-use super::forces::ContactRecord;
 use super::neighbors::Candidates;
+use serde::{Deserialize, Serialize};
 
 /// Candidate contacts and their tangential displacement δ_t [m] (0 while apart).
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct ContactList {
     /// Grain pairs (i < j), sorted.
     pub pairs: Vec<(u32, u32)>,
@@ -31,6 +33,117 @@ pub struct ContactList {
     pub wall_moved: Vec<bool>,
     /// What each grain–intruder contact exerted at its last evaluation.
     pub intruder_records: Vec<ContactRecord>,
+}
+
+/// What one contact exerts, as the grains sum it.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct ContactRecord {
+    /// Force x on the first body of the contact [N] (the second gets −fx).
+    pub fx: f64,
+    /// Force y on the first body [N].
+    pub fy: f64,
+    /// (r_i − δ/2) F_t: subtracted from the first grain's torque [N m].
+    pub arm_i: f64,
+    /// (r_j − δ/2) F_t: subtracted from the second grain's torque [N m].
+    pub arm_j: f64,
+    /// Dimensionless overlap x = δ / (2 R_c) (0 while apart).
+    pub x: f64,
+}
+
+/// Force sums of one grain [N, N, N m].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GrainForce {
+    /// Net force x [N].
+    pub fx: f64,
+    /// Net force y [N].
+    pub fy: f64,
+    /// Net torque [N m].
+    pub torque: f64,
+}
+
+/// For each grain, the contacts it takes part in, in list order: the order
+/// in which it sums their forces.
+#[derive(Debug, Clone, Default)]
+pub struct Adjacency {
+    pair_start: Vec<u32>,
+    pair_items: Vec<u32>,
+    wall_start: Vec<u32>,
+    wall_items: Vec<u32>,
+    intruder_slot: Vec<u32>,
+}
+
+const NO_CONTACT: u32 = u32::MAX;
+
+/// (pair index, whether the grain is the pair's second) of an entry of
+/// [`Adjacency::pairs_of`].
+#[inline(always)]
+pub fn pair_entry(entry: u32) -> (usize, bool) {
+    ((entry >> 1) as usize, entry & 1 == 1)
+}
+
+impl Adjacency {
+    /// The adjacency of `n` grains for the lists of `contacts`.
+    pub fn build(n: usize, contacts: &ContactList) -> Adjacency {
+        let mut pair_start = vec![0u32; n + 1];
+        for &(i, j) in &contacts.pairs {
+            pair_start[i as usize + 1] += 1;
+            pair_start[j as usize + 1] += 1;
+        }
+        for k in 0..n {
+            pair_start[k + 1] += pair_start[k];
+        }
+        let mut fill = pair_start.clone();
+        let mut pair_items = vec![0u32; 2 * contacts.pairs.len()];
+        // Pair indices are visited in increasing order, so each grain's
+        // entries come out sorted: the order of the pair list. The low bit
+        // says which side of the pair the grain is (1: the second).
+        for (p, &(i, j)) in contacts.pairs.iter().enumerate() {
+            for (b, side) in [(i as usize, 0), (j as usize, 1)] {
+                pair_items[fill[b] as usize] = (p as u32) << 1 | side;
+                fill[b] += 1;
+            }
+        }
+        let mut wall_start = vec![0u32; n + 1];
+        for &(i, _) in &contacts.walls {
+            wall_start[i as usize + 1] += 1;
+        }
+        for k in 0..n {
+            wall_start[k + 1] += wall_start[k];
+        }
+        // The wall list is sorted by grain, so its indices already group.
+        let wall_items = (0..contacts.walls.len() as u32).collect();
+        let mut intruder_slot = vec![NO_CONTACT; n];
+        for (k, &i) in contacts.intruder.iter().enumerate() {
+            intruder_slot[i as usize] = k as u32;
+        }
+        Adjacency {
+            pair_start,
+            pair_items,
+            wall_start,
+            wall_items,
+            intruder_slot,
+        }
+    }
+
+    /// The grain pairs of grain `b`, increasing: pair index × 2, plus 1
+    /// where `b` is the second grain of the pair (see [`pair_entry`]).
+    #[inline(always)]
+    pub fn pairs_of(&self, b: usize) -> &[u32] {
+        &self.pair_items[self.pair_start[b] as usize..self.pair_start[b + 1] as usize]
+    }
+
+    /// Indices of the wall contacts of grain `b`, increasing.
+    #[inline(always)]
+    pub fn walls_of(&self, b: usize) -> &[u32] {
+        &self.wall_items[self.wall_start[b] as usize..self.wall_start[b + 1] as usize]
+    }
+
+    /// Index of the intruder contact of grain `b`, if it is near the intruder.
+    #[inline(always)]
+    pub fn intruder_contact_of(&self, b: usize) -> Option<usize> {
+        let k = self.intruder_slot[b];
+        (k != NO_CONTACT).then_some(k as usize)
+    }
 }
 
 /// Carry the history of `old` keys over to `new` keys (both sorted): a key

@@ -5,39 +5,12 @@
 //! slot, the sums are the same bits whatever the thread count, and a contact
 //! between two sleeping grains keeps a record that is still exact.
 
-use super::active::{pair_entry, Adjacency};
 use super::contact_law::contact_force;
-use super::contacts::ContactList;
+use super::contacts::{pair_entry, Adjacency, ContactList, ContactRecord, GrainForce};
 use super::neighbors::{wall_distance, WALL_NORMALS};
 use super::parallel::{Slots, Threads};
 use super::particles::{Intruder, Particles};
-use super::ContactTables;
-
-/// What one contact exerts, as the grains sum it.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct ContactRecord {
-    /// Force x on the first body of the contact [N] (the second gets −fx).
-    pub fx: f64,
-    /// Force y on the first body [N].
-    pub fy: f64,
-    /// (r_i − δ/2) F_t: subtracted from the first grain's torque [N m].
-    pub arm_i: f64,
-    /// (r_j − δ/2) F_t: subtracted from the second grain's torque [N m].
-    pub arm_j: f64,
-    /// Dimensionless overlap x = δ / (2 R_c) (0 while apart).
-    pub x: f64,
-}
-
-/// Force sums of one grain [N, N, N m].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GrainForce {
-    /// Net force x [N].
-    pub fx: f64,
-    /// Net force y [N].
-    pub fy: f64,
-    /// Net torque [N m].
-    pub torque: f64,
-}
+use super::tables::ContactTables;
 
 /// The grain state a contact reads, as slices of one length (the grain
 /// count), so that one check of a grain index covers every array.

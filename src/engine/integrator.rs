@@ -1,7 +1,9 @@
 //! Velocity Verlet (kick–drift–kick) and the stability estimates and guards
 //! of docs/model.md
 
+use super::basal::{half_kick, BasalFriction};
 use super::contact_law::{ContactLaw, PairParams};
+use super::particles::Particles;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -209,5 +211,222 @@ impl fmt::Display for Instability {
         } else {
             write!(f, "; use dt <= {:.3e} s", self.safe_dt)
         }
+    }
+}
+
+/// Drift every grain by Δt [s] (see [`drift_arrays`]).
+pub(crate) fn drift_every_grain(g: &mut Particles, dt: f64, half: f64) -> Option<usize> {
+    let n = g.len();
+    drift_arrays(
+        &mut g.x[..n],
+        &mut g.y[..n],
+        &g.vx[..n],
+        &g.vy[..n],
+        dt,
+        half,
+    )
+}
+
+/// Drift the grains of (x, y) by Δt [s] in a loop without branches (one
+/// the compiler can vectorise); returns the lowest index outside the cell
+/// of half side `half` [m] (or whose position is not a number), if any.
+pub(crate) fn drift_arrays(
+    x: &mut [f64],
+    y: &mut [f64],
+    vx: &[f64],
+    vy: &[f64],
+    dt: f64,
+    half: f64,
+) -> Option<usize> {
+    let n = x.len();
+    let (x, y, vx, vy) = (&mut x[..n], &mut y[..n], &vx[..n], &vy[..n]);
+    let mut inside = true;
+    for i in 0..n {
+        let (x1, y1) = (x[i] + vx[i] * dt, y[i] + vy[i] * dt);
+        x[i] = x1;
+        y[i] = y1;
+        // Written so that NaN fails the test too.
+        inside &= (x1.abs() < half) & (y1.abs() < half);
+    }
+    if inside {
+        return None;
+    }
+    (0..n).find(|&i| !(x[i].abs() < half && y[i].abs() < half))
+}
+
+/// What a half kick reads and writes for a run of grains: every slice
+/// has the same length.
+pub(crate) struct KickArrays<'a> {
+    pub(crate) vx: &'a mut [f64],
+    pub(crate) vy: &'a mut [f64],
+    pub(crate) omega: &'a mut [f64],
+    pub(crate) fx: &'a [f64],
+    pub(crate) fy: &'a [f64],
+    pub(crate) torque: &'a [f64],
+    pub(crate) mass: &'a [f64],
+    pub(crate) inertia: &'a [f64],
+    pub(crate) species: &'a [u8],
+    pub(crate) held: &'a mut [bool],
+    pub(crate) quiet: &'a mut [bool],
+}
+
+/// What a half kick of a run of grains needs besides their arrays: the
+/// plate's friction on translation and (with `plate_torque = on`) on spin
+/// of each species, the half step h [s], the sleep threshold on spin
+/// [rad/s], and whether it is the first half kick of a step.
+pub(crate) type KickArgs<'a> = (
+    &'a [BasalFriction; 2],
+    &'a [Option<BasalFriction>; 2],
+    f64,
+    f64,
+    bool,
+);
+
+/// Half kick of every grain (see [`kick_arrays`]).
+#[inline(always)]
+pub(crate) fn kick_every_grain<const TRACK: bool>(
+    g: &mut Particles,
+    held: &mut [bool],
+    quiet: &mut [bool],
+    args: KickArgs,
+) {
+    let arrays = KickArrays {
+        vx: &mut g.vx,
+        vy: &mut g.vy,
+        omega: &mut g.omega,
+        fx: &g.fx,
+        fy: &g.fy,
+        torque: &g.torque,
+        mass: &g.mass,
+        inertia: &g.inertia,
+        species: &g.species,
+        held,
+        quiet,
+    };
+    kick_arrays::<TRACK>(arrays, args);
+}
+
+/// Half kick of length `h` [s] of a run of grains, in a loop whose slices
+/// all have one length (so that indexing needs no checks); with `TRACK`,
+/// notes in `quiet` which grains the step left exactly as they were.
+#[inline(always)]
+pub(crate) fn kick_arrays<const TRACK: bool>(
+    a: KickArrays,
+    (basal, spin_basal, h, spin, first_half): KickArgs,
+) {
+    let n = a.vx.len();
+    let (vx, vy, omega) = (&mut a.vx[..n], &mut a.vy[..n], &mut a.omega[..n]);
+    let (fx, fy, torque) = (&a.fx[..n], &a.fy[..n], &a.torque[..n]);
+    let (mass, inertia, species) = (&a.mass[..n], &a.inertia[..n], &a.species[..n]);
+    let held = &mut a.held[..n];
+    let quiet = &mut a.quiet[..n];
+    for i in 0..n {
+        let k = kick_grain(
+            &basal[species[i] as usize],
+            spin_basal[species[i] as usize].as_ref(),
+            (vx[i], vy[i], omega[i]),
+            (fx[i], fy[i], torque[i]),
+            (mass[i], inertia[i]),
+            h,
+            spin,
+        );
+        vx[i] = k.vx;
+        vy[i] = k.vy;
+        omega[i] = k.omega;
+        held[i] = k.held;
+        if TRACK {
+            quiet[i] = k.same && (first_half || quiet[i]);
+        }
+    }
+}
+
+/// A grain's state after a half kick.
+pub(crate) struct KickedGrain {
+    pub(crate) vx: f64,
+    pub(crate) vy: f64,
+    pub(crate) omega: f64,
+    pub(crate) held: bool,
+    /// The kick left velocity and spin as they were, bit for bit (or, with a
+    /// spin threshold, the grain is held and spins slower than it).
+    pub(crate) same: bool,
+}
+
+/// Half kick of length `h` [s] of one grain: velocity and spin (vx, vy, ω),
+/// contact force and torque, (mass, moment of inertia), plate friction `b`.
+#[inline(always)]
+pub(crate) fn kick_grain(
+    b: &BasalFriction,
+    spin_b: Option<&BasalFriction>,
+    (vx, vy, omega): (f64, f64, f64),
+    (fx, fy, torque): (f64, f64, f64),
+    (mass, inertia): (f64, f64),
+    h: f64,
+    spin: f64,
+) -> KickedGrain {
+    let inv_m = 1.0 / mass;
+    let k = half_kick(b, vx, vy, fx * inv_m, fy * inv_m, h);
+    let omega1 = match spin_b {
+        None => omega + torque / inertia * h,
+        // Plate torque: the translation rule in one dimension (vy = 0).
+        Some(sb) => half_kick(sb, omega, 0.0, torque / inertia, 0.0, h).vx,
+    };
+    let same = k.vx.to_bits() == vx.to_bits()
+        && k.vy.to_bits() == vy.to_bits()
+        && (omega1.to_bits() == omega.to_bits() || (spin > 0.0 && k.held && omega1.abs() <= spin));
+    KickedGrain {
+        vx: k.vx,
+        vy: k.vy,
+        omega: omega1,
+        held: k.held,
+        same,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::basal::plate_torque;
+    use crate::engine::scene::{Scene, SimConfig};
+    use crate::engine::tables::grain_mass;
+    use crate::engine::variants;
+
+    #[test]
+    fn plate_torque_holds_a_spin_below_its_static_bound_and_not_above() {
+        let mut config = SimConfig::new(Scene::small(), 1e-3, 1);
+        config.model.plate_torque = variants::PlateTorque::On;
+        let spin = plate_torque(&config);
+        let (s, c) = (&config.scene, &config.coefficients);
+        let r = s.small_diameter / 2.0;
+        let m = grain_mass(s, r);
+        let inertia = 0.5 * m * r * r;
+        // A flat disk under uniform pressure: |τ| ≤ (2/3) μ_s m g r at rest.
+        let bound = 2.0 / 3.0 * c.mu_base_stat_g * m * s.gravity * r;
+        let basal = BasalFriction {
+            dynamic_decel: c.mu_base_dyn_g * s.gravity,
+            static_decel: c.mu_base_stat_g * s.gravity,
+            v_threshold: c.v_threshold,
+            rule: variants::StaticFriction::Hold,
+        };
+        let h = 5e-6;
+        let kick = |spin_b: Option<&BasalFriction>, torque: f64| {
+            kick_grain(
+                &basal,
+                spin_b,
+                (0.0, 0.0, 0.0),
+                (0.0, 0.0, torque),
+                (m, inertia),
+                h,
+                0.0,
+            )
+        };
+        let below = kick(spin[0].as_ref(), 0.98 * bound);
+        assert_eq!(below.omega, 0.0);
+        assert!(below.same && below.held);
+        let above = kick(spin[0].as_ref(), 1.02 * bound);
+        let expected = 0.02 * bound / inertia * h;
+        assert!((above.omega - expected).abs() < 1e-9 * expected);
+        // Without plate torque any torque spins the grain.
+        let free = kick(None, 0.5 * bound);
+        assert_eq!(free.omega, 0.5 * bound / inertia * h);
     }
 }

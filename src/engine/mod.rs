@@ -5,8 +5,10 @@
 
 pub mod active;
 pub mod basal;
+pub mod codec;
 pub mod contact_law;
 pub mod contacts;
+pub mod error;
 pub mod forces;
 pub mod integrator;
 pub mod neighbors;
@@ -18,16 +20,19 @@ pub mod scene;
 pub mod snapshot;
 mod split;
 pub mod stability;
+pub mod state;
+pub mod tables;
 pub mod variants;
 
-use active::{ActiveSet, Adjacency, SLEEP_CHECK_STEPS};
-use basal::{half_kick, BasalFriction};
-use contact_law::{
-    effective_youngs_modulus, shear_modulus_of, Material, PairGeometry, PairParams, FIT_X_MAX,
+use active::{ActiveSet, Crowding, SLEEP_CHECK_STEPS};
+use basal::{half_kick, plate_torque, BasalFriction};
+use contact_law::FIT_X_MAX;
+use contacts::{Adjacency, ContactList, GrainForce};
+pub use error::EngineError;
+use integrator::{
+    critical_step, drift_every_grain, kick_every_grain, kick_grain, CriticalStep, Instability,
+    InstabilityKind,
 };
-use contacts::ContactList;
-use forces::GrainForce;
-use integrator::{critical_step, ContactMode, CriticalStep, Instability, InstabilityKind};
 use neighbors::{wall_distance, BuildReference, Candidates, NeighborGrid};
 use observe::{network_stats, NetworkStats, Observations, Sample};
 use packing::Packing;
@@ -35,34 +40,27 @@ use parallel::{Slots, Threads};
 use particles::{Intruder, Particles};
 pub use scene::{Coefficients, Numerics, Scene, SimConfig};
 use serde::{Deserialize, Serialize};
-use stability::{ChatterCount, ChatterGuard, NetworkEstimator, NetworkStep};
+use split::{Crew, Job, SplitStage};
+use stability::{ChatterCount, NetworkEstimator, NetworkStep};
+use state::{ForceReport, StabilityState, State};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
+use tables::{contact_tables, ContactTables};
 
 /// Version of the physics and numerics: part of every job's identity, so
 /// that results of an older engine are never mistaken for current ones.
 pub const MODEL_VERSION: &str = "grainsweep-model-2";
 
+/// A key of a run's settings and of the model version, so that a snapshot
+/// is only ever restored into the run it was taken from.
+fn run_key(config: &SimConfig) -> u64 {
+    let json = serde_json::to_string(config).expect("a config serialises");
+    codec::fnv1a64(json.as_bytes()) ^ codec::fnv1a64(MODEL_VERSION.as_bytes())
+}
+
 /// Smallest energy [J] the energy-balance guard considers, so that round-off
 /// on a system at rest is not taken for growth.
 const ENERGY_FLOOR: f64 = 1e-12;
-
-/// Errors of the engine.
-#[derive(Debug, thiserror::Error)]
-pub enum EngineError {
-    /// The settings are inconsistent; every problem is listed.
-    #[error("invalid simulation settings:\n  - {}", .0.join("\n  - "))]
-    InvalidConfig(Vec<String>),
-    /// The run became unstable; see [`Instability`].
-    #[error("{0}")]
-    Unstable(Box<Instability>),
-    /// The packing could not be built, read or written.
-    #[error("packing: {0}")]
-    Packing(String),
-    /// A checkpoint could not be restored (damaged, or of another run).
-    #[error("checkpoint: {0}")]
-    Checkpoint(String),
-}
 
 /// Wall time spent in each stage of [`World::step`] [s].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -81,31 +79,32 @@ pub struct StageTimings {
     pub rebuilds: u64,
 }
 
+/// The stages of a step, as [`StageTimings`] counts them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stage {
+    Predict,
+    Neighbors,
+    Forces,
+    Kick,
+    Observe,
+}
+
 impl StageTimings {
+    /// The counter of `stage` [s].
+    fn of(&mut self, stage: Stage) -> &mut f64 {
+        match stage {
+            Stage::Predict => &mut self.predict,
+            Stage::Neighbors => &mut self.neighbors,
+            Stage::Forces => &mut self.forces,
+            Stage::Kick => &mut self.kick,
+            Stage::Observe => &mut self.observe,
+        }
+    }
+
     /// Sum of the stage times [s].
     pub fn total(&self) -> f64 {
         self.predict + self.neighbors + self.forces + self.kick + self.observe
     }
-}
-
-/// The contact constants of every kind of contact, by grain species.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct ContactTables {
-    grain_grain: [[PairParams; 2]; 2],
-    grain_wall: [PairParams; 2],
-    grain_intruder: [PairParams; 2],
-}
-
-/// What one force evaluation found besides the forces.
-#[derive(Debug, Clone, Copy, Default)]
-struct ForceReport {
-    /// x force of the grains on the intruder, positive against +x motion [N].
-    drag: f64,
-    /// y force of the grains on the intruder [N].
-    lift: f64,
-    /// Largest dimensionless overlap x and the grain it belongs to.
-    max_x: f64,
-    max_x_grain: usize,
 }
 
 /// The summary of a run (all SI): what `sim --json` prints and a campaign stores.
@@ -194,73 +193,72 @@ pub struct Summary {
     pub stage_seconds: StageTimings,
 }
 
-/// A simulation in progress.
+/// A simulation in progress: its settings, its exact state, the workspace
+/// of a step (rebuilt from the state), the counters of a process (never
+/// part of the state) and the threads it runs on.
 #[derive(Debug, Clone)]
 pub struct World {
+    settings: Settings,
+    state: State,
+    workspace: Workspace,
+    counters: Counters,
+    threads: Threads,
+}
+
+/// What a run was started with and the constants derived from it.
+#[derive(Debug, Clone)]
+struct Settings {
     config: SimConfig,
-    /// The grains.
-    pub grains: Particles,
-    /// The intruder.
-    pub intruder: Intruder,
+    /// Half side of the cell [m].
     half: f64,
     tables: ContactTables,
     basal: [BasalFriction; 2],
     /// Plate friction on spin per species, with `plate_torque = on`.
     spin_basal: [Option<BasalFriction>; 2],
+    /// Plate friction on the intruder [N].
     intruder_basal_friction: f64,
-    contacts: ContactList,
-    grid: NeighborGrid,
-    candidates: Candidates,
-    reference: BuildReference,
-    held: Vec<bool>,
-    step: u64,
-    total_steps: u64,
-    last_force: ForceReport,
-    work: f64,
-    initial_energy: f64,
     critical: CriticalStep,
-    observations: Observations,
-    next_sample: u64,
-    timings: StageTimings,
-    forces_ready: bool,
-    adjacency: Adjacency,
-    active: ActiveSet,
-    /// Largest displacement since the last neighbor build of a grain that
-    /// fell asleep [m]: sleeping grains are not checked again.
-    sleeping_displacement: f64,
-    woken: Vec<bool>,
-    /// Scratch: fx, fy and torque before a force evaluation.
-    previous_force: [Vec<f64>; 3],
-    threads: Threads,
-    /// Critical step of the contact network, refreshed at neighbor rebuilds.
-    stability: StabilityWatch,
+    total_steps: u64,
+    /// Whether grains may sleep at all (off: every grain is integrated).
+    active_set: bool,
+    crowding: Crowding,
     /// Run every step on the awake grains' lists even when every grain is
     /// awake (for benchmarks and tests of the list path).
     lists_always: bool,
-}
-
-/// What the run knows about its stability on the actual contact network.
-#[derive(Debug, Clone, Default)]
-struct StabilityWatch {
-    estimator: NetworkEstimator,
-    /// The estimate at the start of the run.
-    initial: Option<NetworkStep>,
-    /// The estimate at the last neighbor rebuild.
-    last: Option<NetworkStep>,
-    /// Smallest `dt` and `dt_bound` over the run [s], largest coordination.
-    smallest_dt: f64,
-    smallest_bound: f64,
-    max_coordination: u32,
-    chatter: ChatterGuard,
-    /// Largest fraction of chattering contacts in a window.
-    chatter_fraction: f64,
-    /// Windows in a row that found chattering contacts.
-    chatter_windows: u32,
     /// Whether a Δt above the network's critical step stops the run (the
     /// default); off only to measure where the integration really fails.
-    predictive_off: bool,
-    /// The first neighbor rebuild whose network Δt cannot resolve.
-    exceeded: Option<NetworkStep>,
+    network_guard: bool,
+}
+
+/// Scratch of a step: rebuilt from the state, never read before written.
+#[derive(Debug, Clone, Default)]
+struct Workspace {
+    grid: NeighborGrid,
+    candidates: Candidates,
+    /// Each grain's contacts, from the contact lists.
+    adjacency: Adjacency,
+    woken: Vec<bool>,
+    /// fx, fy and torque before a force evaluation.
+    previous_force: [Vec<f64>; 3],
+    estimator: NetworkEstimator,
+    /// Whether the step under way ends with a sleep check (see
+    /// [`World::ends_with_sleep_check`]).
+    sleep_check: bool,
+}
+
+/// What this process measured while stepping: wall-clock time per stage
+/// and counts that are diagnostics, not results.
+#[derive(Debug, Clone, Default)]
+struct Counters {
+    timings: StageTimings,
+    /// Sleeping grains woken by a change of their force.
+    wakes: u64,
+    /// Steps and integrated grain-steps taken by this process (a restored
+    /// run counts from its restore), for the speed figures.
+    steps: u64,
+    integrated: u64,
+    /// When the stage under way started.
+    lap: Option<Instant>,
 }
 
 impl World {
@@ -325,109 +323,167 @@ impl World {
         let grid = NeighborGrid::new(half, 2.0 * max_r + config.numerics.skin);
         let n = grains.len();
         let total_steps = config.run_steps();
-        let mut world = World {
+        let settings = Settings {
             intruder_basal_friction: c.mu_base_dyn_i * intruder_mass * s.gravity,
             config,
-            grains,
-            intruder,
             half,
             tables,
             basal,
             spin_basal,
-            contacts: ContactList::default(),
-            grid,
-            candidates: Candidates::default(),
-            reference: BuildReference::default(),
-            held: vec![false; n],
-            step: 0,
-            total_steps,
-            last_force: ForceReport::default(),
-            work: 0.0,
-            initial_energy: 0.0,
             critical,
+            total_steps,
+            active_set: true,
+            crowding: Crowding::default(),
+            lists_always: false,
+            network_guard: true,
+        };
+        let state = State {
+            step: 0,
+            grains,
+            held: vec![false; n],
+            intruder,
+            contacts: ContactList::default(),
+            reference: BuildReference::default(),
+            sleeping_displacement: 0.0,
+            rebuilds: 0,
+            last_force: ForceReport::default(),
+            intruder_work: 0.0,
+            initial_energy: 0.0,
             observations: Observations::default(),
             next_sample: 0,
-            timings: StageTimings::default(),
             forces_ready: false,
-            adjacency: Adjacency::default(),
-            active: ActiveSet::new(n, true),
-            sleeping_displacement: 0.0,
+            active: ActiveSet::new(n),
+            stability: StabilityState::default(),
+        };
+        let workspace = Workspace {
+            grid,
             woken: vec![false; n],
-            previous_force: Default::default(),
+            ..Workspace::default()
+        };
+        let mut world = World {
+            settings,
+            state,
+            workspace,
+            counters: Counters::default(),
             threads: Threads::default(),
-            stability: StabilityWatch {
-                smallest_dt: f64::INFINITY,
-                smallest_bound: f64::INFINITY,
-                ..StabilityWatch::default()
-            },
-            lists_always: false,
         };
         world.check_inside()?;
         world.rebuild_neighbors();
         Ok(world)
     }
 
+    /// The exact state of this run as a snapshot: everything the following
+    /// steps depend on, so that [`World::restore`] continues bit for bit.
+    pub fn snapshot(&self) -> Vec<u8> {
+        snapshot::encode(&self.state, run_key(&self.settings.config))
+    }
+
+    /// Continue the run of `config` on `packing` from a [`World::snapshot`]:
+    /// the settings and workspace are built as for a new run, then the
+    /// state is replaced and what the workspace derives from it rebuilt. A
+    /// damaged snapshot, one of another format version or of another run
+    /// is an error.
+    pub fn restore(
+        config: SimConfig,
+        packing: &Packing,
+        bytes: &[u8],
+    ) -> Result<World, EngineError> {
+        let mut w = World::new(config, packing)?;
+        let n = w.state.grains.len();
+        w.state = snapshot::decode(bytes, run_key(&w.settings.config), n)
+            .map_err(EngineError::Checkpoint)?;
+        w.workspace.adjacency = Adjacency::build(n, &w.state.contacts);
+        Ok(w)
+    }
+
     /// The settings of this run.
     pub fn config(&self) -> &SimConfig {
-        &self.config
+        &self.settings.config
     }
 
     /// The critical-step estimate of docs/model.md for this run's law and materials.
     pub fn critical_step(&self) -> &CriticalStep {
-        &self.critical
+        &self.settings.critical
     }
 
     /// Steps taken so far.
     pub fn step_index(&self) -> u64 {
-        self.step
+        self.state.step
     }
 
     /// Steps the run takes: the configured travel, or up to the first step
     /// beyond the region of interest (see [`SimConfig::run_steps`]).
     pub fn total_steps(&self) -> u64 {
-        self.total_steps
+        self.settings.total_steps
     }
 
     /// Whether the configured travel is done.
     pub fn is_finished(&self) -> bool {
-        self.step >= self.total_steps
+        self.state.step >= self.settings.total_steps
     }
 
     /// Simulated time [s].
     pub fn time(&self) -> f64 {
-        self.step as f64 * self.config.numerics.dt
+        self.state.step as f64 * self.settings.config.numerics.dt
     }
 
     /// Travel of the intruder so far [m].
     pub fn travel(&self) -> f64 {
-        self.intruder.x - self.intruder.start_x
+        self.state.intruder.x - self.state.intruder.start_x
     }
 
     /// Drag at the last force evaluation [N].
     pub fn drag(&self) -> f64 {
-        self.last_force.drag
+        self.state.last_force.drag
     }
 
     /// Everything observed so far.
     pub fn observations(&self) -> &Observations {
-        &self.observations
+        &self.state.observations
     }
 
-    /// Time per stage so far.
-    pub fn timings(&self) -> &StageTimings {
-        &self.timings
+    /// Wall time per stage spent by this process (a restored run counts
+    /// from its restore; not part of the state); `rebuilds` counts the
+    /// whole run's neighbor-list rebuilds.
+    pub fn timings(&self) -> StageTimings {
+        StageTimings {
+            rebuilds: self.state.rebuilds,
+            ..self.counters.timings
+        }
+    }
+
+    /// The exact state of the run (what a snapshot holds).
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// The grains.
+    pub fn grains(&self) -> &Particles {
+        &self.state.grains
+    }
+
+    /// The grains, to edit by hand before the first step (for tests and
+    /// special scenes): forces and the first sample are evaluated at the
+    /// first step.
+    pub fn grains_mut(&mut self) -> &mut Particles {
+        &mut self.state.grains
+    }
+
+    /// The intruder.
+    pub fn intruder(&self) -> &Intruder {
+        &self.state.intruder
     }
 
     /// Whether the plate held grain `i` at the last kick.
     pub fn is_held(&self, i: usize) -> bool {
-        self.held[i]
+        self.state.held[i]
     }
 
     /// Let grains sleep (the default) or integrate every grain at every step.
     pub fn set_active_set(&mut self, enabled: bool) {
-        self.active.enabled = enabled;
+        self.settings.active_set = enabled;
         if !enabled {
-            self.active.wake_all(self.grains.len());
+            self.state.active.wake_all(self.state.grains.len());
         }
     }
 
@@ -436,7 +492,10 @@ impl World {
     /// awake (fractions; 1 and 1: sleep whenever possible). A matter of
     /// speed only: every choice gives the same results.
     pub fn set_crowding_limits(&mut self, wake_all_above: f64, sleep_below: f64) {
-        self.active.crowding = (wake_all_above, sleep_below);
+        self.settings.crowding = Crowding {
+            wake_all_above,
+            sleep_below,
+        };
     }
 
     /// Run the stages of a step on `n` threads (1: on the calling thread).
@@ -456,12 +515,12 @@ impl World {
     /// Take the awake grains' list path even when every grain is awake
     /// (default off: then plain loops run). The results do not depend on it.
     pub fn set_lists_always(&mut self, on: bool) {
-        self.lists_always = on;
+        self.settings.lists_always = on;
     }
 
     /// Whether this step runs the plain loops over every grain.
     fn plain_path(&self) -> bool {
-        !self.lists_always && self.active.awake_list.len() == self.grains.len()
+        !self.settings.lists_always && self.state.active.awake_list.len() == self.state.grains.len()
     }
 
     /// Threads a step runs on.
@@ -471,127 +530,194 @@ impl World {
 
     /// Number of grains integrated at the last step.
     pub fn awake_count(&self) -> usize {
-        self.active.awake_count()
+        self.state.active.awake_count()
     }
 
     /// Give grain `i` the velocity (vx, vy) [m/s] by hand, e.g. to start an
     /// avalanche; a sleeping grain wakes.
     pub fn set_grain_velocity(&mut self, i: usize, vx: f64, vy: f64) {
-        let g = &self.grains;
+        let g = &self.state.grains;
         // The energy balance counts the kick as energy supplied.
-        self.initial_energy +=
+        self.state.initial_energy +=
             0.5 * g.mass[i] * (vx * vx + vy * vy - g.vx[i].powi(2) - g.vy[i].powi(2));
-        self.grains.vx[i] = vx;
-        self.grains.vy[i] = vy;
-        if !self.active.awake[i] {
-            self.active.refresh(&self.adjacency, &self.contacts);
-            self.active.wake(i, &self.adjacency, &self.contacts);
+        self.state.grains.vx[i] = vx;
+        self.state.grains.vy[i] = vy;
+        if !self.state.active.awake[i] {
+            self.state
+                .active
+                .refresh(&self.workspace.adjacency, &self.state.contacts);
+            self.state
+                .active
+                .wake(i, &self.workspace.adjacency, &self.state.contacts);
         }
     }
 
-    /// Sleeping grains woken so far by a change of their contact force.
+    /// Sleeping grains woken so far by a change of their contact force
+    /// (by this process: a counter, not part of the state).
     pub fn wake_count(&self) -> u64 {
-        self.active.wakes
+        self.counters.wakes
     }
 
     /// Grain-steps integrated so far.
     pub fn integrated_grain_steps(&self) -> u64 {
-        self.active.integrated
+        self.state.active.integrated
     }
 
     /// Work done by the intruder on the grains so far [J].
     pub fn intruder_work(&self) -> f64 {
-        self.work
+        self.state.intruder_work
     }
 
     /// Contact forces, drag and the first sample at the current state, done
     /// once before the first step (and after a state was edited by hand).
     fn prepare(&mut self) -> Result<(), EngineError> {
+        // The forces evaluated now are those at the end of step `step`.
+        self.workspace.sleep_check = self.ends_with_sleep_check(self.state.step);
         self.rebuild_neighbors();
         self.compute_forces()?;
-        if self.step == 0 {
-            self.initial_energy = self.grains.kinetic_energy() + self.elastic_energy_bound();
+        if self.state.step == 0 {
+            self.state.initial_energy =
+                self.state.grains.kinetic_energy() + self.elastic_energy_bound();
             // Whether the plate holds each grain at t = 0: the static rule of a
             // half kick of zero length.
-            let g = &self.grains;
+            let g = &self.state.grains;
             for i in 0..g.len() {
-                let b = &self.basal[g.species[i] as usize];
+                let b = &self.settings.basal[g.species[i] as usize];
                 let (ax, ay) = (g.fx[i] / g.mass[i], g.fy[i] / g.mass[i]);
-                self.held[i] = half_kick(b, g.vx[i], g.vy[i], ax, ay, 0.0).held;
+                self.state.held[i] = half_kick(b, g.vx[i], g.vy[i], ax, ay, 0.0).held;
             }
             self.observe();
         }
-        self.forces_ready = true;
+        self.state.forces_ready = true;
         Ok(())
     }
 
-    /// Advance by one time step.
+    /// Advance by one time step: the stages of DESIGN.md, each timed.
     pub fn step(&mut self) -> Result<(), EngineError> {
-        if !self.forces_ready {
+        if !self.state.forces_ready {
             self.prepare()?;
         }
-        let dt = self.config.numerics.dt;
+        self.begin_step();
+        self.timed(Stage::Predict, World::predict)?;
+        self.timed(Stage::Neighbors, World::update_neighbors);
+        self.timed(Stage::Forces, World::compute_forces)?;
+        self.timed(Stage::Kick, World::correct);
+        self.timed(Stage::Observe, World::observe_and_guard)
+    }
 
-        let t0 = Instant::now();
-        self.active.wake_all_if_crowded();
-        self.active.refresh(&self.adjacency, &self.contacts);
-        self.active.integrated += self.active.awake_list.len() as u64;
+    /// Whether step number `step` (counting from 1; 0 is the start) ends
+    /// with a search for grains that may sleep. The one place that decides
+    /// it: the steps of a sleep check note which grains they left as they
+    /// were, the others need not.
+    fn ends_with_sleep_check(&self, step: u64) -> bool {
+        self.settings.active_set && step.is_multiple_of(SLEEP_CHECK_STEPS)
+    }
+
+    /// Start the clock of a step and note whether it ends with a sleep check.
+    fn begin_step(&mut self) {
+        self.workspace.sleep_check = self.ends_with_sleep_check(self.state.step + 1);
+        self.counters.steps += 1;
+        self.counters.lap = Some(Instant::now());
+    }
+
+    /// Run `stage` and add its wall time to the stage's counter.
+    #[inline(always)]
+    fn timed<T>(&mut self, stage: Stage, run: impl FnOnce(&mut World) -> T) -> T {
+        let out = run(self);
+        let now = Instant::now();
+        if let Some(start) = self.counters.lap.replace(now) {
+            *self.counters.timings.of(stage) += (now - start).as_secs_f64();
+        }
+        out
+    }
+
+    /// Wake everyone if too many are awake, and bring the work lists of the
+    /// active set up to date.
+    fn update_active_lists(&mut self) {
+        self.state
+            .active
+            .wake_all_if_crowded(self.settings.crowding.wake_all_above);
+        self.state
+            .active
+            .refresh(&self.workspace.adjacency, &self.state.contacts);
+    }
+
+    /// Predict: first half kick and drift of the awake grains, the intruder
+    /// moved to its place at the new step.
+    fn predict(&mut self) -> Result<(), EngineError> {
+        let dt = self.settings.config.numerics.dt;
+        self.update_active_lists();
+        let awake = self.state.active.awake_list.len() as u64;
+        self.state.active.integrated += awake;
+        self.counters.integrated += awake;
         self.kick(0.5 * dt, true);
         let escaped = self.drift(dt);
-        self.step += 1;
-        self.intruder.x = self.intruder.start_x + self.config.v0 * (self.step as f64 * dt);
-        if let Some(i) = escaped {
-            return Err(self.escape(i));
+        self.move_intruder();
+        match escaped {
+            Some(i) => Err(self.escape(i)),
+            None => Ok(()),
         }
-        let t1 = Instant::now();
+    }
+
+    /// Count the step and put the intruder where the drive has it [m].
+    fn move_intruder(&mut self) {
+        let dt = self.settings.config.numerics.dt;
+        self.state.step += 1;
+        let i = &mut self.state.intruder;
+        i.x = i.start_x + self.settings.config.v0 * (self.state.step as f64 * dt);
+    }
+
+    /// Rebuild the neighbor lists if some body may have closed the skin.
+    fn update_neighbors(&mut self) {
         let everyone = self.plain_path();
-        let (x, y) = (&self.grains.x, &self.grains.y);
-        let skin = self.config.numerics.skin;
+        let (x, y) = (&self.state.grains.x, &self.state.grains.y);
+        let skin = self.settings.config.numerics.skin;
         let rebuild = if everyone {
-            self.reference.needs_rebuild(x, y, self.intruder.x, skin)
+            self.state
+                .reference
+                .needs_rebuild(x, y, self.state.intruder.x, skin)
         } else {
-            self.reference.needs_rebuild_among(
+            self.state.reference.needs_rebuild_among(
                 x,
                 y,
-                &self.active.awake_list,
-                self.sleeping_displacement,
-                self.intruder.x,
+                &self.state.active.awake_list,
+                self.state.sleeping_displacement,
+                self.state.intruder.x,
                 skin,
             )
         };
         if rebuild {
             self.rebuild_neighbors();
         }
-        let t2 = Instant::now();
-        self.compute_forces()?;
-        let t3 = Instant::now();
-        self.kick(0.5 * dt, false);
-        self.end_step([t0, t1, t2, t3])
     }
 
-    /// What follows the second half kick, the same whether the step ran on
-    /// one thread or split (see `split`): quiet grains fall asleep, the
-    /// intruder's work, observation, the guards, and the stage times (from
-    /// the start of the step, the drift, the rebuild check and the forces).
-    fn end_step(&mut self, [t0, t1, t2, t3]: [Instant; 4]) -> Result<(), EngineError> {
-        if self.step.is_multiple_of(SLEEP_CHECK_STEPS) {
+    /// Correct: plate friction and the second half kick, then, at a sleep
+    /// check, quiet grains fall asleep.
+    fn correct(&mut self) {
+        self.kick(0.5 * self.settings.config.numerics.dt, false);
+        if self.workspace.sleep_check {
             self.sleep_quiet_grains();
         }
-        let t4 = Instant::now();
-        self.work += self.last_force.drag * self.config.v0 * self.config.numerics.dt;
+    }
+
+    /// Observe: the intruder's work, drag statistics and samples, and the
+    /// guards (energy, network step, chatter).
+    fn observe_and_guard(&mut self) -> Result<(), EngineError> {
+        let c = &self.settings.config;
+        self.state.intruder_work += self.state.last_force.drag * c.v0 * c.numerics.dt;
         self.observe();
         self.check_energy()?;
-        self.check_stability()?;
-        let t5 = Instant::now();
-        self.add_stage_times([t0, t1, t2, t3, t4, t5]);
-        Ok(())
+        self.check_stability()
     }
 
     /// Step until the travel is done or `max_steps` more steps were taken.
     pub fn advance(&mut self, max_steps: u64) -> Result<(), EngineError> {
-        let end = self.total_steps.min(self.step.saturating_add(max_steps));
-        while self.step < end {
-            if self.threads.worth_splitting(self.grains.len()) && self.split_step_possible() {
+        let end = self
+            .settings
+            .total_steps
+            .min(self.state.step.saturating_add(max_steps));
+        while self.state.step < end {
+            if self.threads.worth_splitting(self.state.grains.len()) && self.split_step_possible() {
                 self.advance_split(end)?;
             } else {
                 self.step()?;
@@ -600,27 +726,197 @@ impl World {
         Ok(())
     }
 
+    /// Steps up to `end` on this job's threads, with workers that live for
+    /// this call, while every grain is awake (those that end with a sleep
+    /// check run on this thread); returns when some grain sleeps.
+    fn advance_split(&mut self, end: u64) -> Result<(), EngineError> {
+        let crew = Crew::new(self.threads.count());
+        std::thread::scope(|s| {
+            for part in 1..crew.parts {
+                let crew = &crew;
+                s.spawn(move || crew.work(part));
+            }
+            let result = (|| {
+                while self.state.step < end {
+                    if self.split_step_possible() {
+                        self.step_split(&crew)?;
+                    } else if self.plain_path() {
+                        // A step that ends with a sleep check.
+                        self.step()?;
+                    } else {
+                        break;
+                    }
+                }
+                Ok(())
+            })();
+            crew.stop();
+            result
+        })
+    }
+
+    /// Whether the next step can run split: every grain awake on the plain
+    /// path, forces ready, and no sleep check at its end (which needs what
+    /// the one-thread pass notes about each grain).
+    fn split_step_possible(&mut self) -> bool {
+        if !self.state.forces_ready || self.state.reference.x.len() != self.state.grains.len() {
+            return false;
+        }
+        self.update_active_lists();
+        self.plain_path() && !self.ends_with_sleep_check(self.state.step + 1)
+    }
+
+    /// The raw parts of the world for `stage` of a split step.
+    fn split_job(&mut self, stage: SplitStage) -> Job {
+        let g = &mut self.state.grains;
+        let c = &mut self.state.contacts;
+        Job {
+            stage,
+            n: g.len(),
+            x: g.x.as_mut_ptr(),
+            y: g.y.as_mut_ptr(),
+            vx: g.vx.as_mut_ptr(),
+            vy: g.vy.as_mut_ptr(),
+            omega: g.omega.as_mut_ptr(),
+            fx: g.fx.as_mut_ptr(),
+            fy: g.fy.as_mut_ptr(),
+            torque: g.torque.as_mut_ptr(),
+            radius: g.radius.as_ptr(),
+            mass: g.mass.as_ptr(),
+            inertia: g.inertia.as_ptr(),
+            species: g.species.as_ptr(),
+            held: self.state.held.as_mut_ptr(),
+            quiet: self.state.active.quiet.as_mut_ptr(),
+            reference_x: self.state.reference.x.as_ptr(),
+            reference_y: self.state.reference.y.as_ptr(),
+            pairs: c.pairs.as_ptr(),
+            pair_history: c.pair_history.as_mut_ptr(),
+            pair_records: c.pair_records.as_mut_ptr(),
+            pair_count: c.pairs.len(),
+            walls: c.walls.as_ptr(),
+            wall_history: c.wall_history.as_mut_ptr(),
+            wall_records: c.wall_records.as_mut_ptr(),
+            wall_count: c.walls.len(),
+            intruder_records: c.intruder_records.as_ptr(),
+            intruder_count: c.intruder_records.len(),
+            adjacency: &self.workspace.adjacency,
+            tables: &self.settings.tables,
+            basal: self.settings.basal,
+            spin_basal: self.settings.spin_basal,
+            half: self.settings.half,
+            spin: self.settings.config.numerics.sleep.spin,
+        }
+    }
+
+    /// One step split over the crew: the stages of [`World::step`] on the
+    /// plain path, in the same order, with the same results.
+    fn step_split(&mut self, crew: &Crew) -> Result<(), EngineError> {
+        self.begin_step();
+        let max_move2 = self.timed(Stage::Predict, |w| w.predict_split(crew))?;
+        self.timed(Stage::Neighbors, |w| w.update_neighbors_split(max_move2));
+        self.timed(Stage::Forces, |w| w.compute_forces_split(crew))?;
+        self.timed(Stage::Kick, |w| w.correct_split(crew));
+        self.timed(Stage::Observe, World::observe_and_guard)
+    }
+
+    /// [`World::predict`] split: returns the largest squared displacement
+    /// since the last neighbor build [m²].
+    fn predict_split(&mut self, crew: &Crew) -> Result<f64, EngineError> {
+        let dt = self.settings.config.numerics.dt;
+        let n = self.state.grains.len() as u64;
+        self.state.active.integrated += n;
+        self.counters.integrated += n;
+        let outs = crew.run(self.split_job(SplitStage::Predict { h: 0.5 * dt, dt }));
+        let escaped = outs.iter().filter_map(|o| o.escaped).min();
+        let max_move2 = outs.iter().fold(0.0f64, |m, o| m.max(o.max_move2));
+        self.move_intruder();
+        match escaped {
+            Some(i) => Err(self.escape(i)),
+            None => Ok(max_move2),
+        }
+    }
+
+    /// [`World::update_neighbors`] from the displacement the split predict found.
+    fn update_neighbors_split(&mut self, max_move2: f64) {
+        let skin = self.settings.config.numerics.skin;
+        if self
+            .state
+            .reference
+            .rebuild_due(max_move2, self.state.intruder.x, skin)
+        {
+            self.rebuild_neighbors();
+        }
+    }
+
+    /// [`World::compute_forces`] split: the intruder's contacts on this
+    /// thread, the other records and the sums over the crew.
+    fn compute_forces_split(&mut self, crew: &Crew) -> Result<(), EngineError> {
+        let dt = self.settings.config.numerics.dt;
+        self.state
+            .active
+            .refresh(&self.workspace.adjacency, &self.state.contacts);
+        let (drag, lift) = forces::evaluate_intruder(
+            &self.state.grains,
+            &mut self.state.contacts,
+            &self.settings.tables,
+            &self.state.intruder,
+            dt,
+        );
+        let outs = crew.run(self.split_job(SplitStage::Contacts { dt }));
+        let mut best = (0.0, 0usize);
+        for o in &outs {
+            split::note(&mut best, o.pairs_best.0, o.pairs_best.1);
+        }
+        for o in &outs {
+            split::note(&mut best, o.walls_best.0, o.walls_best.1);
+        }
+        let c = &self.state.contacts;
+        for (k, &i) in c.intruder.iter().enumerate() {
+            split::note(&mut best, c.intruder_records[k].x, i as usize);
+        }
+        crew.run(self.split_job(SplitStage::Sum));
+        self.take_force_report(ForceReport {
+            drag,
+            lift,
+            max_x: best.0,
+            max_x_grain: best.1,
+        })
+    }
+
+    /// [`World::correct`] split (a split step never ends with a sleep check).
+    fn correct_split(&mut self, crew: &Crew) {
+        let h = 0.5 * self.settings.config.numerics.dt;
+        crew.run(self.split_job(SplitStage::Kick { h }));
+    }
+
     fn rebuild_neighbors(&mut self) {
-        let g = &self.grains;
-        self.grid.build(
+        let g = &self.state.grains;
+        self.workspace.grid.build(
             &g.x,
             &g.y,
             &g.radius,
-            self.config.numerics.skin,
-            (self.intruder.x, self.intruder.y, self.intruder.radius),
-            &mut self.candidates,
+            self.settings.config.numerics.skin,
+            (
+                self.state.intruder.x,
+                self.state.intruder.y,
+                self.state.intruder.radius,
+            ),
+            &mut self.workspace.candidates,
         );
-        self.contacts.rebuild(&self.candidates);
-        self.reference.record(&g.x, &g.y, self.intruder.x);
-        self.timings.rebuilds += 1;
-        self.adjacency = Adjacency::build(g.len(), &self.contacts);
-        if self.active.enabled && self.active.awake_count() < g.len() {
+        self.state.contacts.rebuild(&self.workspace.candidates);
+        self.state
+            .reference
+            .record(&g.x, &g.y, self.state.intruder.x);
+        self.state.rebuilds += 1;
+        self.workspace.adjacency = Adjacency::build(g.len(), &self.state.contacts);
+        if self.settings.active_set && self.state.active.awake_count() < g.len() {
             self.keep_sleepers_asleep();
         } else {
-            self.active.wake_all(g.len());
+            self.state.active.wake_all(g.len());
         }
-        self.active.refresh(&self.adjacency, &self.contacts);
-        self.sleeping_displacement = 0.0;
+        self.state
+            .active
+            .refresh(&self.workspace.adjacency, &self.state.contacts);
+        self.state.sleeping_displacement = 0.0;
         self.refresh_stability();
     }
 
@@ -628,14 +924,14 @@ impl World {
     /// chatter window restarted (the contact lists changed).
     fn refresh_stability(&mut self) {
         let started = Instant::now();
-        let w = &mut self.stability;
-        let estimate = w.estimator.estimate(
-            &self.grains,
-            &self.contacts,
-            &self.tables,
-            self.half,
-            &self.intruder,
+        let estimate = self.workspace.estimator.estimate(
+            &self.state.grains,
+            &self.state.contacts,
+            &self.settings.tables,
+            self.settings.half,
+            &self.state.intruder,
         );
+        let w = &mut self.state.stability;
         w.smallest_dt = w.smallest_dt.min(estimate.dt);
         w.smallest_bound = w.smallest_bound.min(estimate.dt_bound);
         w.max_coordination = w.max_coordination.max(estimate.max_coordination);
@@ -643,7 +939,7 @@ impl World {
             w.initial = Some(estimate.clone());
         }
         tracing::debug!(
-            step = self.step,
+            step = self.state.step,
             dt = estimate.dt,
             dt_bound = estimate.dt_bound,
             zeta = estimate.zeta,
@@ -652,17 +948,17 @@ impl World {
             seconds = started.elapsed().as_secs_f64(),
             "network critical step"
         );
-        if self.config.numerics.dt > estimate.dt && w.exceeded.is_none() {
-            w.exceeded = Some(estimate.clone());
+        if self.settings.config.numerics.dt > estimate.dt && w.exceeded.is_none() {
+            w.exceeded = Some(estimate);
         }
-        w.last = Some(estimate);
         w.chatter.reset();
     }
 
     /// The critical step of the contact network at the start of the run
     /// (see [`stability`]).
     pub fn network_step(&self) -> &NetworkStep {
-        self.stability
+        self.state
+            .stability
             .initial
             .as_ref()
             .expect("estimated when the world was built")
@@ -673,13 +969,13 @@ impl World {
     /// itself (chatter, overlap, NaN, escape, energy) remain: for measuring
     /// where the integration really fails, as `grainsweep stability` does.
     pub fn set_network_guard(&mut self, enabled: bool) {
-        self.stability.predictive_off = !enabled;
+        self.settings.network_guard = enabled;
     }
 
     /// Largest fraction of the frictional contacts that chattered in one
     /// window so far.
     pub fn chatter_fraction(&self) -> f64 {
-        self.stability.chatter_fraction
+        self.state.stability.chatter_fraction
     }
 
     /// The stability guards of [`stability`], at one place in the step: a
@@ -687,10 +983,11 @@ impl World {
     /// rebuild, and contacts that chatter in two windows in a row.
     fn check_stability(&mut self) -> Result<(), EngineError> {
         if let Some(e) = self
+            .state
             .stability
             .exceeded
             .as_ref()
-            .filter(|_| !self.stability.predictive_off)
+            .filter(|_| self.settings.network_guard)
         {
             let kind = InstabilityKind::NetworkMode {
                 dt_network: e.dt,
@@ -698,14 +995,14 @@ impl World {
             };
             return Err(self.instability(kind, Some(e.grain)));
         }
-        let w = &mut self.stability;
+        let w = &mut self.state.stability;
         let Some(count) = w.chatter.observe(
-            self.step,
-            &self.grains,
-            &self.contacts,
-            &self.tables,
-            self.half,
-            &self.intruder,
+            self.state.step,
+            &self.state.grains,
+            &self.state.contacts,
+            &self.settings.tables,
+            self.settings.half,
+            &self.state.intruder,
         ) else {
             return Ok(());
         };
@@ -714,7 +1011,12 @@ impl World {
             touching,
             grain,
         } = count;
-        tracing::debug!(step = self.step, chattering, touching, "chatter window");
+        tracing::debug!(
+            step = self.state.step,
+            chattering,
+            touching,
+            "chatter window"
+        );
         if touching > 0 {
             w.chatter_fraction = w.chatter_fraction.max(chattering as f64 / touching as f64);
         }
@@ -740,40 +1042,39 @@ impl World {
     /// grain are evaluated by the step. A sleeping grain the intruder now
     /// reaches wakes (no grain near the intruder sleeps).
     fn keep_sleepers_asleep(&mut self) {
-        for &i in &self.contacts.intruder {
-            self.active.mark_awake(i as usize);
+        for &i in &self.state.contacts.intruder {
+            self.state.active.mark_awake(i as usize);
         }
         forces::evaluate_sleeping(
-            &self.grains,
-            &mut self.contacts,
-            &self.tables,
-            &self.active.awake,
-            (self.half, self.config.numerics.dt),
+            &self.state.grains,
+            &mut self.state.contacts,
+            &self.settings.tables,
+            &self.state.active.awake,
+            (self.settings.half, self.settings.config.numerics.dt),
         );
-        self.active.mark_lists_stale();
+        self.state.active.mark_lists_stale();
     }
 
     /// Velocity half kick of length `h` [s] with plate friction for the awake
     /// grains; notes which of them it left exactly as they were.
     fn kick(&mut self, h: f64, first_half: bool) {
-        let spin = self.config.numerics.sleep.spin;
-        let basal = self.basal;
-        let spin_basal = self.spin_basal;
+        let spin = self.settings.config.numerics.sleep.spin;
+        let basal = self.settings.basal;
+        let spin_basal = self.settings.spin_basal;
         let plain = self.plain_path();
-        let g = &mut self.grains;
-        let list = &self.active.awake_list;
+        let g = &mut self.state.grains;
+        let list = &self.state.active.awake_list;
         if plain {
             // Every grain: plain loops on this thread (on several threads,
             // `advance` runs such steps split, see `split`); whether grains
             // are quiet is only needed before a sleep check.
-            let ending = self.step + u64::from(first_half);
-            let track = self.active.enabled && ending.is_multiple_of(SLEEP_CHECK_STEPS);
-            let quiet = &mut self.active.quiet;
+            let track = self.workspace.sleep_check;
+            let quiet = &mut self.state.active.quiet;
             let args = (&basal, &spin_basal, h, spin, first_half);
             if track {
-                kick_every_grain::<true>(g, &mut self.held, quiet, args);
+                kick_every_grain::<true>(g, &mut self.state.held, quiet, args);
             } else {
-                kick_every_grain::<false>(g, &mut self.held, quiet, args);
+                kick_every_grain::<false>(g, &mut self.state.held, quiet, args);
             }
             return;
         }
@@ -782,8 +1083,8 @@ impl World {
         let vx = Slots::new(&mut g.vx);
         let vy = Slots::new(&mut g.vy);
         let omega = Slots::new(&mut g.omega);
-        let held = Slots::new(&mut self.held);
-        let quiet = Slots::new(&mut self.active.quiet);
+        let held = Slots::new(&mut self.state.held);
+        let quiet = Slots::new(&mut self.state.active.quiet);
         self.threads.for_each_grain(list, |i| {
             // Safety: the awake list holds each grain once.
             unsafe {
@@ -808,13 +1109,13 @@ impl World {
     /// Drift the awake grains by Δt [s]; returns the lowest grain that left
     /// the cell (or whose position is no longer a number), if any.
     fn drift(&mut self, dt: f64) -> Option<usize> {
-        let half = self.half;
+        let half = self.settings.half;
         let plain = self.plain_path();
-        let g = &mut self.grains;
+        let g = &mut self.state.grains;
         if plain {
             // Every grain: a plain loop on this thread (see `kick`); whether grains are
             // quiet is only needed when this step ends with a sleep check.
-            let track = self.active.enabled && (self.step + 1).is_multiple_of(SLEEP_CHECK_STEPS);
+            let track = self.workspace.sleep_check;
             if !track {
                 return drift_every_grain(g, dt, half);
             }
@@ -825,7 +1126,7 @@ impl World {
                 g.x[i] = x1;
                 g.y[i] = y1;
                 if track && (x1.to_bits() != x0.to_bits() || y1.to_bits() != y0.to_bits()) {
-                    self.active.quiet[i] = false;
+                    self.state.active.quiet[i] = false;
                 }
                 // Written so that NaN fails the test too.
                 if bad.is_none() && !(x1.abs() < half && y1.abs() < half) {
@@ -837,8 +1138,8 @@ impl World {
         let (vx, vy) = (&g.vx, &g.vy);
         let x = Slots::new(&mut g.x);
         let y = Slots::new(&mut g.y);
-        let quiet = Slots::new(&mut self.active.quiet);
-        let list = &self.active.awake_list;
+        let quiet = Slots::new(&mut self.state.active.quiet);
+        let list = &self.state.active.awake_list;
         let bad = AtomicUsize::new(usize::MAX);
         self.threads.for_each_grain(list, |i| {
             // Safety: the awake list holds each grain once.
@@ -862,15 +1163,18 @@ impl World {
 
     /// Put quiet grains to sleep (see [`ActiveSet::sleep_quiet_grains`]).
     fn sleep_quiet_grains(&mut self) {
-        let thresholds = self.config.numerics.sleep;
-        let asleep = self
-            .active
-            .sleep_quiet_grains(&self.adjacency, &self.contacts, &thresholds);
-        let g = &mut self.grains;
-        let r = &self.reference;
+        let thresholds = self.settings.config.numerics.sleep;
+        let asleep = self.state.active.sleep_quiet_grains(
+            &self.workspace.adjacency,
+            &self.state.contacts,
+            &thresholds,
+            self.settings.crowding.sleep_below,
+        );
+        let g = &mut self.state.grains;
+        let r = &self.state.reference;
         for b in asleep {
             let d = ((g.x[b] - r.x[b]).powi(2) + (g.y[b] - r.y[b]).powi(2)).sqrt();
-            self.sleeping_displacement = self.sleeping_displacement.max(d);
+            self.state.sleeping_displacement = self.state.sleeping_displacement.max(d);
             if thresholds.spin > 0.0 {
                 g.omega[b] = 0.0;
             }
@@ -881,15 +1185,17 @@ impl World {
     /// that touch them sum their force, and a sleeping grain whose sum
     /// changed wakes. Drag on the intruder.
     fn compute_forces(&mut self) -> Result<(), EngineError> {
-        self.active.refresh(&self.adjacency, &self.contacts);
+        self.state
+            .active
+            .refresh(&self.workspace.adjacency, &self.state.contacts);
         let ((drag, lift), (max_x, max_x_grain)) = if self.plain_path() {
             self.evaluate_everything_in_order()
         } else {
             let forces = self.evaluate_awake_contacts();
             let overlap = forces::largest_overlap(
-                &self.contacts,
-                &self.active.pair_list,
-                &self.active.wall_list,
+                &self.state.contacts,
+                &self.state.active.pair_list,
+                &self.state.active.wall_list,
             );
             (forces, overlap)
         };
@@ -910,33 +1216,33 @@ impl World {
     fn evaluate_everything_in_order(&mut self) -> ((f64, f64), (f64, usize)) {
         // What grains fall asleep on is only read at a sleep check, right
         // after this step.
-        let before_sleep_check = self.active.enabled && self.step.is_multiple_of(SLEEP_CHECK_STEPS);
-        let g = &mut self.grains;
+        let before_sleep_check = self.workspace.sleep_check;
+        let g = &mut self.state.grains;
         if !before_sleep_check {
             return forces::evaluate_all_in_order(
                 g,
-                &mut self.contacts,
-                &self.tables,
-                &self.intruder,
-                (self.half, self.config.numerics.dt),
+                &mut self.state.contacts,
+                &self.settings.tables,
+                &self.state.intruder,
+                (self.settings.half, self.settings.config.numerics.dt),
                 false,
             );
         }
-        let [old_fx, old_fy, old_torque] = &mut self.previous_force;
+        let [old_fx, old_fy, old_torque] = &mut self.workspace.previous_force;
         for (old, now) in [(old_fx, &g.fx), (old_fy, &g.fy), (old_torque, &g.torque)] {
             old.clear();
             old.extend_from_slice(now);
         }
         let out = forces::evaluate_all_in_order(
             g,
-            &mut self.contacts,
-            &self.tables,
-            &self.intruder,
-            (self.half, self.config.numerics.dt),
+            &mut self.state.contacts,
+            &self.settings.tables,
+            &self.state.intruder,
+            (self.settings.half, self.settings.config.numerics.dt),
             true,
         );
-        let thresholds = self.config.numerics.sleep;
-        let [old_fx, old_fy, old_torque] = &self.previous_force;
+        let thresholds = self.settings.config.numerics.sleep;
+        let [old_fx, old_fy, old_torque] = &self.workspace.previous_force;
         for i in 0..g.len() {
             let old = &GrainForce {
                 fx: old_fx[i],
@@ -949,7 +1255,7 @@ impl World {
                 torque: g.torque[i],
             };
             if thresholds.force_changed(old, &new, g.radius[i]) {
-                self.active.quiet[i] = false;
+                self.state.active.quiet[i] = false;
             }
         }
         out
@@ -958,29 +1264,29 @@ impl World {
     /// The contacts of awake grains evaluated (on the job's threads), then
     /// summed by every grain that touches an awake one.
     fn evaluate_awake_contacts(&mut self) -> (f64, f64) {
-        let dt = self.config.numerics.dt;
+        let dt = self.settings.config.numerics.dt;
         forces::evaluate_pairs(
-            &self.grains,
-            &mut self.contacts,
-            &self.tables,
-            &self.active.pair_list,
+            &self.state.grains,
+            &mut self.state.contacts,
+            &self.settings.tables,
+            &self.state.active.pair_list,
             dt,
             &self.threads,
         );
         forces::evaluate_walls(
-            &self.grains,
-            &mut self.contacts,
-            &self.tables,
-            self.half,
-            &self.active.wall_list,
+            &self.state.grains,
+            &mut self.state.contacts,
+            &self.settings.tables,
+            self.settings.half,
+            &self.state.active.wall_list,
             dt,
             &self.threads,
         );
         let (drag, lift) = forces::evaluate_intruder(
-            &self.grains,
-            &mut self.contacts,
-            &self.tables,
-            &self.intruder,
+            &self.state.grains,
+            &mut self.state.contacts,
+            &self.settings.tables,
+            &self.state.intruder,
             dt,
         );
         self.sum_forces();
@@ -990,16 +1296,16 @@ impl World {
     /// Each grain that touches an awake grain sums its contact records; a
     /// sleeping one whose sum changed wakes now.
     fn sum_forces(&mut self) {
-        let thresholds = self.config.numerics.sleep;
-        let g = &mut self.grains;
+        let thresholds = self.settings.config.numerics.sleep;
+        let g = &mut self.state.grains;
         let radius = &g.radius;
         let fx = Slots::new(&mut g.fx);
         let fy = Slots::new(&mut g.fy);
         let torque = Slots::new(&mut g.torque);
-        let woken = Slots::new(&mut self.woken);
-        let quiet = Slots::new(&mut self.active.quiet);
-        let (contacts, adjacency) = (&self.contacts, &self.adjacency);
-        let (list, awake) = (&self.active.summed_list, &self.active.awake);
+        let woken = Slots::new(&mut self.workspace.woken);
+        let quiet = Slots::new(&mut self.state.active.quiet);
+        let (contacts, adjacency) = (&self.state.contacts, &self.workspace.adjacency);
+        let (list, awake) = (&self.state.active.summed_list, &self.state.active.awake);
         self.threads.for_ranges(list.len(), |start, end| {
             for &b in &list[start..end] {
                 let b = b as usize;
@@ -1027,13 +1333,15 @@ impl World {
                 }
             }
         });
-        let summed = self.active.summed_list.len();
+        let summed = self.state.active.summed_list.len();
         for k in 0..summed {
-            let b = self.active.summed_list[k] as usize;
-            if self.woken[b] {
-                self.woken[b] = false;
-                self.active.wake(b, &self.adjacency, &self.contacts);
-                self.active.wakes += 1;
+            let b = self.state.active.summed_list[k] as usize;
+            if self.workspace.woken[b] {
+                self.workspace.woken[b] = false;
+                self.state
+                    .active
+                    .wake(b, &self.workspace.adjacency, &self.state.contacts);
+                self.counters.wakes += 1;
             }
         }
     }
@@ -1042,42 +1350,51 @@ impl World {
     /// ½ κ(δ) δ² per normal spring and ½ κ_t δ_t² per tangential one. For
     /// the cylinder and hertz laws κ grows with δ, so this bounds ∫ F dδ.
     pub fn elastic_energy_bound(&self) -> f64 {
-        let g = &self.grains;
+        let g = &self.state.grains;
         let mut e = 0.0;
-        for (p, &(i, j)) in self.contacts.pairs.iter().enumerate() {
+        for (p, &(i, j)) in self.state.contacts.pairs.iter().enumerate() {
             let (i, j) = (i as usize, j as usize);
             let d = ((g.x[i] - g.x[j]).powi(2) + (g.y[i] - g.y[j]).powi(2)).sqrt();
             let overlap = g.radius[i] + g.radius[j] - d;
             if overlap > 0.0 {
-                let params = &self.tables.grain_grain[g.species[i] as usize][g.species[j] as usize];
-                let kn = params.normal_stiffness(overlap);
-                e += 0.5 * kn * overlap * overlap
-                    + 0.5 * params.tangential_ratio * kn * self.contacts.pair_history[p].powi(2);
-            }
-        }
-        for (p, &(i, w)) in self.contacts.walls.iter().enumerate() {
-            let i = i as usize;
-            let overlap = g.radius[i] - wall_distance(w as usize, self.half, g.x[i], g.y[i]);
-            if overlap > 0.0 {
-                let params = &self.tables.grain_wall[g.species[i] as usize];
-                let kn = params.normal_stiffness(overlap);
-                e += 0.5 * kn * overlap * overlap
-                    + 0.5 * params.tangential_ratio * kn * self.contacts.wall_history[p].powi(2);
-            }
-        }
-        for (p, &i) in self.contacts.intruder.iter().enumerate() {
-            let i = i as usize;
-            let d =
-                ((g.x[i] - self.intruder.x).powi(2) + (g.y[i] - self.intruder.y).powi(2)).sqrt();
-            let overlap = g.radius[i] + self.intruder.radius - d;
-            if overlap > 0.0 {
-                let params = &self.tables.grain_intruder[g.species[i] as usize];
+                let params =
+                    &self.settings.tables.grain_grain[g.species[i] as usize][g.species[j] as usize];
                 let kn = params.normal_stiffness(overlap);
                 e += 0.5 * kn * overlap * overlap
                     + 0.5
                         * params.tangential_ratio
                         * kn
-                        * self.contacts.intruder_history[p].powi(2);
+                        * self.state.contacts.pair_history[p].powi(2);
+            }
+        }
+        for (p, &(i, w)) in self.state.contacts.walls.iter().enumerate() {
+            let i = i as usize;
+            let overlap =
+                g.radius[i] - wall_distance(w as usize, self.settings.half, g.x[i], g.y[i]);
+            if overlap > 0.0 {
+                let params = &self.settings.tables.grain_wall[g.species[i] as usize];
+                let kn = params.normal_stiffness(overlap);
+                e += 0.5 * kn * overlap * overlap
+                    + 0.5
+                        * params.tangential_ratio
+                        * kn
+                        * self.state.contacts.wall_history[p].powi(2);
+            }
+        }
+        for (p, &i) in self.state.contacts.intruder.iter().enumerate() {
+            let i = i as usize;
+            let d = ((g.x[i] - self.state.intruder.x).powi(2)
+                + (g.y[i] - self.state.intruder.y).powi(2))
+            .sqrt();
+            let overlap = g.radius[i] + self.state.intruder.radius - d;
+            if overlap > 0.0 {
+                let params = &self.settings.tables.grain_intruder[g.species[i] as usize];
+                let kn = params.normal_stiffness(overlap);
+                e += 0.5 * kn * overlap * overlap
+                    + 0.5
+                        * params.tangential_ratio
+                        * kn
+                        * self.state.contacts.intruder_history[p].powi(2);
             }
         }
         e
@@ -1087,18 +1404,19 @@ impl World {
     /// they had at the start plus all the work the intruder did on them.
     fn check_energy(&mut self) -> Result<(), EngineError> {
         if !self
+            .state
             .step
-            .is_multiple_of(self.config.numerics.energy_check_steps)
+            .is_multiple_of(self.settings.config.numerics.energy_check_steps)
         {
             return Ok(());
         }
-        let kinetic = self.grains.kinetic_energy();
-        let supplied = self.initial_energy + self.work.max(0.0);
+        let kinetic = self.state.grains.kinetic_energy();
+        let supplied = self.state.initial_energy + self.state.intruder_work.max(0.0);
         if !kinetic.is_finite() {
             return Err(self.instability(InstabilityKind::NotFinite, None));
         }
         if kinetic > 1.5 * supplied + ENERGY_FLOOR {
-            let g = &self.grains;
+            let g = &self.state.grains;
             let fastest = (0..g.len()).max_by(|&a, &b| {
                 let ea = g.mass[a] * (g.vx[a].powi(2) + g.vy[a].powi(2));
                 let eb = g.mass[b] * (g.vx[b].powi(2) + g.vy[b].powi(2));
@@ -1113,7 +1431,7 @@ impl World {
 
     /// Keep the report of a force evaluation; an error if it shows the run unstable.
     fn take_force_report(&mut self, report: ForceReport) -> Result<(), EngineError> {
-        self.last_force = report;
+        self.state.last_force = report;
         if !report.drag.is_finite() || !report.max_x.is_finite() {
             return Err(self.instability(InstabilityKind::NotFinite, Some(report.max_x_grain)));
         }
@@ -1128,7 +1446,7 @@ impl World {
 
     /// The error of grain `i` having left the cell (or become NaN).
     fn escape(&self, i: usize) -> EngineError {
-        let kind = if self.grains.x[i].is_finite() && self.grains.y[i].is_finite() {
+        let kind = if self.state.grains.x[i].is_finite() && self.state.grains.y[i].is_finite() {
             InstabilityKind::Escaped
         } else {
             InstabilityKind::NotFinite
@@ -1136,41 +1454,34 @@ impl World {
         self.instability(kind, Some(i))
     }
 
-    /// Add the stage times between the instants `t` (stage starts, then the end).
-    fn add_stage_times(&mut self, t: [Instant; 6]) {
-        let tm = &mut self.timings;
-        tm.predict += (t[1] - t[0]).as_secs_f64();
-        tm.neighbors += (t[2] - t[1]).as_secs_f64();
-        tm.forces += (t[3] - t[2]).as_secs_f64();
-        tm.kick += (t[4] - t[3]).as_secs_f64();
-        tm.observe += (t[5] - t[4]).as_secs_f64();
-    }
-
     fn instability(&self, kind: InstabilityKind, grain: Option<usize>) -> EngineError {
         let position = grain
-            .filter(|&i| i < self.grains.len())
-            .map(|i| (self.grains.x[i], self.grains.y[i]));
+            .filter(|&i| i < self.state.grains.len())
+            .map(|i| (self.state.grains.x[i], self.state.grains.y[i]));
         EngineError::Unstable(Box::new(Instability {
             kind,
-            step: self.step,
+            step: self.state.step,
             time: self.time(),
             grain,
             position,
-            dt: self.config.numerics.dt,
-            law: self.config.numerics.law,
-            dt_critical: self.critical.dt,
-            dt_network: self.stability.smallest_dt,
-            safe_dt: self.critical.safe_dt(self.stability.smallest_dt),
+            dt: self.settings.config.numerics.dt,
+            law: self.settings.config.numerics.law,
+            dt_critical: self.settings.critical.dt,
+            dt_network: self.state.stability.smallest_dt,
+            safe_dt: self
+                .settings
+                .critical
+                .safe_dt(self.state.stability.smallest_dt),
         }))
     }
 
     fn check_inside(&self) -> Result<(), EngineError> {
-        let g = &self.grains;
+        let g = &self.state.grains;
         for i in 0..g.len() {
-            if !(g.x[i].abs() < self.half && g.y[i].abs() < self.half) {
+            if !(g.x[i].abs() < self.settings.half && g.y[i].abs() < self.settings.half) {
                 return Err(EngineError::InvalidConfig(vec![format!(
                     "grain {i} at ({}, {}) m is outside the cell of half side {} m",
-                    g.x[i], g.y[i], self.half
+                    g.x[i], g.y[i], self.settings.half
                 )]));
             }
         }
@@ -1180,24 +1491,33 @@ impl World {
     /// Drag statistics at every step in the ROI, a stored sample at every
     /// sampling interval of travel.
     fn observe(&mut self) {
-        let roi = self.config.scene.roi_half_width;
-        let in_roi = self.intruder.x.abs() <= roi;
-        if in_roi && self.step > 0 {
-            self.observations.drag.push(self.last_force.drag);
-            self.observations.lift.push(self.last_force.lift);
+        let roi = self.settings.config.scene.roi_half_width;
+        let in_roi = self.state.intruder.x.abs() <= roi;
+        if in_roi && self.state.step > 0 {
+            self.state
+                .observations
+                .drag
+                .push(self.state.last_force.drag);
+            self.state
+                .observations
+                .lift
+                .push(self.state.last_force.lift);
         }
-        let interval = self.config.numerics.sample_interval;
-        if self.travel() + 1e-12 * interval >= self.next_sample as f64 * interval
+        let interval = self.settings.config.numerics.sample_interval;
+        if self.travel() + 1e-12 * interval >= self.state.next_sample as f64 * interval
             || self.is_finished()
         {
             let sample = self.sample();
             if in_roi {
-                self.observations.push_roi_sample(&sample);
+                self.state.observations.push_roi_sample(&sample);
             }
-            self.observations.held_fraction.push(sample.held_fraction);
-            self.observations.samples.push(sample);
-            while self.next_sample as f64 * interval <= self.travel() + 1e-12 * interval {
-                self.next_sample += 1;
+            self.state
+                .observations
+                .held_fraction
+                .push(sample.held_fraction);
+            self.state.observations.samples.push(sample);
+            while self.state.next_sample as f64 * interval <= self.travel() + 1e-12 * interval {
+                self.state.next_sample += 1;
             }
         }
     }
@@ -1205,9 +1525,9 @@ impl World {
     /// The grain–grain contacts (δ_n > 0) at the current positions, as
     /// (i, j, n_x, n_y).
     pub fn touching_pairs(&self) -> Vec<(u32, u32, f64, f64)> {
-        let g = &self.grains;
+        let g = &self.state.grains;
         let mut out = Vec::new();
-        for &(i, j) in &self.contacts.pairs {
+        for &(i, j) in &self.state.contacts.pairs {
             let (a, b) = (i as usize, j as usize);
             let (dx, dy) = (g.x[a] - g.x[b], g.y[a] - g.y[b]);
             let d = (dx * dx + dy * dy).sqrt();
@@ -1221,34 +1541,35 @@ impl World {
     /// Network statistics of the whole cell and of the region of interest now.
     pub fn network(&self) -> (NetworkStats, NetworkStats) {
         let touching = self.touching_pairs();
-        let n = self.grains.len();
-        let roi = self.config.scene.roi_half_width;
+        let n = self.state.grains.len();
+        let roi = self.settings.config.scene.roi_half_width;
         let cell = network_stats(n, &touching, |_| true);
-        let g = &self.grains;
+        let g = &self.state.grains;
         let inside = network_stats(n, &touching, |i| g.x[i].abs() <= roi && g.y[i].abs() <= roi);
         (cell, inside)
     }
 
     fn sample(&self) -> Sample {
         let (cell, roi) = self.network();
-        let n = self.grains.len().max(1);
+        let n = self.state.grains.len().max(1);
         Sample {
             time: self.time(),
-            intruder_x: self.intruder.x,
-            drag: self.last_force.drag,
-            lift: self.last_force.lift,
+            intruder_x: self.state.intruder.x,
+            drag: self.state.last_force.drag,
+            lift: self.state.last_force.lift,
             cell,
             roi,
-            held_fraction: self.held.iter().filter(|&&h| h).count() as f64 / n as f64,
+            held_fraction: self.state.held.iter().filter(|&&h| h).count() as f64 / n as f64,
         }
     }
 
     /// The summary of the run so far; `wall_seconds` is the time the caller
-    /// spent stepping.
+    /// spent stepping in this process (the speed figures divide the steps
+    /// this process took by it).
     pub fn summary(&self, wall_seconds: f64) -> Summary {
-        let o = &self.observations;
+        let o = &self.state.observations;
         let drag_mean = o.drag.mean_or_nan();
-        let dt = self.config.numerics.dt;
+        let dt = self.settings.config.numerics.dt;
         let per_second = |v: f64| {
             if wall_seconds > 0.0 {
                 v / wall_seconds
@@ -1271,8 +1592,8 @@ impl World {
             drag_min: min,
             drag_max: max,
             lift_mean: o.lift.mean_or_nan(),
-            intruder_basal_friction: self.intruder_basal_friction,
-            pull_mean: drag_mean + self.intruder_basal_friction,
+            intruder_basal_friction: self.settings.intruder_basal_friction,
+            pull_mean: drag_mean + self.settings.intruder_basal_friction,
             z_mean: o.cell_z.mean_or_nan(),
             rho_mean: o.cell_rho.mean_or_nan(),
             nonrattlers_mean: o.cell_nonrattlers.mean_or_nan(),
@@ -1284,369 +1605,35 @@ impl World {
             held_fraction_mean: o.held_fraction.mean_or_nan(),
             samples: o.drag.count,
             series_samples: o.samples.len() as u64,
-            steps: self.step,
-            grains: self.grains.len() as u64,
+            steps: self.state.step,
+            grains: self.state.grains.len() as u64,
             dt,
-            dt_critical: self.critical.dt,
-            dt_over_critical: dt / self.critical.dt,
-            dt_rayleigh: self.critical.rayleigh_time,
-            dt_network: self.stability.smallest_dt,
-            dt_network_bound: self.stability.smallest_bound,
-            max_coordination: self.stability.max_coordination,
-            chatter_fraction: self.stability.chatter_fraction,
-            law: self.config.numerics.law,
-            v0: self.config.v0,
+            dt_critical: self.settings.critical.dt,
+            dt_over_critical: dt / self.settings.critical.dt,
+            dt_rayleigh: self.settings.critical.rayleigh_time,
+            dt_network: self.state.stability.smallest_dt,
+            dt_network_bound: self.state.stability.smallest_bound,
+            max_coordination: self.state.stability.max_coordination,
+            chatter_fraction: self.state.stability.chatter_fraction,
+            law: self.settings.config.numerics.law,
+            v0: self.settings.config.v0,
             travel: self.travel(),
-            neighbor_rebuilds: self.timings.rebuilds,
+            neighbor_rebuilds: self.state.rebuilds,
             wall_seconds,
-            particle_steps_per_second: per_second(self.grains.len() as f64 * self.step as f64),
-            awake_fraction: if self.step > 0 {
-                self.active.integrated as f64 / (self.grains.len() as f64 * self.step as f64)
+            particle_steps_per_second: per_second(
+                self.state.grains.len() as f64 * self.counters.steps as f64,
+            ),
+            awake_fraction: if self.state.step > 0 {
+                self.state.active.integrated as f64
+                    / (self.state.grains.len() as f64 * self.state.step as f64)
             } else {
                 f64::NAN
             },
-            integrated_particle_steps_per_second: per_second(self.active.integrated as f64),
-            stage_seconds: self.timings,
+            integrated_particle_steps_per_second: per_second(self.counters.integrated as f64),
+            stage_seconds: StageTimings {
+                rebuilds: self.state.rebuilds,
+                ..self.counters.timings
+            },
         }
-    }
-}
-
-/// Grain mass ρ h π r² [kg] of a species radius `r` [m].
-fn grain_mass(s: &Scene, r: f64) -> f64 {
-    s.grain_material.density * s.grain_thickness * std::f64::consts::PI * r * r
-}
-
-/// The constants of every contact kind, and the modes for the critical step.
-fn contact_tables(config: &SimConfig) -> (ContactTables, Vec<ContactMode>) {
-    let s = &config.simulated_scene();
-    let c = &config.coefficients;
-    let law = config.numerics.law;
-    let radii = [s.small_diameter / 2.0, s.large_diameter / 2.0];
-    let masses = [grain_mass(s, radii[0]), grain_mass(s, radii[1])];
-    let names_gg = [
-        ["small-small grain pair", "small-large grain pair"],
-        ["small-large grain pair", "large-large grain pair"],
-    ];
-    let names_w = ["small grain-wall", "large grain-wall"];
-    let names_i = ["small grain-intruder", "large grain-intruder"];
-    let model = &config.model;
-    let stiffness = model.tangential_stiffness;
-    let geometry =
-        |r: f64, m: f64, h: f64, a: &Material, b: &Material, mu: f64, e: f64| PairGeometry {
-            radius: r,
-            mass: m,
-            thickness: h,
-            youngs: effective_youngs_modulus(a, b),
-            shear: shear_modulus_of(stiffness, a, b),
-            friction: mu,
-            restitution: e,
-        };
-    let gm = &s.grain_material;
-    let mut modes = Vec::new();
-    let mut grain_grain =
-        [[PairParams::with_variants(law, &geometry(1.0, 1.0, 1.0, gm, gm, 0.0, 1.0), model); 2]; 2];
-    for a in 0..2 {
-        for b in 0..2 {
-            let rc = radii[a] * radii[b] / (radii[a] + radii[b]);
-            let mc = masses[a] * masses[b] / (masses[a] + masses[b]);
-            let p = PairParams::with_variants(
-                law,
-                &geometry(rc, mc, s.grain_thickness, gm, gm, c.mu_gg, c.e_gg),
-                model,
-            );
-            grain_grain[a][b] = p;
-            if a <= b {
-                let inv = 1.0 / masses[a] + 1.0 / masses[b];
-                modes.push(ContactMode {
-                    name: names_gg[a][b],
-                    params: p,
-                    inverse_mass: inv,
-                    inverse_tangential_mass: 3.0 * inv,
-                    damping_mass: mc,
-                    reference_overlap: 0.01 * 2.0 * radii[a].min(radii[b]),
-                });
-            }
-        }
-    }
-    let hi = s.grain_thickness.min(s.intruder_thickness);
-    let mut grain_wall = [grain_grain[0][0]; 2];
-    let mut grain_intruder = [grain_grain[0][0]; 2];
-    for a in 0..2 {
-        let w = PairParams::with_variants(
-            law,
-            &geometry(
-                radii[a],
-                masses[a],
-                s.grain_thickness,
-                gm,
-                &s.wall_material,
-                c.mu_gw,
-                c.e_gw,
-            ),
-            model,
-        );
-        let ri = s.intruder_diameter / 2.0;
-        let rc = radii[a] * ri / (radii[a] + ri);
-        let i = PairParams::with_variants(
-            law,
-            &geometry(rc, masses[a], hi, gm, &s.intruder_material, c.mu_gi, c.e_gi),
-            model,
-        );
-        grain_wall[a] = w;
-        grain_intruder[a] = i;
-        for (name, p) in [(names_w[a], w), (names_i[a], i)] {
-            modes.push(ContactMode {
-                name,
-                params: p,
-                inverse_mass: 1.0 / masses[a],
-                inverse_tangential_mass: 3.0 / masses[a],
-                damping_mass: masses[a],
-                reference_overlap: 0.01 * 2.0 * radii[a],
-            });
-        }
-    }
-    (
-        ContactTables {
-            grain_grain,
-            grain_wall,
-            grain_intruder,
-        },
-        modes,
-    )
-}
-
-/// The plate's friction on spin of each species, with `plate_torque = on`:
-/// a flat disk of radius r under the uniform pressure m g / (π r²) feels at
-/// most τ = ∫ μ p r' dA = (2/3) μ m g r, i.e. an angular deceleration
-/// τ / I = (4/3) μ g / r with I = ½ m r²; the spin threshold is ω′ = v′/r,
-/// the spin whose rim speed is v′. Same static/dynamic rule as translation.
-fn plate_torque(config: &SimConfig) -> [Option<BasalFriction>; 2] {
-    if config.model.plate_torque == variants::PlateTorque::Off {
-        return [None; 2];
-    }
-    let s = &config.scene;
-    let c = &config.coefficients;
-    let spin = |r: f64| BasalFriction {
-        dynamic_decel: 4.0 / 3.0 * c.mu_base_dyn_g * s.gravity / r,
-        static_decel: 4.0 / 3.0 * c.mu_base_stat_g * s.gravity / r,
-        v_threshold: c.v_threshold / r,
-        rule: config.model.static_friction,
-    };
-    [
-        Some(spin(s.small_diameter / 2.0)),
-        Some(spin(s.large_diameter / 2.0)),
-    ]
-}
-
-/// Drift every grain by Δt [s] (see [`drift_arrays`]).
-fn drift_every_grain(g: &mut Particles, dt: f64, half: f64) -> Option<usize> {
-    let n = g.len();
-    drift_arrays(
-        &mut g.x[..n],
-        &mut g.y[..n],
-        &g.vx[..n],
-        &g.vy[..n],
-        dt,
-        half,
-    )
-}
-
-/// Drift the grains of (x, y) by Δt [s] in a loop without branches (one
-/// the compiler can vectorise); returns the lowest index outside the cell
-/// of half side `half` [m] (or whose position is not a number), if any.
-fn drift_arrays(
-    x: &mut [f64],
-    y: &mut [f64],
-    vx: &[f64],
-    vy: &[f64],
-    dt: f64,
-    half: f64,
-) -> Option<usize> {
-    let n = x.len();
-    let (x, y, vx, vy) = (&mut x[..n], &mut y[..n], &vx[..n], &vy[..n]);
-    let mut inside = true;
-    for i in 0..n {
-        let (x1, y1) = (x[i] + vx[i] * dt, y[i] + vy[i] * dt);
-        x[i] = x1;
-        y[i] = y1;
-        // Written so that NaN fails the test too.
-        inside &= (x1.abs() < half) & (y1.abs() < half);
-    }
-    if inside {
-        return None;
-    }
-    (0..n).find(|&i| !(x[i].abs() < half && y[i].abs() < half))
-}
-
-/// What a half kick reads and writes for a run of grains: every slice
-/// has the same length.
-struct KickArrays<'a> {
-    vx: &'a mut [f64],
-    vy: &'a mut [f64],
-    omega: &'a mut [f64],
-    fx: &'a [f64],
-    fy: &'a [f64],
-    torque: &'a [f64],
-    mass: &'a [f64],
-    inertia: &'a [f64],
-    species: &'a [u8],
-    held: &'a mut [bool],
-    quiet: &'a mut [bool],
-}
-
-/// What a half kick of a run of grains needs besides their arrays: the
-/// plate's friction on translation and (with `plate_torque = on`) on spin
-/// of each species, the half step h [s], the sleep threshold on spin
-/// [rad/s], and whether it is the first half kick of a step.
-type KickArgs<'a> = (
-    &'a [BasalFriction; 2],
-    &'a [Option<BasalFriction>; 2],
-    f64,
-    f64,
-    bool,
-);
-
-/// Half kick of every grain (see [`kick_arrays`]).
-#[inline(always)]
-fn kick_every_grain<const TRACK: bool>(
-    g: &mut Particles,
-    held: &mut [bool],
-    quiet: &mut [bool],
-    args: KickArgs,
-) {
-    let arrays = KickArrays {
-        vx: &mut g.vx,
-        vy: &mut g.vy,
-        omega: &mut g.omega,
-        fx: &g.fx,
-        fy: &g.fy,
-        torque: &g.torque,
-        mass: &g.mass,
-        inertia: &g.inertia,
-        species: &g.species,
-        held,
-        quiet,
-    };
-    kick_arrays::<TRACK>(arrays, args);
-}
-
-/// Half kick of length `h` [s] of a run of grains, in a loop whose slices
-/// all have one length (so that indexing needs no checks); with `TRACK`,
-/// notes in `quiet` which grains the step left exactly as they were.
-#[inline(always)]
-fn kick_arrays<const TRACK: bool>(
-    a: KickArrays,
-    (basal, spin_basal, h, spin, first_half): KickArgs,
-) {
-    let n = a.vx.len();
-    let (vx, vy, omega) = (&mut a.vx[..n], &mut a.vy[..n], &mut a.omega[..n]);
-    let (fx, fy, torque) = (&a.fx[..n], &a.fy[..n], &a.torque[..n]);
-    let (mass, inertia, species) = (&a.mass[..n], &a.inertia[..n], &a.species[..n]);
-    let held = &mut a.held[..n];
-    let quiet = &mut a.quiet[..n];
-    for i in 0..n {
-        let k = kick_grain(
-            &basal[species[i] as usize],
-            spin_basal[species[i] as usize].as_ref(),
-            (vx[i], vy[i], omega[i]),
-            (fx[i], fy[i], torque[i]),
-            (mass[i], inertia[i]),
-            h,
-            spin,
-        );
-        vx[i] = k.vx;
-        vy[i] = k.vy;
-        omega[i] = k.omega;
-        held[i] = k.held;
-        if TRACK {
-            quiet[i] = k.same && (first_half || quiet[i]);
-        }
-    }
-}
-
-/// A grain's state after a half kick.
-struct KickedGrain {
-    vx: f64,
-    vy: f64,
-    omega: f64,
-    held: bool,
-    /// The kick left velocity and spin as they were, bit for bit (or, with a
-    /// spin threshold, the grain is held and spins slower than it).
-    same: bool,
-}
-
-/// Half kick of length `h` [s] of one grain: velocity and spin (vx, vy, ω),
-/// contact force and torque, (mass, moment of inertia), plate friction `b`.
-#[inline(always)]
-fn kick_grain(
-    b: &BasalFriction,
-    spin_b: Option<&BasalFriction>,
-    (vx, vy, omega): (f64, f64, f64),
-    (fx, fy, torque): (f64, f64, f64),
-    (mass, inertia): (f64, f64),
-    h: f64,
-    spin: f64,
-) -> KickedGrain {
-    let inv_m = 1.0 / mass;
-    let k = half_kick(b, vx, vy, fx * inv_m, fy * inv_m, h);
-    let omega1 = match spin_b {
-        None => omega + torque / inertia * h,
-        // Plate torque: the translation rule in one dimension (vy = 0).
-        Some(sb) => half_kick(sb, omega, 0.0, torque / inertia, 0.0, h).vx,
-    };
-    let same = k.vx.to_bits() == vx.to_bits()
-        && k.vy.to_bits() == vy.to_bits()
-        && (omega1.to_bits() == omega.to_bits() || (spin > 0.0 && k.held && omega1.abs() <= spin));
-    KickedGrain {
-        vx: k.vx,
-        vy: k.vy,
-        omega: omega1,
-        held: k.held,
-        same,
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn plate_torque_holds_a_spin_below_its_static_bound_and_not_above() {
-        let mut config = SimConfig::new(Scene::small(), 1e-3, 1);
-        config.model.plate_torque = variants::PlateTorque::On;
-        let spin = plate_torque(&config);
-        let (s, c) = (&config.scene, &config.coefficients);
-        let r = s.small_diameter / 2.0;
-        let m = grain_mass(s, r);
-        let inertia = 0.5 * m * r * r;
-        // A flat disk under uniform pressure: |τ| ≤ (2/3) μ_s m g r at rest.
-        let bound = 2.0 / 3.0 * c.mu_base_stat_g * m * s.gravity * r;
-        let basal = BasalFriction {
-            dynamic_decel: c.mu_base_dyn_g * s.gravity,
-            static_decel: c.mu_base_stat_g * s.gravity,
-            v_threshold: c.v_threshold,
-            rule: variants::StaticFriction::Hold,
-        };
-        let h = 5e-6;
-        let kick = |spin_b: Option<&BasalFriction>, torque: f64| {
-            kick_grain(
-                &basal,
-                spin_b,
-                (0.0, 0.0, 0.0),
-                (0.0, 0.0, torque),
-                (m, inertia),
-                h,
-                0.0,
-            )
-        };
-        let below = kick(spin[0].as_ref(), 0.98 * bound);
-        assert_eq!(below.omega, 0.0);
-        assert!(below.same && below.held);
-        let above = kick(spin[0].as_ref(), 1.02 * bound);
-        let expected = 0.02 * bound / inertia * h;
-        assert!((above.omega - expected).abs() < 1e-9 * expected);
-        // Without plate torque any torque spins the grain.
-        let free = kick(None, 0.5 * bound);
-        assert_eq!(free.omega, 0.5 * bound / inertia * h);
     }
 }

@@ -3,6 +3,8 @@
 //! The lists stay valid until some body has moved far enough to close the
 //! skin (see [`NeighborGrid::needs_rebuild`]).
 
+use serde::{Deserialize, Serialize};
+
 /// The four walls of the square cell, with their inward normals.
 pub const WALL_NORMALS: [(f64, f64); 4] = [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0)];
 
@@ -31,7 +33,7 @@ pub struct NeighborGrid {
 }
 
 /// Positions, radii and intruder at the time the candidate lists were made.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct BuildReference {
     /// Grain x at build [m].
     pub x: Vec<f64>,

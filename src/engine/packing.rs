@@ -13,10 +13,11 @@
 //! packing is stress-free and every grain starts at rest. Everything is
 //! serial and seeded, so a seed gives the same packing bit for bit.
 
+use super::codec::fields::{Decoder, Encoder};
+use super::codec::fnv1a64;
+use super::error::EngineError;
 use super::neighbors::{wall_distance, BuildReference, Candidates, NeighborGrid, WALL_NORMALS};
 use super::scene::Scene;
-use super::snapshot::{fnv1a64, Decoder, Encoder};
-use super::EngineError;
 use std::path::{Path, PathBuf};
 
 /// Version of the packing method; part of the cache key.

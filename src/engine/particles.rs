@@ -1,5 +1,7 @@
 //! Struct-of-arrays state of the grains, and the kinematic intruder.
 
+use serde::{Deserialize, Serialize};
+
 /// Grain species of the bidisperse mixture.
 pub const SMALL: u8 = 0;
 /// Grain species of the bidisperse mixture.
@@ -7,7 +9,7 @@ pub const LARGE: u8 = 1;
 
 /// The grains, one `Vec` per field, indexed by a dense grain index that is
 /// also the grain's stable id (grains are never reordered).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Particles {
     /// Centre x [m].
     pub x: Vec<f64>,
@@ -97,7 +99,7 @@ impl Particles {
 }
 
 /// The steel disk pulled at constant velocity along +x; it does not rotate.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Intruder {
     /// Centre x [m].
     pub x: f64,

@@ -4,8 +4,8 @@
 
 use super::active::SleepThresholds;
 use super::contact_law::{ContactLaw, Material};
+use super::error::EngineError;
 use super::variants::ModelVariants;
-use super::EngineError;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 

@@ -1,5 +1,5 @@
 //! One job on several threads when every grain is awake: persistent
-//! workers that live for one call of [`World::advance`], and a step cut into
+//! workers that live for one call of `World::advance`, and a step cut into
 //! four stages (kick and drift, contact evaluation, force sums, kick), each
 //! split into ranges of grains or of contacts, with one barrier between
 //! stages. No pool is woken per stage.
@@ -11,14 +11,13 @@
 //! largest displacement, the largest overlap, the lowest escaped grain) are
 //! combined range by range in list order, which gives what one pass gives.
 
-use super::active::{Adjacency, SLEEP_CHECK_STEPS};
 use super::basal::BasalFriction;
-use super::forces::{pair_record, sum_records, wall_record, ContactRecord, GrainView};
-use super::KickArrays;
-use super::{drift_arrays, forces, kick_arrays, ContactTables, EngineError, ForceReport, World};
+use super::contacts::{Adjacency, ContactRecord};
+use super::forces::{pair_record, sum_records, wall_record, GrainView};
+use super::integrator::{drift_arrays, kick_arrays, KickArrays};
+use super::tables::ContactTables;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
-use std::time::Instant;
 
 /// A barrier for a fixed number of threads that spins briefly and then
 /// yields (the stages last tens of microseconds to a millisecond).
@@ -61,7 +60,7 @@ impl SpinBarrier {
 
 /// What a stage does.
 #[derive(Debug, Clone, Copy)]
-enum Stage {
+pub(super) enum SplitStage {
     /// First half kick of length h [s], drift by dt [s], displacement since the build.
     Predict { h: f64, dt: f64 },
     /// Records of the grain pairs and wall contacts, time step dt [s].
@@ -76,41 +75,41 @@ enum Stage {
 /// elements of its own range (grains, or contacts), and the barriers order
 /// the stages.
 #[derive(Debug, Clone, Copy)]
-struct Job {
-    stage: Stage,
-    n: usize,
-    x: *mut f64,
-    y: *mut f64,
-    vx: *mut f64,
-    vy: *mut f64,
-    omega: *mut f64,
-    fx: *mut f64,
-    fy: *mut f64,
-    torque: *mut f64,
-    radius: *const f64,
-    mass: *const f64,
-    inertia: *const f64,
-    species: *const u8,
-    held: *mut bool,
-    quiet: *mut bool,
-    reference_x: *const f64,
-    reference_y: *const f64,
-    pairs: *const (u32, u32),
-    pair_history: *mut f64,
-    pair_records: *mut ContactRecord,
-    pair_count: usize,
-    walls: *const (u32, u8),
-    wall_history: *mut f64,
-    wall_records: *mut ContactRecord,
-    wall_count: usize,
-    intruder_records: *const ContactRecord,
-    intruder_count: usize,
-    adjacency: *const Adjacency,
-    tables: *const ContactTables,
-    basal: [BasalFriction; 2],
-    spin_basal: [Option<BasalFriction>; 2],
-    half: f64,
-    spin: f64,
+pub(super) struct Job {
+    pub(super) stage: SplitStage,
+    pub(super) n: usize,
+    pub(super) x: *mut f64,
+    pub(super) y: *mut f64,
+    pub(super) vx: *mut f64,
+    pub(super) vy: *mut f64,
+    pub(super) omega: *mut f64,
+    pub(super) fx: *mut f64,
+    pub(super) fy: *mut f64,
+    pub(super) torque: *mut f64,
+    pub(super) radius: *const f64,
+    pub(super) mass: *const f64,
+    pub(super) inertia: *const f64,
+    pub(super) species: *const u8,
+    pub(super) held: *mut bool,
+    pub(super) quiet: *mut bool,
+    pub(super) reference_x: *const f64,
+    pub(super) reference_y: *const f64,
+    pub(super) pairs: *const (u32, u32),
+    pub(super) pair_history: *mut f64,
+    pub(super) pair_records: *mut ContactRecord,
+    pub(super) pair_count: usize,
+    pub(super) walls: *const (u32, u8),
+    pub(super) wall_history: *mut f64,
+    pub(super) wall_records: *mut ContactRecord,
+    pub(super) wall_count: usize,
+    pub(super) intruder_records: *const ContactRecord,
+    pub(super) intruder_count: usize,
+    pub(super) adjacency: *const Adjacency,
+    pub(super) tables: *const ContactTables,
+    pub(super) basal: [BasalFriction; 2],
+    pub(super) spin_basal: [Option<BasalFriction>; 2],
+    pub(super) half: f64,
+    pub(super) spin: f64,
 }
 
 // Safety: a job's pointers are used only between two barriers, while the
@@ -119,20 +118,20 @@ unsafe impl Send for Job {}
 
 /// What one worker found in its range.
 #[derive(Debug, Clone, Copy, Default)]
-struct PartOutput {
+pub(super) struct PartOutput {
     /// Lowest grain that left the cell.
-    escaped: Option<usize>,
+    pub(super) escaped: Option<usize>,
     /// Largest squared displacement since the build [m²].
-    max_move2: f64,
+    pub(super) max_move2: f64,
     /// Largest overlap x among the grain pairs and its grain.
-    pairs_best: (f64, usize),
+    pub(super) pairs_best: (f64, usize),
     /// Largest overlap x among the wall contacts and its grain.
-    walls_best: (f64, usize),
+    pub(super) walls_best: (f64, usize),
 }
 
 /// The workers of one job and what they share.
-struct Crew {
-    parts: usize,
+pub(super) struct Crew {
+    pub(super) parts: usize,
     barrier: SpinBarrier,
     job: Mutex<Option<Job>>,
     outputs: Vec<Mutex<PartOutput>>,
@@ -146,14 +145,14 @@ fn range(len: usize, part: usize, parts: usize) -> (usize, usize) {
 /// Note overlap `x` of grain `i` as the one-thread pass does: the first
 /// largest wins, and a NaN always wins.
 #[inline(always)]
-fn note(best: &mut (f64, usize), x: f64, i: usize) {
+pub(super) fn note(best: &mut (f64, usize), x: f64, i: usize) {
     if x.is_nan() || x > best.0 {
         *best = (x, i);
     }
 }
 
 impl Crew {
-    fn new(parts: usize) -> Crew {
+    pub(super) fn new(parts: usize) -> Crew {
         Crew {
             parts,
             barrier: SpinBarrier::new(parts),
@@ -165,7 +164,7 @@ impl Crew {
     }
 
     /// The loop of worker `part` (1 and up; the leader is part 0).
-    fn work(&self, part: usize) {
+    pub(super) fn work(&self, part: usize) {
         loop {
             self.barrier.wait();
             let Some(job) = *self.job.lock().expect("job slot") else {
@@ -179,7 +178,7 @@ impl Crew {
     }
 
     /// Run `job` on every part, the leader doing part 0; the outputs in part order.
-    fn run(&self, job: Job) -> Vec<PartOutput> {
+    pub(super) fn run(&self, job: Job) -> Vec<PartOutput> {
         *self.job.lock().expect("job slot") = Some(job);
         self.barrier.wait();
         // Safety: see `Job`.
@@ -193,7 +192,7 @@ impl Crew {
     }
 
     /// Let the workers end (no job: they return).
-    fn stop(&self) {
+    pub(super) fn stop(&self) {
         *self.job.lock().expect("job slot") = None;
         self.barrier.wait();
     }
@@ -209,7 +208,7 @@ unsafe fn run_stage(job: &Job, part: usize, parts: usize) -> PartOutput {
     let mut out = PartOutput::default();
     let n = job.n;
     match job.stage {
-        Stage::Predict { h, dt } => {
+        SplitStage::Predict { h, dt } => {
             let (a, b) = range(n, part, parts);
             kick_range(job, a, b, h, true);
             let m = b - a;
@@ -233,7 +232,7 @@ unsafe fn run_stage(job: &Job, part: usize, parts: usize) -> PartOutput {
             }
             out.max_move2 = max2;
         }
-        Stage::Contacts { dt } => {
+        SplitStage::Contacts { dt } => {
             let view = GrainView {
                 x: from_raw_parts(job.x, n),
                 y: from_raw_parts(job.y, n),
@@ -265,7 +264,7 @@ unsafe fn run_stage(job: &Job, part: usize, parts: usize) -> PartOutput {
             }
             out.walls_best = best;
         }
-        Stage::Sum => {
+        SplitStage::Sum => {
             let records = (
                 from_raw_parts(job.pair_records as *const ContactRecord, job.pair_count),
                 from_raw_parts(job.wall_records as *const ContactRecord, job.wall_count),
@@ -284,7 +283,7 @@ unsafe fn run_stage(job: &Job, part: usize, parts: usize) -> PartOutput {
                 torque[k] = f.torque;
             }
         }
-        Stage::Kick { h } => {
+        SplitStage::Kick { h } => {
             let (a, b) = range(n, part, parts);
             kick_range(job, a, b, h, false);
         }
@@ -316,143 +315,4 @@ unsafe fn kick_range(job: &Job, a: usize, b: usize, h: f64, first_half: bool) {
         arrays,
         (&job.basal, &job.spin_basal, h, job.spin, first_half),
     );
-}
-
-impl World {
-    /// Steps up to `end` on this job's threads, with workers that live for
-    /// this call, while every grain is awake (those that end with a sleep
-    /// check run on this thread); returns when some grain sleeps.
-    pub(super) fn advance_split(&mut self, end: u64) -> Result<(), EngineError> {
-        let crew = Crew::new(self.threads.count());
-        std::thread::scope(|s| {
-            for part in 1..crew.parts {
-                let crew = &crew;
-                s.spawn(move || crew.work(part));
-            }
-            let result = (|| {
-                while self.step < end {
-                    if self.split_step_possible() {
-                        self.step_split(&crew)?;
-                    } else if self.plain_path() {
-                        // A step that ends with a sleep check.
-                        self.step()?;
-                    } else {
-                        break;
-                    }
-                }
-                Ok(())
-            })();
-            crew.stop();
-            result
-        })
-    }
-
-    /// Whether the next step can run split: every grain awake on the plain
-    /// path, forces ready, and no sleep check at its end (which needs what
-    /// the one-thread pass notes about each grain).
-    pub(super) fn split_step_possible(&mut self) -> bool {
-        if !self.forces_ready || self.reference.x.len() != self.grains.len() {
-            return false;
-        }
-        self.active.wake_all_if_crowded();
-        self.active.refresh(&self.adjacency, &self.contacts);
-        let sleep_check = self.active.enabled && (self.step + 1).is_multiple_of(SLEEP_CHECK_STEPS);
-        self.plain_path() && !sleep_check
-    }
-
-    /// The raw parts of the world for `stage`.
-    fn job(&mut self, stage: Stage) -> Job {
-        let g = &mut self.grains;
-        let c = &mut self.contacts;
-        Job {
-            stage,
-            n: g.len(),
-            x: g.x.as_mut_ptr(),
-            y: g.y.as_mut_ptr(),
-            vx: g.vx.as_mut_ptr(),
-            vy: g.vy.as_mut_ptr(),
-            omega: g.omega.as_mut_ptr(),
-            fx: g.fx.as_mut_ptr(),
-            fy: g.fy.as_mut_ptr(),
-            torque: g.torque.as_mut_ptr(),
-            radius: g.radius.as_ptr(),
-            mass: g.mass.as_ptr(),
-            inertia: g.inertia.as_ptr(),
-            species: g.species.as_ptr(),
-            held: self.held.as_mut_ptr(),
-            quiet: self.active.quiet.as_mut_ptr(),
-            reference_x: self.reference.x.as_ptr(),
-            reference_y: self.reference.y.as_ptr(),
-            pairs: c.pairs.as_ptr(),
-            pair_history: c.pair_history.as_mut_ptr(),
-            pair_records: c.pair_records.as_mut_ptr(),
-            pair_count: c.pairs.len(),
-            walls: c.walls.as_ptr(),
-            wall_history: c.wall_history.as_mut_ptr(),
-            wall_records: c.wall_records.as_mut_ptr(),
-            wall_count: c.walls.len(),
-            intruder_records: c.intruder_records.as_ptr(),
-            intruder_count: c.intruder_records.len(),
-            adjacency: &self.adjacency,
-            tables: &self.tables,
-            basal: self.basal,
-            spin_basal: self.spin_basal,
-            half: self.half,
-            spin: self.config.numerics.sleep.spin,
-        }
-    }
-
-    /// One step split over the crew: the stages of [`World::step`] on the
-    /// plain path, in the same order, with the same results.
-    fn step_split(&mut self, crew: &Crew) -> Result<(), EngineError> {
-        let dt = self.config.numerics.dt;
-        let n = self.grains.len();
-        let t0 = Instant::now();
-        self.active.integrated += n as u64;
-        let job = self.job(Stage::Predict { h: 0.5 * dt, dt });
-        let outs = crew.run(job);
-        let escaped = outs.iter().filter_map(|o| o.escaped).min();
-        let max_move2 = outs.iter().fold(0.0f64, |m, o| m.max(o.max_move2));
-        self.step += 1;
-        self.intruder.x = self.intruder.start_x + self.config.v0 * (self.step as f64 * dt);
-        if let Some(i) = escaped {
-            return Err(self.escape(i));
-        }
-        let t1 = Instant::now();
-        let skin = self.config.numerics.skin;
-        if self.reference.rebuild_due(max_move2, self.intruder.x, skin) {
-            self.rebuild_neighbors();
-        }
-        let t2 = Instant::now();
-        self.active.refresh(&self.adjacency, &self.contacts);
-        let (drag, lift) = forces::evaluate_intruder(
-            &self.grains,
-            &mut self.contacts,
-            &self.tables,
-            &self.intruder,
-            dt,
-        );
-        let outs = crew.run(self.job(Stage::Contacts { dt }));
-        let mut best = (0.0, 0usize);
-        for o in &outs {
-            note(&mut best, o.pairs_best.0, o.pairs_best.1);
-        }
-        for o in &outs {
-            note(&mut best, o.walls_best.0, o.walls_best.1);
-        }
-        for (k, &i) in self.contacts.intruder.iter().enumerate() {
-            note(&mut best, self.contacts.intruder_records[k].x, i as usize);
-        }
-        crew.run(self.job(Stage::Sum));
-        let report = ForceReport {
-            drag,
-            lift,
-            max_x: best.0,
-            max_x_grain: best.1,
-        };
-        self.take_force_report(report)?;
-        let t3 = Instant::now();
-        crew.run(self.job(Stage::Kick { h: 0.5 * dt }));
-        self.end_step([t0, t1, t2, t3])
-    }
 }

@@ -41,7 +41,7 @@ use super::contacts::ContactList;
 use super::integrator::stable_omega_dt;
 use super::neighbors::{wall_distance, WALL_NORMALS};
 use super::particles::{Intruder, Particles};
-use super::ContactTables;
+use super::tables::ContactTables;
 use serde::{Deserialize, Serialize};
 
 /// Power iterations of every estimate, always from the same start vector:
@@ -425,7 +425,7 @@ pub struct ChatterCount {
 
 /// The chatter guard: every [`CHATTER_CHECK_STEPS`] steps it follows the
 /// sign of δ_t of every contact for `CHATTER_FLIPS + 1` consecutive steps.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct ChatterGuard {
     /// Sign of δ_t at the previous step of the window (0: below the floor or apart).
     sign: Vec<i8>,

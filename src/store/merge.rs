@@ -23,7 +23,7 @@
 
 use super::{Store, StoreError, MIGRATIONS};
 use crate::domain::JobState;
-use crate::engine::snapshot::fnv1a64;
+use crate::engine::codec::fnv1a64;
 use rusqlite::types::{Value, ValueRef};
 use rusqlite::{params_from_iter, Connection, TransactionBehavior};
 use std::collections::HashMap;
