@@ -2,8 +2,7 @@
 //! half kick of velocity Verlet. It acts on translation, and with the
 //! `plate_torque = on` variant on spin too (the same rule in one dimension).
 
-use super::scene::SimConfig;
-use super::variants::{PlateTorque, StaticFriction};
+use super::variants::StaticFriction;
 
 /// Plate friction of one grain species: the decelerations μ g [m/s²].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -109,29 +108,6 @@ fn static_regime(b: &BasalFriction, vx: f64, vy: f64, ax: f64, ay: f64, h: f64) 
         vy: vy + ay * keep * h,
         held: false,
     }
-}
-
-/// The plate's friction on spin of each species, with `plate_torque = on`:
-/// a flat disk of radius r under the uniform pressure m g / (π r²) feels at
-/// most τ = ∫ μ p r' dA = (2/3) μ m g r, i.e. an angular deceleration
-/// τ / I = (4/3) μ g / r with I = ½ m r²; the spin threshold is ω′ = v′/r,
-/// the spin whose rim speed is v′. Same static/dynamic rule as translation.
-pub fn plate_torque(config: &SimConfig) -> [Option<BasalFriction>; 2] {
-    if config.model.plate_torque == PlateTorque::Off {
-        return [None; 2];
-    }
-    let s = &config.scene;
-    let c = &config.coefficients;
-    let spin = |r: f64| BasalFriction {
-        dynamic_decel: 4.0 / 3.0 * c.mu_base_dyn_g * s.gravity / r,
-        static_decel: 4.0 / 3.0 * c.mu_base_stat_g * s.gravity / r,
-        v_threshold: c.v_threshold / r,
-        rule: config.model.static_friction,
-    };
-    [
-        Some(spin(s.small_diameter / 2.0)),
-        Some(spin(s.large_diameter / 2.0)),
-    ]
 }
 
 #[cfg(test)]

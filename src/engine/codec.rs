@@ -67,135 +67,130 @@ pub fn decode<T: DeserializeOwned>(
     Ok(value)
 }
 
-/// The fixed little-endian layout of packing records (format 1): stored
-/// packings are expensive to build and are kept in existing databases, so
-/// they keep the layout they were written with.
-pub mod fields {
-    use super::fnv1a64;
+/// Writes a record in the fixed little-endian layout of packing records
+/// (format 1; stored packings are expensive to build and are kept in
+/// existing databases, so they keep the layout they were written with).
+#[derive(Debug, Default)]
+pub struct Encoder {
+    buf: Vec<u8>,
+}
 
-    /// Writes fields of a record.
-    #[derive(Debug, Default)]
-    pub struct Encoder {
-        buf: Vec<u8>,
+impl Encoder {
+    /// A record starting with the 4-byte `magic` tag and `version`.
+    pub fn new(magic: &[u8; 4], version: u32) -> Encoder {
+        let mut e = Encoder { buf: Vec::new() };
+        e.buf.extend_from_slice(magic);
+        e.u32(version);
+        e
     }
-
-    impl Encoder {
-        /// A record starting with the 4-byte `magic` tag and `version`.
-        pub fn new(magic: &[u8; 4], version: u32) -> Encoder {
-            let mut e = Encoder { buf: Vec::new() };
-            e.buf.extend_from_slice(magic);
-            e.u32(version);
-            e
-        }
-        /// Append a u32.
-        pub fn u32(&mut self, v: u32) {
-            self.buf.extend_from_slice(&v.to_le_bytes());
-        }
-        /// Append a u64.
-        pub fn u64(&mut self, v: u64) {
-            self.buf.extend_from_slice(&v.to_le_bytes());
-        }
-        /// Append an f64, bit for bit.
-        pub fn f64(&mut self, v: f64) {
-            self.buf.extend_from_slice(&v.to_bits().to_le_bytes());
-        }
-        /// Append a slice of f64 with its length.
-        pub fn f64s(&mut self, v: &[f64]) {
-            self.u64(v.len() as u64);
-            for &x in v {
-                self.f64(x);
-            }
-        }
-        /// Append bytes with their length.
-        pub fn bytes(&mut self, v: &[u8]) {
-            self.u64(v.len() as u64);
-            self.buf.extend_from_slice(v);
-        }
-        /// The finished record: the fields followed by their checksum.
-        pub fn finish(mut self) -> Vec<u8> {
-            let sum = fnv1a64(&self.buf);
-            self.u64(sum);
-            self.buf
+    /// Append a u32.
+    pub fn u32(&mut self, v: u32) {
+        self.buf.extend_from_slice(&v.to_le_bytes());
+    }
+    /// Append a u64.
+    pub fn u64(&mut self, v: u64) {
+        self.buf.extend_from_slice(&v.to_le_bytes());
+    }
+    /// Append an f64, bit for bit.
+    pub fn f64(&mut self, v: f64) {
+        self.buf.extend_from_slice(&v.to_bits().to_le_bytes());
+    }
+    /// Append a slice of f64 with its length.
+    pub fn f64s(&mut self, v: &[f64]) {
+        self.u64(v.len() as u64);
+        for &x in v {
+            self.f64(x);
         }
     }
-
-    /// Reads the fields of a record written by [`Encoder`].
-    #[derive(Debug)]
-    pub struct Decoder<'a> {
-        buf: &'a [u8],
-        pos: usize,
+    /// Append bytes with their length.
+    pub fn bytes(&mut self, v: &[u8]) {
+        self.u64(v.len() as u64);
+        self.buf.extend_from_slice(v);
     }
+    /// The finished record: the fields followed by their checksum.
+    pub fn finish(mut self) -> Vec<u8> {
+        let sum = fnv1a64(&self.buf);
+        self.u64(sum);
+        self.buf
+    }
+}
 
-    impl<'a> Decoder<'a> {
-        /// Check magic, version and checksum of `record`.
-        pub fn new(record: &'a [u8], magic: &[u8; 4], version: u32) -> Result<Decoder<'a>, String> {
-            if record.len() < 16 {
-                return Err(format!("record of {} bytes is too short", record.len()));
-            }
-            let (body, sum) = record.split_at(record.len() - 8);
-            let stored = u64::from_le_bytes(sum.try_into().expect("8 bytes"));
-            if fnv1a64(body) != stored {
-                return Err("checksum mismatch: the record is damaged".into());
-            }
-            if &body[..4] != magic {
-                return Err(format!("not a {} record", String::from_utf8_lossy(magic)));
-            }
-            let mut d = Decoder { buf: body, pos: 4 };
-            let v = d.u32()?;
-            if v != version {
-                return Err(format!(
-                    "format version {v}, this build reads version {version}"
-                ));
-            }
-            Ok(d)
+/// Reads the fields of a record written by [`Encoder`].
+#[derive(Debug)]
+pub struct Decoder<'a> {
+    buf: &'a [u8],
+    pos: usize,
+}
+
+impl<'a> Decoder<'a> {
+    /// Check magic, version and checksum of `record`.
+    pub fn new(record: &'a [u8], magic: &[u8; 4], version: u32) -> Result<Decoder<'a>, String> {
+        if record.len() < 16 {
+            return Err(format!("record of {} bytes is too short", record.len()));
         }
-        fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
-            if self.buf.len() - self.pos < n {
-                return Err("record ends early".into());
-            }
-            let s = &self.buf[self.pos..self.pos + n];
-            self.pos += n;
-            Ok(s)
+        let (body, sum) = record.split_at(record.len() - 8);
+        let stored = u64::from_le_bytes(sum.try_into().expect("8 bytes"));
+        if fnv1a64(body) != stored {
+            return Err("checksum mismatch: the record is damaged".into());
         }
-        /// Read a u32.
-        pub fn u32(&mut self) -> Result<u32, String> {
-            Ok(u32::from_le_bytes(
-                self.take(4)?.try_into().expect("4 bytes"),
+        if &body[..4] != magic {
+            return Err(format!("not a {} record", String::from_utf8_lossy(magic)));
+        }
+        let mut d = Decoder { buf: body, pos: 4 };
+        let v = d.u32()?;
+        if v != version {
+            return Err(format!(
+                "format version {v}, this build reads version {version}"
+            ));
+        }
+        Ok(d)
+    }
+    fn take(&mut self, n: usize) -> Result<&'a [u8], String> {
+        if self.buf.len() - self.pos < n {
+            return Err("record ends early".into());
+        }
+        let s = &self.buf[self.pos..self.pos + n];
+        self.pos += n;
+        Ok(s)
+    }
+    /// Read a u32.
+    pub fn u32(&mut self) -> Result<u32, String> {
+        Ok(u32::from_le_bytes(
+            self.take(4)?.try_into().expect("4 bytes"),
+        ))
+    }
+    /// Read a u64.
+    pub fn u64(&mut self) -> Result<u64, String> {
+        Ok(u64::from_le_bytes(
+            self.take(8)?.try_into().expect("8 bytes"),
+        ))
+    }
+    /// Read an f64.
+    pub fn f64(&mut self) -> Result<f64, String> {
+        Ok(f64::from_bits(self.u64()?))
+    }
+    /// Read a length-prefixed slice of f64.
+    pub fn f64s(&mut self) -> Result<Vec<f64>, String> {
+        let n = self.u64()? as usize;
+        if n > (self.buf.len() - self.pos) / 8 {
+            return Err("record ends early".into());
+        }
+        (0..n).map(|_| self.f64()).collect()
+    }
+    /// Read length-prefixed bytes.
+    pub fn bytes(&mut self) -> Result<Vec<u8>, String> {
+        let n = self.u64()? as usize;
+        Ok(self.take(n)?.to_vec())
+    }
+    /// Fail unless every byte was read.
+    pub fn end(self) -> Result<(), String> {
+        if self.pos == self.buf.len() {
+            Ok(())
+        } else {
+            Err(format!(
+                "{} unread bytes at the end",
+                self.buf.len() - self.pos
             ))
-        }
-        /// Read a u64.
-        pub fn u64(&mut self) -> Result<u64, String> {
-            Ok(u64::from_le_bytes(
-                self.take(8)?.try_into().expect("8 bytes"),
-            ))
-        }
-        /// Read an f64.
-        pub fn f64(&mut self) -> Result<f64, String> {
-            Ok(f64::from_bits(self.u64()?))
-        }
-        /// Read a length-prefixed slice of f64.
-        pub fn f64s(&mut self) -> Result<Vec<f64>, String> {
-            let n = self.u64()? as usize;
-            if n > (self.buf.len() - self.pos) / 8 {
-                return Err("record ends early".into());
-            }
-            (0..n).map(|_| self.f64()).collect()
-        }
-        /// Read length-prefixed bytes.
-        pub fn bytes(&mut self) -> Result<Vec<u8>, String> {
-            let n = self.u64()? as usize;
-            Ok(self.take(n)?.to_vec())
-        }
-        /// Fail unless every byte was read.
-        pub fn end(self) -> Result<(), String> {
-            if self.pos == self.buf.len() {
-                Ok(())
-            } else {
-                Err(format!(
-                    "{} unread bytes at the end",
-                    self.buf.len() - self.pos
-                ))
-            }
         }
     }
 }

@@ -385,9 +385,8 @@ pub(crate) fn kick_grain(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::engine::basal::plate_torque;
     use crate::engine::scene::{Scene, SimConfig};
-    use crate::engine::tables::grain_mass;
+    use crate::engine::tables::{grain_mass, plate_torque};
     use crate::engine::variants;
 
     #[test]

@@ -25,7 +25,7 @@ pub mod tables;
 pub mod variants;
 
 use active::{ActiveSet, Crowding, SLEEP_CHECK_STEPS};
-use basal::{half_kick, plate_torque, BasalFriction};
+use basal::{half_kick, BasalFriction};
 use contact_law::FIT_X_MAX;
 use contacts::{Adjacency, ContactList, GrainForce};
 pub use error::EngineError;
@@ -45,7 +45,7 @@ use stability::{ChatterCount, NetworkEstimator, NetworkStep};
 use state::{ForceReport, StabilityState, State};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
-use tables::{contact_tables, ContactTables};
+use tables::{contact_tables, plate_torque, ContactTables};
 
 /// Version of the physics and numerics: part of every job's identity, so
 /// that results of an older engine are never mistaken for current ones.

@@ -13,8 +13,7 @@
 //! packing is stress-free and every grain starts at rest. Everything is
 //! serial and seeded, so a seed gives the same packing bit for bit.
 
-use super::codec::fields::{Decoder, Encoder};
-use super::codec::fnv1a64;
+use super::codec::{fnv1a64, Decoder, Encoder};
 use super::error::EngineError;
 use super::neighbors::{wall_distance, BuildReference, Candidates, NeighborGrid, WALL_NORMALS};
 use super::scene::Scene;

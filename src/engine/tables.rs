@@ -1,12 +1,15 @@
 //! The contact tables: the constants of the contact law (MODEL.md §4) for
 //! every kind of contact of a run, by grain species, built from its
-//! settings, and the contact modes the critical-step estimate reads.
+//! settings, and the contact modes the critical-step estimate reads; and
+//! the plate's friction on spin, another constant of the run.
 
+use super::basal::BasalFriction;
 use super::contact_law::{
     effective_youngs_modulus, shear_modulus_of, Material, PairGeometry, PairParams,
 };
 use super::integrator::ContactMode;
 use super::scene::{Scene, SimConfig};
+use super::variants::PlateTorque;
 
 /// The contact constants of every kind of contact, by grain species.
 #[derive(Debug, Clone, Copy)]
@@ -121,4 +124,27 @@ pub(crate) fn contact_tables(config: &SimConfig) -> (ContactTables, Vec<ContactM
         },
         modes,
     )
+}
+
+/// The plate's friction on spin of each species, with `plate_torque = on`:
+/// a flat disk of radius r under the uniform pressure m g / (π r²) feels at
+/// most τ = ∫ μ p r' dA = (2/3) μ m g r, i.e. an angular deceleration
+/// τ / I = (4/3) μ g / r with I = ½ m r²; the spin threshold is ω′ = v′/r,
+/// the spin whose rim speed is v′. Same static/dynamic rule as translation.
+pub fn plate_torque(config: &SimConfig) -> [Option<BasalFriction>; 2] {
+    if config.model.plate_torque == PlateTorque::Off {
+        return [None; 2];
+    }
+    let s = &config.scene;
+    let c = &config.coefficients;
+    let spin = |r: f64| BasalFriction {
+        dynamic_decel: 4.0 / 3.0 * c.mu_base_dyn_g * s.gravity / r,
+        static_decel: 4.0 / 3.0 * c.mu_base_stat_g * s.gravity / r,
+        v_threshold: c.v_threshold / r,
+        rule: config.model.static_friction,
+    };
+    [
+        Some(spin(s.small_diameter / 2.0)),
+        Some(spin(s.large_diameter / 2.0)),
+    ]
 }
