@@ -2,6 +2,7 @@
 //! intruder, or by an avalanche started far from it) give bitwise the run
 //! that integrates every grain, whatever the thread count.
 
+use grainsweep::engine::active::{SLEEP_BELOW, WAKE_ALL_ABOVE};
 use grainsweep::engine::{packing, Scene, SimConfig, World};
 
 pub(crate) fn small_world(config: &SimConfig, cache: &std::path::Path) -> World {
@@ -138,4 +139,72 @@ fn production_crowding_limits_and_the_list_path_change_nothing() {
     assert!(s.neighbor_rebuilds > 3, "{} rebuilds", s.neighbor_rebuilds);
     assert!(all.state().motion_bytes() == active.state().motion_bytes());
     assert!(all.state().motion_bytes() == lists.state().motion_bytes());
+}
+
+/// Grains of `w` kicked at 5 cm/s in spread directions, as many as wake
+/// well over the crowding limit.
+fn kick_many(w: &mut World) {
+    for i in (0..w.grains().len()).step_by(12) {
+        let a = i as f64;
+        w.set_grain_velocity(i, 0.05 * a.cos(), 0.05 * a.sin());
+    }
+}
+
+#[test]
+fn production_crowding_limits_are_exact_through_wake_alls_sleeps_and_a_resume() {
+    let cache = tempfile::tempdir().unwrap();
+    // The intruder barely moves: the grains settle and fall asleep, a kick
+    // of many grains wakes more than the wake-all limit, and they settle
+    // and sleep again.
+    let mut config = SimConfig::new(Scene::small(), 1e-7, 4);
+    config.travel = 1e-7 * 0.2;
+    let pk = packing::load_or_build(&config.scene, config.seed, cache.path()).unwrap();
+    const KICK_AT: u64 = 3000;
+    let mut all = World::new(config.clone(), &pk).unwrap();
+    all.set_active_set(false);
+    all.advance(KICK_AT).unwrap();
+    kick_many(&mut all);
+    all.advance(u64::MAX).unwrap();
+
+    // The limits a campaign runs with, stated so that a change of the
+    // defaults keeps this test at the production values.
+    let production = |w: &mut World| w.set_crowding_limits(WAKE_ALL_ABOVE, SLEEP_BELOW);
+    let mut active = World::new(config.clone(), &pk).unwrap();
+    production(&mut active);
+    active.advance(KICK_AT).unwrap();
+    let n = active.grains().len();
+    let asleep_before = n - active.awake_count();
+    kick_many(&mut active);
+    let mut slept_after_a_wake_all = false;
+    while !active.is_finished() {
+        let wake_alls = active.crowded_wake_count();
+        active.advance(500).unwrap();
+        slept_after_a_wake_all |= wake_alls > 0 && active.awake_count() < n;
+    }
+    assert!(
+        asleep_before > n / 2,
+        "{asleep_before} of {n} asleep before the kick"
+    );
+    assert!(
+        active.crowded_wake_count() > 0,
+        "the wake-all limit was crossed"
+    );
+    assert!(
+        slept_after_a_wake_all,
+        "grains fell asleep again after a wake-all"
+    );
+    assert!(all.state().motion_bytes() == active.state().motion_bytes());
+
+    // The same run checkpointed after the kick and resumed on two threads.
+    let mut first = World::new(config.clone(), &pk).unwrap();
+    production(&mut first);
+    first.advance(KICK_AT).unwrap();
+    kick_many(&mut first);
+    first.advance((all.step_index() - KICK_AT) / 2).unwrap();
+    let mut resumed = World::restore(config, &pk, &first.snapshot()).unwrap();
+    production(&mut resumed);
+    resumed.set_threads(2).unwrap();
+    resumed.set_thread_split(8);
+    resumed.advance(u64::MAX).unwrap();
+    assert!(active.snapshot() == resumed.snapshot());
 }

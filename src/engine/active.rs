@@ -162,15 +162,17 @@ impl ActiveSet {
         a
     }
 
-    /// Wake everyone if more than `wake_all_above` of the grains are awake.
-    pub fn wake_all_if_crowded(&mut self, wake_all_above: f64) {
+    /// Wake everyone if more than `wake_all_above` of the grains are awake;
+    /// returns whether it did.
+    pub fn wake_all_if_crowded(&mut self, wake_all_above: f64) -> bool {
         let n = self.awake.len();
-        if !self.dirty
+        let crowded = !self.dirty
             && self.awake_list.len() < n
-            && self.awake_list.len() as f64 > wake_all_above * n as f64
-        {
+            && self.awake_list.len() as f64 > wake_all_above * n as f64;
+        if crowded {
             self.wake_all(n);
         }
+        crowded
     }
 
     /// Wake every grain (when disabled, or when too many are awake).

@@ -253,6 +253,8 @@ struct Counters {
     timings: StageTimings,
     /// Sleeping grains woken by a change of their force.
     wakes: u64,
+    /// Times every grain was woken because too many were awake.
+    crowded_wakes: u64,
     /// Steps and integrated grain-steps taken by this process (a restored
     /// run counts from its restore), for the speed figures.
     steps: u64,
@@ -558,6 +560,12 @@ impl World {
         self.counters.wakes
     }
 
+    /// Times every grain was woken because more than the crowding limit
+    /// were awake (by this process: a counter, not part of the state).
+    pub fn crowded_wake_count(&self) -> u64 {
+        self.counters.crowded_wakes
+    }
+
     /// Grain-steps integrated so far.
     pub fn integrated_grain_steps(&self) -> u64 {
         self.state.active.integrated
@@ -634,9 +642,14 @@ impl World {
     /// Wake everyone if too many are awake, and bring the work lists of the
     /// active set up to date.
     fn update_active_lists(&mut self) {
-        self.state
+        let crowding = self.settings.crowding;
+        if self
+            .state
             .active
-            .wake_all_if_crowded(self.settings.crowding.wake_all_above);
+            .wake_all_if_crowded(crowding.wake_all_above)
+        {
+            self.counters.crowded_wakes += 1;
+        }
         self.state
             .active
             .refresh(&self.workspace.adjacency, &self.state.contacts);
