@@ -34,12 +34,12 @@ use integrator::{
     InstabilityKind,
 };
 use neighbors::{wall_distance, BuildReference, Candidates, NeighborGrid};
-use observe::{network_stats, NetworkStats, Observations, Sample};
+use observe::{NetworkStats, Observations, RunFacts, Sample, Stage};
+pub use observe::{StageTimings, Summary};
 use packing::Packing;
 use parallel::{Slots, Threads};
 use particles::{Intruder, Particles};
 pub use scene::{Coefficients, Numerics, Scene, SimConfig};
-use serde::{Deserialize, Serialize};
 use split::{Crew, Job, SplitStage};
 use stability::{ChatterCount, NetworkEstimator, NetworkStep};
 use state::{ForceReport, StabilityState, State};
@@ -61,137 +61,6 @@ fn run_key(config: &SimConfig) -> u64 {
 /// Smallest energy [J] the energy-balance guard considers, so that round-off
 /// on a system at rest is not taken for growth.
 const ENERGY_FLOOR: f64 = 1e-12;
-
-/// Wall time spent in each stage of [`World::step`] [s].
-#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
-pub struct StageTimings {
-    /// First half kick and drift of the grains, move of the intruder.
-    pub predict: f64,
-    /// Checking and rebuilding the neighbor lists.
-    pub neighbors: f64,
-    /// Contact forces.
-    pub forces: f64,
-    /// Plate friction and the second half kick.
-    pub kick: f64,
-    /// Drag statistics, samples and guards.
-    pub observe: f64,
-    /// Number of neighbor-list rebuilds.
-    pub rebuilds: u64,
-}
-
-/// The stages of a step, as [`StageTimings`] counts them.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Stage {
-    Predict,
-    Neighbors,
-    Forces,
-    Kick,
-    Observe,
-}
-
-impl StageTimings {
-    /// The counter of `stage` [s].
-    fn of(&mut self, stage: Stage) -> &mut f64 {
-        match stage {
-            Stage::Predict => &mut self.predict,
-            Stage::Neighbors => &mut self.neighbors,
-            Stage::Forces => &mut self.forces,
-            Stage::Kick => &mut self.kick,
-            Stage::Observe => &mut self.observe,
-        }
-    }
-
-    /// Sum of the stage times [s].
-    pub fn total(&self) -> f64 {
-        self.predict + self.neighbors + self.forces + self.kick + self.observe
-    }
-}
-
-/// The summary of a run (all SI): what `sim --json` prints and a campaign stores.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Summary {
-    /// Mean drag in the region of interest [N] (null if no step was in it).
-    pub drag_mean: f64,
-    /// Standard deviation in time of the drag [N].
-    pub drag_std: f64,
-    /// Smallest drag [N].
-    pub drag_min: f64,
-    /// Largest drag [N].
-    pub drag_max: f64,
-    /// Mean y force on the intruder [N].
-    pub lift_mean: f64,
-    /// Plate friction on the intruder μ_d,i m_i g [N].
-    pub intruder_basal_friction: f64,
-    /// Mean pulling force: drag + intruder plate friction [N].
-    pub pull_mean: f64,
-    /// Mean contact number of the whole cell over the ROI passage.
-    pub z_mean: f64,
-    /// Mean anisotropy of the whole cell over the ROI passage.
-    pub rho_mean: f64,
-    /// Mean number of non-rattlers of the whole cell.
-    pub nonrattlers_mean: f64,
-    /// Mean number of rattlers of the whole cell.
-    pub rattlers_mean: f64,
-    /// Mean contact number of the grains inside the region of interest.
-    pub roi_z_mean: f64,
-    /// Mean anisotropy inside the region of interest.
-    pub roi_rho_mean: f64,
-    /// Mean number of non-rattlers inside the region of interest.
-    pub roi_nonrattlers_mean: f64,
-    /// Mean number of rattlers inside the region of interest.
-    pub roi_rattlers_mean: f64,
-    /// Mean fraction of grains held at rest by the plate, over all samples.
-    pub held_fraction_mean: f64,
-    /// Number of drag values in the ROI statistics (one per step).
-    pub samples: u64,
-    /// Number of samples of the stored time series.
-    pub series_samples: u64,
-    /// Steps taken.
-    pub steps: u64,
-    /// Number of grains.
-    pub grains: u64,
-    /// Time step [s].
-    pub dt: f64,
-    /// Critical-step estimate [s].
-    pub dt_critical: f64,
-    /// dt / dt_critical.
-    pub dt_over_critical: f64,
-    /// Rayleigh time of the small grains [s].
-    pub dt_rayleigh: f64,
-    /// Critical step of the stiffest mode of the contact network, smallest
-    /// over the neighbor rebuilds of the run [s] (see `engine::stability`).
-    #[serde(default)]
-    pub dt_network: f64,
-    /// Gershgorin bound of the network's critical step, smallest over the run [s].
-    #[serde(default)]
-    pub dt_network_bound: f64,
-    /// Largest number of contacts of one grain at a neighbor rebuild.
-    #[serde(default)]
-    pub max_coordination: u32,
-    /// Largest fraction of the frictional contacts that chattered in one window.
-    #[serde(default)]
-    pub chatter_fraction: f64,
-    /// Contact law.
-    pub law: contact_law::ContactLaw,
-    /// Intruder speed [m/s].
-    pub v0: f64,
-    /// Travel [m].
-    pub travel: f64,
-    /// Neighbor-list rebuilds.
-    pub neighbor_rebuilds: u64,
-    /// Wall time of the stepping [s].
-    pub wall_seconds: f64,
-    /// grains × steps / wall time [1/s].
-    pub particle_steps_per_second: f64,
-    /// Fraction of the grain-steps that were integrated (the rest slept).
-    #[serde(default)]
-    pub awake_fraction: f64,
-    /// Integrated grains × steps / wall time [1/s].
-    #[serde(default)]
-    pub integrated_particle_steps_per_second: f64,
-    /// Wall time per stage [s].
-    pub stage_seconds: StageTimings,
-}
 
 /// A simulation in progress: its settings, its exact state, the workspace
 /// of a step (rebuilt from the state), the counters of a process (never
@@ -1538,28 +1407,13 @@ impl World {
     /// The grain–grain contacts (δ_n > 0) at the current positions, as
     /// (i, j, n_x, n_y).
     pub fn touching_pairs(&self) -> Vec<(u32, u32, f64, f64)> {
-        let g = &self.state.grains;
-        let mut out = Vec::new();
-        for &(i, j) in &self.state.contacts.pairs {
-            let (a, b) = (i as usize, j as usize);
-            let (dx, dy) = (g.x[a] - g.x[b], g.y[a] - g.y[b]);
-            let d = (dx * dx + dy * dy).sqrt();
-            if d < g.radius[a] + g.radius[b] && d > 0.0 {
-                out.push((i, j, dx / d, dy / d));
-            }
-        }
-        out
+        observe::touching_pairs(&self.state.grains, &self.state.contacts)
     }
 
     /// Network statistics of the whole cell and of the region of interest now.
     pub fn network(&self) -> (NetworkStats, NetworkStats) {
-        let touching = self.touching_pairs();
-        let n = self.state.grains.len();
         let roi = self.settings.config.scene.roi_half_width;
-        let cell = network_stats(n, &touching, |_| true);
-        let g = &self.state.grains;
-        let inside = network_stats(n, &touching, |i| g.x[i].abs() <= roi && g.y[i].abs() <= roi);
-        (cell, inside)
+        observe::network(&self.state.grains, &self.state.contacts, roi)
     }
 
     fn sample(&self) -> Sample {
@@ -1580,73 +1434,27 @@ impl World {
     /// spent stepping in this process (the speed figures divide the steps
     /// this process took by it).
     pub fn summary(&self, wall_seconds: f64) -> Summary {
-        let o = &self.state.observations;
-        let drag_mean = o.drag.mean_or_nan();
-        let dt = self.settings.config.numerics.dt;
-        let per_second = |v: f64| {
-            if wall_seconds > 0.0 {
-                v / wall_seconds
-            } else {
-                f64::NAN
-            }
-        };
-        let (min, max) = if o.drag.count > 0 {
-            (o.drag.min, o.drag.max)
-        } else {
-            (f64::NAN, f64::NAN)
-        };
-        Summary {
-            drag_mean,
-            drag_std: if o.drag.count > 0 {
-                o.drag.std()
-            } else {
-                f64::NAN
-            },
-            drag_min: min,
-            drag_max: max,
-            lift_mean: o.lift.mean_or_nan(),
-            intruder_basal_friction: self.settings.intruder_basal_friction,
-            pull_mean: drag_mean + self.settings.intruder_basal_friction,
-            z_mean: o.cell_z.mean_or_nan(),
-            rho_mean: o.cell_rho.mean_or_nan(),
-            nonrattlers_mean: o.cell_nonrattlers.mean_or_nan(),
-            rattlers_mean: o.cell_rattlers.mean_or_nan(),
-            roi_z_mean: o.roi_z.mean_or_nan(),
-            roi_rho_mean: o.roi_rho.mean_or_nan(),
-            roi_nonrattlers_mean: o.roi_nonrattlers.mean_or_nan(),
-            roi_rattlers_mean: o.roi_rattlers.mean_or_nan(),
-            held_fraction_mean: o.held_fraction.mean_or_nan(),
-            samples: o.drag.count,
-            series_samples: o.samples.len() as u64,
+        let (s, c) = (&self.settings, &self.state.stability);
+        let run = RunFacts {
+            intruder_basal_friction: s.intruder_basal_friction,
             steps: self.state.step,
             grains: self.state.grains.len() as u64,
-            dt,
-            dt_critical: self.settings.critical.dt,
-            dt_over_critical: dt / self.settings.critical.dt,
-            dt_rayleigh: self.settings.critical.rayleigh_time,
-            dt_network: self.state.stability.smallest_dt,
-            dt_network_bound: self.state.stability.smallest_bound,
-            max_coordination: self.state.stability.max_coordination,
-            chatter_fraction: self.state.stability.chatter_fraction,
-            law: self.settings.config.numerics.law,
-            v0: self.settings.config.v0,
+            dt: s.config.numerics.dt,
+            critical: &s.critical,
+            dt_network: c.smallest_dt,
+            dt_network_bound: c.smallest_bound,
+            max_coordination: c.max_coordination,
+            chatter_fraction: c.chatter_fraction,
+            law: s.config.numerics.law,
+            v0: s.config.v0,
             travel: self.travel(),
             neighbor_rebuilds: self.state.rebuilds,
+            integrated: self.state.active.integrated,
             wall_seconds,
-            particle_steps_per_second: per_second(
-                self.state.grains.len() as f64 * self.counters.steps as f64,
-            ),
-            awake_fraction: if self.state.step > 0 {
-                self.state.active.integrated as f64
-                    / (self.state.grains.len() as f64 * self.state.step as f64)
-            } else {
-                f64::NAN
-            },
-            integrated_particle_steps_per_second: per_second(self.counters.integrated as f64),
-            stage_seconds: StageTimings {
-                rebuilds: self.state.rebuilds,
-                ..self.counters.timings
-            },
-        }
+            timed_steps: self.counters.steps,
+            timed_integrated: self.counters.integrated,
+            stage_seconds: self.timings(),
+        };
+        Summary::new(&self.state.observations, &run)
     }
 }
