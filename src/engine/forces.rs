@@ -5,7 +5,7 @@
 //! slot, the sums are the same bits whatever the thread count, and a contact
 //! between two sleeping grains keeps a record that is still exact.
 
-use super::contact_law::contact_force;
+use super::contact_law::{contact_force, PairParams};
 use super::contacts::{pair_entry, Adjacency, ContactList, ContactRecord, GrainForce};
 use super::neighbors::{wall_distance, WALL_NORMALS};
 use super::parallel::{Slots, Threads};
@@ -452,4 +452,48 @@ pub(crate) fn evaluate_sleeping(
             wall_record(&GrainView::of(g), tables, half, i, w as usize, &mut h, dt);
         contacts.wall_moved[k] = h.to_bits() != contacts.wall_history[k].to_bits();
     }
+}
+
+/// An upper bound of the elastic energy stored in `contacts` [J]: ½ κ(δ) δ²
+/// per normal spring and ½ κ_t δ_t² per tangential one. For the cylinder
+/// and hertz laws κ grows with δ, so this bounds ∫ F dδ.
+pub(crate) fn elastic_energy_bound(
+    g: &Particles,
+    contacts: &ContactList,
+    tables: &ContactTables,
+    half: f64,
+    intruder: &Intruder,
+) -> f64 {
+    let spring = |params: &PairParams, overlap: f64, history: f64| {
+        let kn = params.normal_stiffness(overlap);
+        0.5 * kn * overlap * overlap + 0.5 * params.tangential_ratio * kn * history.powi(2)
+    };
+    let mut e = 0.0;
+    for (p, &(i, j)) in contacts.pairs.iter().enumerate() {
+        let (i, j) = (i as usize, j as usize);
+        let d = ((g.x[i] - g.x[j]).powi(2) + (g.y[i] - g.y[j]).powi(2)).sqrt();
+        let overlap = g.radius[i] + g.radius[j] - d;
+        if overlap > 0.0 {
+            let params = &tables.grain_grain[g.species[i] as usize][g.species[j] as usize];
+            e += spring(params, overlap, contacts.pair_history[p]);
+        }
+    }
+    for (p, &(i, w)) in contacts.walls.iter().enumerate() {
+        let i = i as usize;
+        let overlap = g.radius[i] - wall_distance(w as usize, half, g.x[i], g.y[i]);
+        if overlap > 0.0 {
+            let params = &tables.grain_wall[g.species[i] as usize];
+            e += spring(params, overlap, contacts.wall_history[p]);
+        }
+    }
+    for (p, &i) in contacts.intruder.iter().enumerate() {
+        let i = i as usize;
+        let d = ((g.x[i] - intruder.x).powi(2) + (g.y[i] - intruder.y).powi(2)).sqrt();
+        let overlap = g.radius[i] + intruder.radius - d;
+        if overlap > 0.0 {
+            let params = &tables.grain_intruder[g.species[i] as usize];
+            e += spring(params, overlap, contacts.intruder_history[p]);
+        }
+    }
+    e
 }

@@ -33,7 +33,7 @@ use integrator::{
     critical_step, drift_every_grain, kick_every_grain, kick_grain, CriticalStep, Instability,
     InstabilityKind,
 };
-use neighbors::{wall_distance, BuildReference, Candidates, NeighborGrid};
+use neighbors::{BuildReference, Candidates, NeighborGrid};
 use observe::{NetworkStats, Observations, RunFacts, Sample, Stage};
 pub use observe::{StageTimings, Summary};
 use packing::Packing;
@@ -1228,58 +1228,17 @@ impl World {
         }
     }
 
-    /// An upper bound of the elastic energy stored in the contacts [J]:
-    /// ½ κ(δ) δ² per normal spring and ½ κ_t δ_t² per tangential one. For
-    /// the cylinder and hertz laws κ grows with δ, so this bounds ∫ F dδ.
+    /// An upper bound of the elastic energy stored in the contacts [J]
+    /// (see [`forces::elastic_energy_bound`]).
     pub fn elastic_energy_bound(&self) -> f64 {
-        let g = &self.state.grains;
-        let mut e = 0.0;
-        for (p, &(i, j)) in self.state.contacts.pairs.iter().enumerate() {
-            let (i, j) = (i as usize, j as usize);
-            let d = ((g.x[i] - g.x[j]).powi(2) + (g.y[i] - g.y[j]).powi(2)).sqrt();
-            let overlap = g.radius[i] + g.radius[j] - d;
-            if overlap > 0.0 {
-                let params =
-                    &self.settings.tables.grain_grain[g.species[i] as usize][g.species[j] as usize];
-                let kn = params.normal_stiffness(overlap);
-                e += 0.5 * kn * overlap * overlap
-                    + 0.5
-                        * params.tangential_ratio
-                        * kn
-                        * self.state.contacts.pair_history[p].powi(2);
-            }
-        }
-        for (p, &(i, w)) in self.state.contacts.walls.iter().enumerate() {
-            let i = i as usize;
-            let overlap =
-                g.radius[i] - wall_distance(w as usize, self.settings.half, g.x[i], g.y[i]);
-            if overlap > 0.0 {
-                let params = &self.settings.tables.grain_wall[g.species[i] as usize];
-                let kn = params.normal_stiffness(overlap);
-                e += 0.5 * kn * overlap * overlap
-                    + 0.5
-                        * params.tangential_ratio
-                        * kn
-                        * self.state.contacts.wall_history[p].powi(2);
-            }
-        }
-        for (p, &i) in self.state.contacts.intruder.iter().enumerate() {
-            let i = i as usize;
-            let d = ((g.x[i] - self.state.intruder.x).powi(2)
-                + (g.y[i] - self.state.intruder.y).powi(2))
-            .sqrt();
-            let overlap = g.radius[i] + self.state.intruder.radius - d;
-            if overlap > 0.0 {
-                let params = &self.settings.tables.grain_intruder[g.species[i] as usize];
-                let kn = params.normal_stiffness(overlap);
-                e += 0.5 * kn * overlap * overlap
-                    + 0.5
-                        * params.tangential_ratio
-                        * kn
-                        * self.state.contacts.intruder_history[p].powi(2);
-            }
-        }
-        e
+        let st = &self.state;
+        forces::elastic_energy_bound(
+            &st.grains,
+            &st.contacts,
+            &self.settings.tables,
+            self.settings.half,
+            &st.intruder,
+        )
     }
 
     /// Energy balance: the grains can never hold more kinetic energy than
