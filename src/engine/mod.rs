@@ -2,6 +2,12 @@
 //! or SQL: a [`World`] is built from a [`SimConfig`] and a [`Packing`], and
 //! [`World::step`] advances it by one time step as a short list of named,
 //! timed stages.
+//!
+//! A world keeps four kinds of data apart: the settings of the run and the
+//! constants derived from them, the exact state ([`state::State`]: what a
+//! snapshot holds, see [`snapshot`]), the workspace of a step (rebuilt from
+//! the state) and the counters of this process (wall time per stage, wake
+//! counts), which are never part of the state.
 
 pub mod active;
 pub mod basal;
@@ -99,7 +105,9 @@ struct Settings {
     network_guard: bool,
 }
 
-/// Scratch of a step: rebuilt from the state, never read before written.
+/// What a step works with besides the state: scratch buffers, written
+/// before they are read, and the adjacency, derived from the contact lists
+/// (rebuilt with them, and on restore).
 #[derive(Debug, Clone, Default)]
 struct Workspace {
     grid: NeighborGrid,
