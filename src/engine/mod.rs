@@ -268,9 +268,10 @@ impl World {
         bytes: &[u8],
     ) -> Result<World, EngineError> {
         let mut w = World::new(config, packing)?;
-        let n = w.state.grains.len();
-        w.state = snapshot::decode(bytes, run_key(&w.settings.config), n)
+        let fresh = std::mem::take(&mut w.state.grains);
+        w.state = snapshot::decode(bytes, run_key(&w.settings.config), fresh)
             .map_err(EngineError::Checkpoint)?;
+        let n = w.state.grains.len();
         w.workspace.adjacency = Adjacency::build(n, &w.state.contacts);
         Ok(w)
     }

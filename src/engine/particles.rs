@@ -8,7 +8,10 @@ pub const SMALL: u8 = 0;
 pub const LARGE: u8 = 1;
 
 /// The grains, one `Vec` per field, indexed by a dense grain index that is
-/// also the grain's stable id (grains are never reordered).
+/// also the grain's stable id (grains are never reordered). Only the
+/// kinematics and forces are serialised: radius, mass, inertia and species
+/// follow from the packing and the settings and are given back on restore
+/// (see [`Particles::take_properties`]).
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Particles {
     /// Centre x [m].
@@ -28,16 +31,29 @@ pub struct Particles {
     /// Net contact torque [N m].
     pub torque: Vec<f64>,
     /// Radius [m].
+    #[serde(skip)]
     pub radius: Vec<f64>,
     /// Mass m = ρ h π r² [kg].
+    #[serde(skip)]
     pub mass: Vec<f64>,
     /// Moment of inertia I = ½ m r² [kg m²].
+    #[serde(skip)]
     pub inertia: Vec<f64>,
     /// Species ([`SMALL`] or [`LARGE`]).
+    #[serde(skip)]
     pub species: Vec<u8>,
 }
 
 impl Particles {
+    /// Take radius, mass, inertia and species from `from` (the same grains
+    /// built afresh), which a serialised state leaves out.
+    pub fn take_properties(&mut self, from: Particles) {
+        self.radius = from.radius;
+        self.mass = from.mass;
+        self.inertia = from.inertia;
+        self.species = from.species;
+    }
+
     /// Grains at rest at the given centres [m] with the given species, radii
     /// `radii[species]` [m], thickness `thickness` [m] and density `density` [kg/m³].
     pub fn at_rest(

@@ -5,6 +5,7 @@
 //! restore and wall-clock counters stay outside.
 
 use super::codec;
+use super::particles::Particles;
 use super::state::State;
 
 const MAGIC: &[u8; 4] = b"GSWS";
@@ -19,14 +20,17 @@ pub fn encode(state: &State, run_key: u64) -> Vec<u8> {
     codec::encode(MAGIC, SNAPSHOT_VERSION, &(run_key, state))
 }
 
-/// The state in `bytes` (a [`encode`]d snapshot) of a run of `grains`
-/// grains whose settings have key `run_key`: an error if it is damaged, of
+/// The state in `bytes` (a [`encode`]d snapshot) of the run whose
+/// settings have key `run_key`, its grains' constant properties taken from
+/// `grains` (the same grains built afresh): an error if it is damaged, of
 /// another format version, or of another run.
-pub fn decode(bytes: &[u8], run_key: u64, grains: usize) -> Result<State, String> {
-    let (key, state): (u64, State) = codec::decode(bytes, MAGIC, SNAPSHOT_VERSION)?;
+pub fn decode(bytes: &[u8], run_key: u64, grains: Particles) -> Result<State, String> {
+    let (key, mut state): (u64, State) = codec::decode(bytes, MAGIC, SNAPSHOT_VERSION)?;
     if key != run_key {
         return Err("it belongs to another configuration".into());
     }
-    state.check(grains)?;
+    let n = grains.len();
+    state.grains.take_properties(grains);
+    state.check(n)?;
     Ok(state)
 }

@@ -67,8 +67,9 @@ impl Default for StabilityState {
 pub struct State {
     /// Steps taken.
     pub step: u64,
-    /// The grains (their constant radius, mass and species included, so
-    /// that the arrays stay one struct of arrays).
+    /// The grains (their radius, mass, inertia and species are kept with
+    /// them, as one struct of arrays, but are not serialised: they follow
+    /// from the packing and the settings).
     pub grains: Particles,
     /// Whether the plate held each grain at the last kick.
     pub held: Vec<bool>,
