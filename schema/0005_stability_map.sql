@@ -21,7 +21,13 @@ CREATE TABLE stability_map (
     PRIMARY KEY (law, e, mu, stiffness_scale)
 ) STRICT;
 
+-- A checkpoint carries the wall time the job has taken up to it, so that a
+-- resumed job's results.wall_seconds sums every attempt (the engine's
+-- snapshot holds only the exact state of the simulation).
+ALTER TABLE checkpoints ADD COLUMN wall_seconds REAL NOT NULL DEFAULT 0;
+
 INSERT INTO columns (relation, name, unit, meaning) VALUES
+    ('checkpoints', 'wall_seconds', 's', 'wall time of the job''s stepping up to this checkpoint, over every attempt'),
     ('stability_map', 'law', NULL, 'contact law of the point'),
     ('stability_map', 'e', '-', 'restitution of every grain contact'),
     ('stability_map', 'mu', '-', 'friction of every grain contact'),

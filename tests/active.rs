@@ -2,31 +2,8 @@
 //! intruder, or by an avalanche started far from it) give bitwise the run
 //! that integrates every grain, whatever the thread count.
 
+use grainsweep::engine::active::{SLEEP_BELOW, WAKE_ALL_ABOVE};
 use grainsweep::engine::{packing, Scene, SimConfig, World};
-
-/// Everything a run's results are made of, as bits: observations, samples
-/// and the final state of every grain.
-pub(crate) fn fingerprint(w: &World) -> Vec<u64> {
-    let o = w.observations();
-    let mut out: Vec<u64> = vec![o.drag.count, o.drag.mean.to_bits(), o.drag.m2.to_bits()];
-    out.extend([o.lift.mean.to_bits(), o.cell_z.mean.to_bits()]);
-    out.extend([o.cell_rho.mean.to_bits(), o.held_fraction.mean.to_bits()]);
-    for s in &o.samples {
-        out.extend([s.time.to_bits(), s.drag.to_bits(), s.lift.to_bits()]);
-        out.extend([
-            s.cell.z.to_bits(),
-            s.cell.rho.to_bits(),
-            s.roi.rho.to_bits(),
-        ]);
-        out.extend([s.cell.rattlers as u64, s.held_fraction.to_bits()]);
-    }
-    let g = &w.grains;
-    for v in [&g.x, &g.y, &g.vx, &g.vy, &g.omega, &g.fx, &g.fy, &g.torque] {
-        out.extend(v.iter().map(|x| x.to_bits()));
-    }
-    out.push(w.intruder_work().to_bits());
-    out
-}
 
 pub(crate) fn small_world(config: &SimConfig, cache: &std::path::Path) -> World {
     let pk = packing::load_or_build(&config.scene, config.seed, cache).unwrap();
@@ -57,7 +34,7 @@ fn sleeping_grains_change_nothing_over_a_long_travel() {
     );
     assert!(active.wake_count() > 100, "{} wakes", active.wake_count());
     assert_eq!(all.summary(1.0).awake_fraction, 1.0);
-    assert!(fingerprint(&all) == fingerprint(&active));
+    assert!(all.state().motion_bytes() == active.state().motion_bytes());
 }
 
 #[test]
@@ -75,11 +52,11 @@ fn an_avalanche_far_from_the_intruder_wakes_the_grains_it_reaches() {
     }
     let before = active.awake_count();
     assert!(
-        before < active.grains.len() / 2,
+        before < active.grains().len() / 2,
         "most grains sleep before the kick: {before} awake"
     );
     // The grain farthest right, kicked towards the bulk at 0.3 m/s.
-    let g = &active.grains;
+    let g = active.grains();
     let far = (0..g.len())
         .max_by(|&a, &b| g.x[a].total_cmp(&g.x[b]))
         .unwrap();
@@ -93,7 +70,7 @@ fn an_avalanche_far_from_the_intruder_wakes_the_grains_it_reaches() {
             w.advance(1000).unwrap();
         }
         most_awake = most_awake.max(active.awake_count());
-        assert!(fingerprint(&all) == fingerprint(&active));
+        assert!(all.state().motion_bytes() == active.state().motion_bytes());
     }
     assert!(
         active.wake_count() - wakes_before > 10,
@@ -118,7 +95,7 @@ fn thread_count_changes_nothing() {
         assert_eq!(w.thread_count(), threads);
         w.advance(u64::MAX).unwrap();
         assert!(!active || w.summary(1.0).awake_fraction < 1.0);
-        fingerprint(&w)
+        w.state().motion_bytes()
     };
     let reference = run(1, false);
     // Every grain integrated on 2 and 3 threads: the split steps of
@@ -160,6 +137,74 @@ fn production_crowding_limits_and_the_list_path_change_nothing() {
     );
     // Two builds come with the start; the others happened on the way.
     assert!(s.neighbor_rebuilds > 3, "{} rebuilds", s.neighbor_rebuilds);
-    assert!(fingerprint(&all) == fingerprint(&active));
-    assert!(fingerprint(&all) == fingerprint(&lists));
+    assert!(all.state().motion_bytes() == active.state().motion_bytes());
+    assert!(all.state().motion_bytes() == lists.state().motion_bytes());
+}
+
+/// Grains of `w` kicked at 5 cm/s in spread directions, as many as wake
+/// well over the crowding limit.
+fn kick_many(w: &mut World) {
+    for i in (0..w.grains().len()).step_by(12) {
+        let a = i as f64;
+        w.set_grain_velocity(i, 0.05 * a.cos(), 0.05 * a.sin());
+    }
+}
+
+#[test]
+fn production_crowding_limits_are_exact_through_wake_alls_sleeps_and_a_resume() {
+    let cache = tempfile::tempdir().unwrap();
+    // The intruder barely moves: the grains settle and fall asleep, a kick
+    // of many grains wakes more than the wake-all limit, and they settle
+    // and sleep again.
+    let mut config = SimConfig::new(Scene::small(), 1e-7, 4);
+    config.travel = 1e-7 * 0.2;
+    let pk = packing::load_or_build(&config.scene, config.seed, cache.path()).unwrap();
+    const KICK_AT: u64 = 3000;
+    let mut all = World::new(config.clone(), &pk).unwrap();
+    all.set_active_set(false);
+    all.advance(KICK_AT).unwrap();
+    kick_many(&mut all);
+    all.advance(u64::MAX).unwrap();
+
+    // The limits a campaign runs with, stated so that a change of the
+    // defaults keeps this test at the production values.
+    let production = |w: &mut World| w.set_crowding_limits(WAKE_ALL_ABOVE, SLEEP_BELOW);
+    let mut active = World::new(config.clone(), &pk).unwrap();
+    production(&mut active);
+    active.advance(KICK_AT).unwrap();
+    let n = active.grains().len();
+    let asleep_before = n - active.awake_count();
+    kick_many(&mut active);
+    let mut slept_after_a_wake_all = false;
+    while !active.is_finished() {
+        let wake_alls = active.crowded_wake_count();
+        active.advance(500).unwrap();
+        slept_after_a_wake_all |= wake_alls > 0 && active.awake_count() < n;
+    }
+    assert!(
+        asleep_before > n / 2,
+        "{asleep_before} of {n} asleep before the kick"
+    );
+    assert!(
+        active.crowded_wake_count() > 0,
+        "the wake-all limit was crossed"
+    );
+    assert!(
+        slept_after_a_wake_all,
+        "grains fell asleep again after a wake-all"
+    );
+    assert!(all.state().motion_bytes() == active.state().motion_bytes());
+
+    // The same run checkpointed after the kick and resumed on two threads.
+    let mut first = World::new(config.clone(), &pk).unwrap();
+    production(&mut first);
+    first.advance(KICK_AT).unwrap();
+    kick_many(&mut first);
+    first.advance((all.step_index() - KICK_AT) / 2).unwrap();
+    let mut resumed = World::restore(config, &pk, &first.snapshot()).unwrap();
+    production(&mut resumed);
+    resumed.set_threads(2).unwrap();
+    resumed.set_thread_split(8);
+    resumed.advance(u64::MAX).unwrap();
+    assert!(active.snapshot() == resumed.snapshot());
 }

@@ -145,6 +145,24 @@ fn killed_runs_resume_to_the_uninterrupted_results() {
         states.iter().any(|(_, s, _)| s == "interrupted"),
         "{states:?}"
     );
+    // Each checkpoint carries the job's wall time so far, which the
+    // finished job's wall time then includes.
+    let carried: Vec<(String, f64)> = {
+        let c = Connection::open(&db).unwrap();
+        let mut st = c
+            .prepare("SELECT job_id, MAX(wall_seconds) FROM checkpoints GROUP BY job_id")
+            .unwrap();
+        let rows = st
+            .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
+            .unwrap()
+            .collect::<Result<Vec<_>, _>>()
+            .unwrap();
+        rows
+    };
+    assert!(
+        !carried.is_empty() && carried.iter().all(|(_, w)| *w > 0.0),
+        "{carried:?}"
+    );
     // SIGKILL inside a checkpoint transaction, inside a result commit, then
     // between checkpoints at several steps of a job.
     killed_by_fault(dir.path(), &spec, "kill-in-checkpoint:3");
@@ -168,6 +186,20 @@ fn killed_runs_resume_to_the_uninterrupted_results() {
     let states = job_states(&db);
     assert_eq!(states.len(), 8);
     assert!(states.iter().all(|(_, s, _)| s == "done"), "{states:?}");
+    let c = Connection::open(&db).unwrap();
+    for (job, before) in &carried {
+        let wall: f64 = c
+            .query_row(
+                "SELECT wall_seconds FROM results WHERE job_id = ?1",
+                [job],
+                |r| r.get(0),
+            )
+            .unwrap();
+        assert!(
+            wall >= *before,
+            "job {job}: {wall} s finished, {before} s at its checkpoint"
+        );
+    }
     // Running the spec again adds nothing and runs nothing.
     let again = run_to_end(dir.path(), &spec);
     assert!(

@@ -540,9 +540,13 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
         }
     };
     let mut world = None;
-    for (step, bytes) in reader.checkpoints(&job.id)? {
+    // The wall time of the attempts before this one (the snapshot holds only
+    // the simulation's exact state).
+    let mut earlier_seconds = 0.0;
+    for (step, bytes, seconds) in reader.checkpoints(&job.id)? {
         match World::restore(config.clone(), &packing, &bytes) {
             Ok(w) => {
+                earlier_seconds = seconds;
                 shared.say(&format!(
                     "job {}: resuming from its checkpoint at step {step}",
                     shared.label(&job.id, Some(&config))
@@ -592,7 +596,7 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
             .expect("valid template"),
     );
     bar.set_prefix(shared.label(&job.id, Some(&config)));
-    let grains = world.grains.len() as f64;
+    let grains = world.grains().len() as f64;
     let started = Instant::now();
     let mut last_heartbeat = Instant::now();
     let mut last_checkpoint = Instant::now();
@@ -617,9 +621,14 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
         crate::fault::stepped(before, world.step_index());
         // A checkpoint that the store refuses means the lease was lost.
         let checkpoint = || {
-            shared
-                .writer
-                .checkpoint(&job.id, owner, world.step_index(), world.snapshot(), lease)
+            shared.writer.checkpoint(
+                &job.id,
+                owner,
+                world.step_index(),
+                world.snapshot(),
+                earlier_seconds + world.timings().total(),
+                lease,
+            )
         };
         if shared.stop.load(Ordering::SeqCst) {
             break if checkpoint()? {
@@ -670,7 +679,9 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
     let wall = started.elapsed().as_secs_f64();
     let end = match end {
         JobEnd::Done => {
-            let summary = world.summary(world.timings().total());
+            // Rates and stage times are this attempt's; the wall time sums them all.
+            let mut summary = world.summary(world.timings().total());
+            summary.wall_seconds += earlier_seconds;
             let samples = world.observations().samples.clone();
             if shared.writer.finish(&job.id, owner, summary, samples)? {
                 JobEnd::Done

@@ -5,39 +5,12 @@
 //! slot, the sums are the same bits whatever the thread count, and a contact
 //! between two sleeping grains keeps a record that is still exact.
 
-use super::active::{pair_entry, Adjacency};
-use super::contact_law::contact_force;
-use super::contacts::ContactList;
+use super::contact_law::{contact_force, PairParams};
+use super::contacts::{pair_entry, Adjacency, ContactList, ContactRecord, GrainForce};
 use super::neighbors::{wall_distance, WALL_NORMALS};
 use super::parallel::{Slots, Threads};
 use super::particles::{Intruder, Particles};
-use super::ContactTables;
-
-/// What one contact exerts, as the grains sum it.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct ContactRecord {
-    /// Force x on the first body of the contact [N] (the second gets −fx).
-    pub fx: f64,
-    /// Force y on the first body [N].
-    pub fy: f64,
-    /// (r_i − δ/2) F_t: subtracted from the first grain's torque [N m].
-    pub arm_i: f64,
-    /// (r_j − δ/2) F_t: subtracted from the second grain's torque [N m].
-    pub arm_j: f64,
-    /// Dimensionless overlap x = δ / (2 R_c) (0 while apart).
-    pub x: f64,
-}
-
-/// Force sums of one grain [N, N, N m].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct GrainForce {
-    /// Net force x [N].
-    pub fx: f64,
-    /// Net force y [N].
-    pub fy: f64,
-    /// Net torque [N m].
-    pub torque: f64,
-}
+use super::tables::ContactTables;
 
 /// The grain state a contact reads, as slices of one length (the grain
 /// count), so that one check of a grain index covers every array.
@@ -479,4 +452,48 @@ pub(crate) fn evaluate_sleeping(
             wall_record(&GrainView::of(g), tables, half, i, w as usize, &mut h, dt);
         contacts.wall_moved[k] = h.to_bits() != contacts.wall_history[k].to_bits();
     }
+}
+
+/// An upper bound of the elastic energy stored in `contacts` [J]: ½ κ(δ) δ²
+/// per normal spring and ½ κ_t δ_t² per tangential one. For the cylinder
+/// and hertz laws κ grows with δ, so this bounds ∫ F dδ.
+pub(crate) fn elastic_energy_bound(
+    g: &Particles,
+    contacts: &ContactList,
+    tables: &ContactTables,
+    half: f64,
+    intruder: &Intruder,
+) -> f64 {
+    let spring = |params: &PairParams, overlap: f64, history: f64| {
+        let kn = params.normal_stiffness(overlap);
+        0.5 * kn * overlap * overlap + 0.5 * params.tangential_ratio * kn * history.powi(2)
+    };
+    let mut e = 0.0;
+    for (p, &(i, j)) in contacts.pairs.iter().enumerate() {
+        let (i, j) = (i as usize, j as usize);
+        let d = ((g.x[i] - g.x[j]).powi(2) + (g.y[i] - g.y[j]).powi(2)).sqrt();
+        let overlap = g.radius[i] + g.radius[j] - d;
+        if overlap > 0.0 {
+            let params = &tables.grain_grain[g.species[i] as usize][g.species[j] as usize];
+            e += spring(params, overlap, contacts.pair_history[p]);
+        }
+    }
+    for (p, &(i, w)) in contacts.walls.iter().enumerate() {
+        let i = i as usize;
+        let overlap = g.radius[i] - wall_distance(w as usize, half, g.x[i], g.y[i]);
+        if overlap > 0.0 {
+            let params = &tables.grain_wall[g.species[i] as usize];
+            e += spring(params, overlap, contacts.wall_history[p]);
+        }
+    }
+    for (p, &i) in contacts.intruder.iter().enumerate() {
+        let i = i as usize;
+        let d = ((g.x[i] - intruder.x).powi(2) + (g.y[i] - intruder.y).powi(2)).sqrt();
+        let overlap = g.radius[i] + intruder.radius - d;
+        if overlap > 0.0 {
+            let params = &tables.grain_intruder[g.species[i] as usize];
+            e += spring(params, overlap, contacts.intruder_history[p]);
+        }
+    }
+    e
 }

@@ -684,6 +684,7 @@ impl Store {
         owner: &str,
         step: u64,
         state: &[u8],
+        wall_seconds: f64,
         keep: usize,
         lease_seconds: f64,
     ) -> Result<bool, StoreError> {
@@ -694,8 +695,9 @@ impl Store {
             return Ok(false);
         }
         tx.execute(
-            "INSERT OR REPLACE INTO checkpoints (job_id, step, created_at, state) VALUES (?1, ?2, ?3, ?4)",
-            params![job, step as i64, now_iso(), state],
+            "INSERT OR REPLACE INTO checkpoints (job_id, step, created_at, state, wall_seconds)
+             VALUES (?1, ?2, ?3, ?4, ?5)",
+            params![job, step as i64, now_iso(), state, wall_seconds],
         )?;
         tx.execute(
             "DELETE FROM checkpoints WHERE job_id = ?1 AND step NOT IN (
@@ -707,12 +709,15 @@ impl Store {
         Ok(true)
     }
 
-    /// Checkpoints of a job, newest first: (step, encoded state).
-    pub fn checkpoints(&self, job: &str) -> Result<Vec<(u64, Vec<u8>)>, StoreError> {
+    /// Checkpoints of a job, newest first: (step, encoded state, wall
+    /// seconds of stepping up to it over every attempt).
+    pub fn checkpoints(&self, job: &str) -> Result<Vec<(u64, Vec<u8>, f64)>, StoreError> {
         let mut st = self.conn.prepare_cached(
-            "SELECT step, state FROM checkpoints WHERE job_id = ?1 ORDER BY step DESC",
+            "SELECT step, state, wall_seconds FROM checkpoints WHERE job_id = ?1 ORDER BY step DESC",
         )?;
-        let rows = st.query_map([job], |r| Ok((r.get::<_, i64>(0)? as u64, r.get(1)?)))?;
+        let rows = st.query_map([job], |r| {
+            Ok((r.get::<_, i64>(0)? as u64, r.get(1)?, r.get(2)?))
+        })?;
         Ok(rows.collect::<Result<_, _>>()?)
     }
 

@@ -34,6 +34,7 @@ enum Request {
         owner: String,
         step: u64,
         state: Vec<u8>,
+        wall_seconds: f64,
         lease_seconds: f64,
         reply: Reply<bool>,
     },
@@ -152,6 +153,7 @@ fn serve(store: &mut Store, request: Request) {
             owner,
             step,
             state,
+            wall_seconds,
             lease_seconds,
             reply,
         } => {
@@ -160,6 +162,7 @@ fn serve(store: &mut Store, request: Request) {
                 &owner,
                 step,
                 &state,
+                wall_seconds,
                 CHECKPOINTS_KEPT,
                 lease_seconds,
             ));
@@ -250,6 +253,7 @@ impl WriterHandle {
         owner: &str,
         step: u64,
         state: Vec<u8>,
+        wall_seconds: f64,
         lease_seconds: f64,
     ) -> Result<bool, StoreError> {
         self.ask(|reply| Request::Checkpoint {
@@ -257,6 +261,7 @@ impl WriterHandle {
             owner: owner.to_string(),
             step,
             state,
+            wall_seconds,
             lease_seconds,
             reply,
         })
