@@ -1,7 +1,7 @@
 //! Tables as JSON: `{"name", "title", "notes", "columns": [{"key", "unit"}],
 //! "rows": [{key: value}]}` with the database's values (null where none).
 
-use super::load::ReportData;
+use super::data::ReportData;
 use super::tables::{Table, Value};
 use serde_json::{json, Map, Value as Json};
 

@@ -2,10 +2,10 @@
 //! its marks, and links to the SVG plots and the CSV/JSON files when the
 //! report is written to a directory.
 
-use super::load::ReportData;
+use super::data::ReportData;
+use super::layout::{self, HeatMap};
 use super::plots::Plot;
 use super::tables::{self, display, exact, short, Kind, Table, Value};
-use super::text::{column_base, column_label, effect_at, effect_columns, effect_rows, row_label};
 
 /// Text for Markdown: ⟨F⟩-style brackets, and the characters Markdown would
 /// take for syntax escaped.
@@ -102,34 +102,30 @@ fn figure(plots: &[Plot], file: &str) -> String {
 
 /// The heat map as a Markdown table: marks and ΔF/F [%] per level and V0.
 fn heat_map(data: &ReportData) -> String {
-    let effects = &data.effects;
-    let cols = effect_columns(effects);
-    let several = data.campaign.numerics.len() > 1;
+    let map = HeatMap::of(data);
     let mut out = format!(
         "- {}\n- {}\n\n",
         escape(&tables::heat_legend()),
         escape(&tables::noise_rule())
     );
     let mut header = vec!["ΔF/F [%] at V0 [mm/s]".to_string()];
-    header.extend(
-        cols.iter()
-            .map(|(n, _, v)| escape(&column_label(n, *v, several))),
-    );
+    header.extend(map.columns.iter().map(|c| escape(&c.label)));
     out.push_str(&row(&header));
-    let mut right = vec![true; cols.len() + 1];
+    let mut right = vec![true; map.columns.len() + 1];
     right[0] = false;
     out.push_str(&rule(&right));
     let mut base = vec![escape("base <F> [N]")];
-    base.extend(cols.iter().map(|(n, v0, _)| {
-        column_base(effects, n, *v0)
+    base.extend(map.columns.iter().map(|c| {
+        c.base
             .map(|e| display(Kind::Force, &Value::Real(e.base_drag_mean)))
             .unwrap_or_else(|| "—".into())
     }));
     out.push_str(&row(&base));
-    for (coefficient, level, base_value) in effect_rows(effects) {
-        let mut cells = vec![escape(&row_label(&coefficient, level, base_value))];
-        for (n, v0, _) in &cols {
-            let cell = effect_at(effects, &coefficient, level, n, *v0)
+    for r in &map.rows {
+        let mut cells = vec![escape(&r.label)];
+        for c in &map.columns {
+            let cell = map
+                .cell(r, c)
                 .map(|e| {
                     escape(&format!(
                         "{} {}",
@@ -147,7 +143,7 @@ fn heat_map(data: &ReportData) -> String {
 
 /// The grid maps: one Markdown table per numerics and V0 (two axes), else the list.
 fn grid_maps(data: &ReportData) -> String {
-    let Some(maps) = tables::grid_maps(data) else {
+    let Some(maps) = layout::grid_maps(data) else {
         return table(&tables::grid(data));
     };
     let mut out = String::new();
@@ -220,7 +216,7 @@ pub fn render(data: &ReportData, plots: &[Plot], files: &[String]) -> String {
             escape(&c.other_campaigns.join(", "))
         ));
     }
-    let progress = super::text::progress_lines(data);
+    let progress = tables::progress_lines(data);
     if !progress.is_empty() {
         out.push('\n');
         for line in progress.lines() {
@@ -281,7 +277,7 @@ pub fn render(data: &ReportData, plots: &[Plot], files: &[String]) -> String {
             let fig = figure(plots, &format!("{name}.svg"));
             if fig.is_empty() || data.series_asked {
                 let t = tables::series(s);
-                let keep = super::text::series_rows(t.rows.len(), 25);
+                let keep = layout::series_rows(t.rows.len(), 25);
                 out.push('\n');
                 out.push_str(&table_rows(&t, &keep));
                 if keep.len() < t.rows.len() {

@@ -2,8 +2,10 @@
 //! force–velocity table, the one-at-a-time sensitivity map with its tornado
 //! ranking, the grid map, and time series of chosen jobs.
 //!
-//! [`load`] reads the views into [`ReportData`]; [`tables`] turns it into
-//! format-neutral tables; one exporter per format writes them: [`text`]
+//! The store reads the views into typed rows ([`crate::store::views`]);
+//! [`data`] turns them into [`ReportData`] (pure functions, no SQL);
+//! [`tables`] turns that into format-neutral tables and [`layout`] into the
+//! heat map and grid maps; one exporter per format writes them: [`text`]
 //! (terminal), [`markdown`], [`csv`], [`json`], and [`plots`] (SVG).
 //!
 //! Text and Markdown print numbers with a fixed number of significant
@@ -11,17 +13,18 @@
 //! the views exactly.
 
 pub mod csv;
+pub mod data;
 pub mod json;
-pub mod load;
+pub mod layout;
 pub mod markdown;
+pub mod numbers;
 pub mod plots;
 pub mod tables;
 pub mod text;
 
-pub use load::{ReportData, SeriesAxis, SeriesChoice};
+pub use data::{ReportData, SeriesAxis, SeriesChoice};
 
 use crate::store::Store;
-use rusqlite::Connection;
 use std::path::{Path, PathBuf};
 
 /// What `report` prints on stdout.
@@ -85,9 +88,6 @@ pub enum ReportError {
         /// Speeds with a finished base job [mm/s].
         available: Vec<String>,
     },
-    /// SQLite failed.
-    #[error("database: {0}")]
-    Sqlite(#[from] rusqlite::Error),
     /// A plot could not be drawn.
     #[error(transparent)]
     Plot(#[from] plots::PlotError),
@@ -106,39 +106,41 @@ impl ReportError {
     pub fn is_usage(&self) -> bool {
         match self {
             ReportError::Store(e) => e.is_usage(),
-            ReportError::Sqlite(_) | ReportError::Plot(_) | ReportError::Write { .. } => false,
+            ReportError::Plot(_) | ReportError::Write { .. } => false,
             _ => true,
         }
     }
 }
 
-/// Open the database read-only (a report never writes, and never creates a
-/// file) and check that it is a grainsweep database of the current schema.
-pub fn open(path: &Path) -> Result<Connection, ReportError> {
-    let store = Store::open_read_only(path)?;
-    store.require_current(path)?;
-    Ok(store.into_connection())
-}
-
 /// Read the report of `campaign` (the most recently updated one if None)
-/// from the database at `db`.
+/// from the database at `db`, opened read-only (a report never writes, and
+/// never creates a file); the database must have the current schema.
 pub fn generate(
     db: &Path,
     campaign: Option<&str>,
     series: &SeriesChoice,
 ) -> Result<ReportData, ReportError> {
-    let conn = open(db)?;
+    let store = Store::open_read_only(db)?;
+    store.require_current(db)?;
     let label = db.display().to_string();
     let db_name = db
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
         .unwrap_or_else(|| label.clone());
-    // One read transaction: a run that commits meanwhile is seen before or after, whole.
-    conn.execute_batch("BEGIN")?;
-    let (id, name) = load::choose_campaign(&conn, &label, campaign)?;
-    let data = load::load(&conn, &db_name, id, &name, series)?;
-    conn.execute_batch("COMMIT")?;
-    Ok(data)
+    store.read(|s| {
+        let chosen = data::choose_campaign(&s.campaigns_by_update()?, &label, campaign)?;
+        let rows = s.campaign_rows(&chosen)?;
+        let job_state = match series {
+            SeriesChoice::Job(id) => s.campaign_job_state(&chosen, id)?,
+            _ => None,
+        };
+        let mut picked = Vec::new();
+        for id in data::series_jobs(&chosen.name, &rows.done_base, series, job_state)? {
+            picked.push(data::series(s.job_series(&chosen, &id)?));
+        }
+        let asked = !matches!(series, SeriesChoice::BaseAtEveryVelocity);
+        Ok(data::assemble(&db_name, &chosen, rows, picked, asked))
+    })
 }
 
 /// The report in one format, as printed on stdout.

@@ -2,9 +2,9 @@
 //! the sensitivity heat map, the tornado chart, the grid maps and the time
 //! series F(t), ρ(t), Z(t), N(t) with the ROI passage shaded.
 
-use super::load::{MeanSem, Numerics, ReportData, Series, SeriesAxis, VariantRow, Verdict};
+use super::data::{MeanSem, Numerics, ReportData, Series, SeriesAxis, VariantRow, Verdict};
+use super::layout::{self, HeatMap};
 use super::tables::{self, exact, short};
-use super::text::{column_base, column_label, effect_at, effect_columns, effect_rows};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -580,9 +580,7 @@ pub fn sensitivity(data: &ReportData) -> Result<Option<Plot>, PlotError> {
     if effects.is_empty() {
         return Ok(None);
     }
-    let cols = effect_columns(effects);
-    let rows = effect_rows(effects);
-    let several = data.campaign.numerics.len() > 1;
+    let map = HeatMap::of(data);
     let vmax = effects
         .iter()
         .map(|e| e.relative_change.abs())
@@ -595,12 +593,14 @@ pub fn sensitivity(data: &ReportData) -> Result<Option<Plot>, PlotError> {
             .map(|e| e.base_drag_mean.abs())
             .fold(0.0, f64::max),
     );
-    let cells = rows
+    let cells = map
+        .rows
         .iter()
-        .map(|(c, l, _)| {
-            cols.iter()
-                .map(|(n, v0, _)| {
-                    effect_at(effects, c, *l, n, *v0).map(|e| {
+        .map(|r| {
+            map.columns
+                .iter()
+                .map(|c| {
+                    map.cell(r, c).map(|e| {
                         let pct = format!("{:+.1} %", e.relative_change * 100.0);
                         let (text, dim) = match e.verdict {
                             Verdict::Effect => (pct, false),
@@ -618,10 +618,11 @@ pub fn sensitivity(data: &ReportData) -> Result<Option<Plot>, PlotError> {
                 .collect()
         })
         .collect();
-    let base_values = cols
+    let base_values = map
+        .columns
         .iter()
-        .map(|(n, v0, _)| {
-            column_base(effects, n, *v0)
+        .map(|c| {
+            c.base
                 .map(|e| short(e.base_drag_mean * scale, 4))
                 .unwrap_or_else(|| "—".into())
         })
@@ -633,14 +634,8 @@ pub fn sensitivity(data: &ReportData) -> Result<Option<Plot>, PlotError> {
     let svg = cell_map(&CellMap {
         title: &title,
         x_desc: "intruder speed V0 [mm/s]",
-        col_labels: cols
-            .iter()
-            .map(|(n, _, v)| column_label(n, *v, several))
-            .collect(),
-        row_labels: rows
-            .iter()
-            .map(|(c, l, b)| super::text::row_label(c, *l, *b))
-            .collect(),
+        col_labels: map.columns.iter().map(|c| c.label.clone()).collect(),
+        row_labels: map.rows.iter().map(|r| r.label.clone()).collect(),
         cells,
         header_row: Some((format!("base <F> [{unit}]"), base_values)),
         bar: colour_bar(21, -vmax * 100.0, vmax * 100.0, |t| diverging(2.0 * t - 1.0), |v| {
@@ -761,7 +756,7 @@ pub fn tornado(data: &ReportData) -> Result<Option<Plot>, PlotError> {
 
 /// The grid maps of ⟨F⟩, one per numerics and V0 (two grid axes only).
 pub fn grid(data: &ReportData) -> Result<Vec<Plot>, PlotError> {
-    let Some(maps) = tables::grid_maps(data) else {
+    let Some(maps) = layout::grid_maps(data) else {
         return Ok(Vec::new());
     };
     let several = maps.len() > 1;
@@ -809,7 +804,7 @@ pub fn grid(data: &ReportData) -> Result<Vec<Plot>, PlotError> {
         );
         let svg = cell_map(&CellMap {
             title: &title,
-            x_desc: &format!("{col_axis} [{}]", super::load::coefficient_unit(col_axis)),
+            x_desc: &format!("{col_axis} [{}]", super::data::coefficient_unit(col_axis)),
             col_labels: cols.iter().map(|c| exact(*c)).collect(),
             row_labels: rows
                 .iter()
@@ -847,7 +842,7 @@ pub fn series(s: &Series, axis: SeriesAxis) -> Result<Option<Plot>, PlotError> {
         return Ok(None);
     }
     // The abscissa of a sample: time [s] or intruder position [mm].
-    let abscissa = |p: &super::load::SeriesSample| match axis {
+    let abscissa = |p: &super::data::SeriesSample| match axis {
         SeriesAxis::Time => p.time,
         SeriesAxis::Position => p.intruder_x * 1000.0,
     };
@@ -856,7 +851,7 @@ pub fn series(s: &Series, axis: SeriesAxis) -> Result<Option<Plot>, PlotError> {
     let t1 = if t1 > t0 { t1 } else { t0 + 1.0 };
     let (scale, unit) = force_unit(s.samples.iter().fold(0.0, |m, p| m.max(p.drag.abs())));
     let force_desc = format!("drag F [{unit}]");
-    type Pick = fn(&super::load::SeriesSample) -> f64;
+    type Pick = fn(&super::data::SeriesSample) -> f64;
     let panels: [(&str, Pick, f64); 4] = [
         (&force_desc, |p| p.drag, scale),
         ("anisotropy ρ [-]", |p| p.rho, 1.0),

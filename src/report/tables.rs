@@ -3,7 +3,9 @@
 //! values exactly) and its header and number format (for text and
 //! Markdown, which print a fixed number of significant digits).
 
-use super::load::{coefficient_unit, GridRow, Numerics, ReportData, Series, Verdict};
+use super::data::{coefficient_unit, Numerics, ReportData, Series, Verdict};
+pub use super::numbers::{exact, scientific, short, significant};
+use crate::domain::JobState;
 
 /// How a column's numbers are printed in text and Markdown.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -115,49 +117,6 @@ impl Table {
         } else {
             format!("{} [{}]", col.key, col.raw_unit)
         }
-    }
-}
-
-/// `x` with `digits` significant digits in scientific notation (Rust's `{:e}`).
-pub fn scientific(x: f64, digits: usize) -> String {
-    format!("{:.*e}", digits.saturating_sub(1), x)
-}
-
-/// `x` with `digits` significant digits: fixed notation for 1e-3 ≤ |x| < 1e5,
-/// scientific otherwise.
-pub fn significant(x: f64, digits: usize) -> String {
-    if x == 0.0 || !x.is_finite() {
-        return format!("{x}");
-    }
-    let sci = scientific(x, digits);
-    let exponent: i32 = sci
-        .rsplit_once('e')
-        .and_then(|(_, e)| e.parse().ok())
-        .unwrap_or(0);
-    if (-3..5).contains(&exponent) {
-        let decimals = (digits as i32 - 1 - exponent).max(0) as usize;
-        format!("{x:.decimals$}")
-    } else {
-        sci
-    }
-}
-
-/// [`significant`] without trailing zeros after the decimal point.
-pub fn short(x: f64, digits: usize) -> String {
-    let s = significant(x, digits);
-    if s.contains('.') && !s.contains('e') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
-    }
-}
-
-/// The shortest decimal text that reads back as `x` exactly.
-pub fn exact(x: f64) -> String {
-    if x != 0.0 && (x.abs() < 1e-4 || x.abs() >= 1e15) {
-        format!("{x:e}")
-    } else {
-        format!("{x}")
     }
 }
 
@@ -334,7 +293,7 @@ pub fn noise_rule() -> String {
     format!(
         "within noise: |<F>_level − <F>_base| < {} √(SEM_level² + SEM_base²); \
          noise unknown: a point with one seed has no SEM",
-        super::load::NOISE_FACTOR
+        super::data::NOISE_FACTOR
     )
 }
 
@@ -390,7 +349,7 @@ pub fn sensitivity(data: &ReportData) -> Table {
             "ΔF/F = <F>_level / <F>_base − 1 at the same V0 and numerics".into(),
             format!(
                 "noise = {} √(SEM_level² + SEM_base²) / <F>_base",
-                super::load::NOISE_FACTOR
+                super::data::NOISE_FACTOR
             ),
             noise_rule(),
         ],
@@ -578,75 +537,43 @@ pub fn grid(data: &ReportData) -> Table {
     }
 }
 
-/// One 2D map of the grid sweep: the grid points of one numerics and V0,
-/// the first grid axis along the rows, the second along the columns.
-#[derive(Debug, Clone, PartialEq)]
-pub struct GridMap<'a> {
-    /// The coefficient along the rows.
-    pub row_axis: &'a str,
-    /// The coefficient along the columns.
-    pub col_axis: &'a str,
-    /// Numerics of the map.
-    pub numerics: Numerics,
-    /// Intruder speed [m/s].
-    pub v0: f64,
-    /// Intruder speed [mm/s].
-    pub v0_mm_s: f64,
-    /// The values of the row axis, ascending, each once.
-    pub row_values: Vec<f64>,
-    /// The values of the column axis, ascending, each once.
-    pub col_values: Vec<f64>,
-    /// The grid points of the map, in the grid's order.
-    pub cells: Vec<&'a GridRow>,
-}
-
-impl<'a> GridMap<'a> {
-    /// The grid point at row value `row` and column value `col`, if it has a result.
-    pub fn cell(&self, row: f64, col: f64) -> Option<&'a GridRow> {
-        self.cells
-            .iter()
-            .copied()
-            .find(|g| g.value(self.row_axis) == Some(row) && g.value(self.col_axis) == Some(col))
+/// What is not (yet) in the tables, in words; empty when everything is done.
+pub fn progress_lines(data: &ReportData) -> String {
+    let mut out = String::new();
+    let done = data
+        .states
+        .iter()
+        .find(|s| s.state == JobState::Done)
+        .map(|s| s.jobs)
+        .unwrap_or(0);
+    if done == 0 {
+        out.push_str("No job of this campaign has finished yet: the tables below are empty.\n");
     }
-}
-
-/// The grid sweep as 2D maps, one per numerics and V0 in the grid's order;
-/// None unless the grid has exactly two axes.
-pub fn grid_maps(data: &ReportData) -> Option<Vec<GridMap<'_>>> {
-    let [row_axis, col_axis] = data.grid_axes.as_slice() else {
-        return None;
-    };
-    let mut maps: Vec<GridMap> = Vec::new();
-    for g in &data.grid {
-        if maps
+    if !data.missing.is_empty() {
+        out.push_str(
+            "The campaign is not complete: the tables show the finished seeds only; \
+             the missing ones are listed at the end.\n",
+        );
+    }
+    if !data.without_roi.is_empty() {
+        let jobs: Vec<String> = data
+            .without_roi
             .iter()
-            .any(|m| m.numerics == g.numerics && m.v0 == g.v0)
-        {
-            continue;
-        }
-        let cells: Vec<&GridRow> = data
-            .grid
-            .iter()
-            .filter(|c| c.numerics == g.numerics && c.v0 == g.v0)
+            .map(|j| {
+                format!(
+                    "{} (V0 = {} mm/s, seed {})",
+                    j.id,
+                    short(j.v0 * 1e3, 6),
+                    j.seed
+                )
+            })
             .collect();
-        let axis_values = |axis: &str| {
-            let mut values: Vec<f64> = cells.iter().filter_map(|c| c.value(axis)).collect();
-            values.sort_by(|a, b| a.total_cmp(b));
-            values.dedup();
-            values
-        };
-        maps.push(GridMap {
-            row_axis,
-            col_axis,
-            numerics: g.numerics.clone(),
-            v0: g.v0,
-            v0_mm_s: g.v0_mm_s,
-            row_values: axis_values(row_axis),
-            col_values: axis_values(col_axis),
-            cells,
-        });
+        out.push_str(&format!(
+            "Finished without drag statistics (the intruder never entered the ROI; a longer travel fixes it): {}\n",
+            jobs.join(", ")
+        ));
     }
-    Some(maps)
+    out
 }
 
 /// The points of the campaign with seeds not finished.

@@ -1,9 +1,9 @@
 //! The report for the terminal: aligned tables, a compact heat map of the
 //! sensitivity map, the grid as a 2D map.
 
-use super::load::{Effect, Numerics, ReportData};
+use super::data::ReportData;
+use super::layout::{self, HeatMap};
 use super::tables::{self, display, exact, short, Kind, Table, Value};
-use crate::domain::JobState;
 
 /// At most this many rows of a time series are printed (evenly spaced).
 const SERIES_ROWS: usize = 25;
@@ -96,97 +96,28 @@ fn table_rows(t: &Table, keep: &[usize]) -> String {
     out
 }
 
-/// The columns of the heat map: every (numerics, V0) of the effects, in order.
-pub fn effect_columns(effects: &[Effect]) -> Vec<(Numerics, f64, f64)> {
-    let mut cols: Vec<(Numerics, f64, f64)> = Vec::new();
-    for e in effects {
-        if !cols.iter().any(|(n, v, _)| *n == e.numerics && *v == e.v0) {
-            cols.push((e.numerics.clone(), e.v0, e.v0_mm_s));
-        }
-    }
-    cols.sort_by(|a, b| {
-        a.0.law
-            .cmp(&b.0.law)
-            .then(a.0.dt.total_cmp(&b.0.dt))
-            .then(a.1.total_cmp(&b.1))
-    });
-    cols
-}
-
-/// The effect of `coefficient` at `level` in the heat map column (`numerics`, `v0`).
-pub fn effect_at<'a>(
-    effects: &'a [Effect],
-    coefficient: &str,
-    level: f64,
-    numerics: &Numerics,
-    v0: f64,
-) -> Option<&'a Effect> {
-    effects.iter().find(|e| {
-        e.coefficient == coefficient && e.level == level && e.numerics == *numerics && e.v0 == v0
-    })
-}
-
-/// The first effect of the heat map column (`numerics`, `v0`), which holds the column's base ⟨F⟩.
-pub fn column_base<'a>(effects: &'a [Effect], numerics: &Numerics, v0: f64) -> Option<&'a Effect> {
-    effects
-        .iter()
-        .find(|e| e.numerics == *numerics && e.v0 == v0)
-}
-
-/// The rows of the heat map: every (coefficient, level), in the effects' order.
-pub fn effect_rows(effects: &[Effect]) -> Vec<(String, f64, Option<f64>)> {
-    let mut rows: Vec<(String, f64, Option<f64>)> = Vec::new();
-    for e in effects {
-        if !rows
-            .iter()
-            .any(|(c, l, _)| *c == e.coefficient && *l == e.level)
-        {
-            rows.push((e.coefficient.clone(), e.level, e.base_value));
-        }
-    }
-    rows
-}
-
-/// The label of a heat map column: V0, and the numerics when they vary.
-pub fn column_label(n: &Numerics, v0_mm_s: f64, several_numerics: bool) -> String {
-    if several_numerics {
-        format!("{} {} {}", short(v0_mm_s, 6), n.law, exact(n.dt))
-    } else {
-        short(v0_mm_s, 6)
-    }
-}
-
-/// The label of a heat map row.
-pub fn row_label(coefficient: &str, level: f64, base: Option<f64>) -> String {
-    match base {
-        Some(b) => format!("{coefficient} = {} (base {})", exact(level), exact(b)),
-        None => format!("{coefficient} = {}", exact(level)),
-    }
-}
-
 /// The compact heat map of the one-at-a-time effects.
 pub fn heat_map(data: &ReportData) -> String {
-    let effects = &data.effects;
-    let cols = effect_columns(effects);
-    let several = data.campaign.numerics.len() > 1;
+    let map = HeatMap::of(data);
     let mut out = String::from(
         "Sensitivity map: ΔF/F [%] of <F> from the base run, coefficient levels × V0 [mm/s]\n",
     );
     out.push_str(&format!("  {}\n", tables::heat_legend()));
     out.push_str(&format!("  {}\n", tables::noise_rule()));
     let mut header = vec!["V0 [mm/s]".to_string()];
-    header.extend(cols.iter().map(|(n, _, v)| column_label(n, *v, several)));
+    header.extend(map.columns.iter().map(|c| c.label.clone()));
     let mut base = vec!["base <F> [N]".to_string()];
-    base.extend(cols.iter().map(|(n, v0, _)| {
-        column_base(effects, n, *v0)
+    base.extend(map.columns.iter().map(|c| {
+        c.base
             .map(|e| display(Kind::Force, &Value::Real(e.base_drag_mean)))
             .unwrap_or_else(|| "—".into())
     }));
     let mut rows = vec![Some(header), Some(base), None];
-    for (coefficient, level, base_value) in effect_rows(effects) {
-        let mut cells = vec![row_label(&coefficient, level, base_value)];
-        for (n, v0, _) in &cols {
-            let cell = effect_at(effects, &coefficient, level, n, *v0)
+    for r in &map.rows {
+        let mut cells = vec![r.label.clone()];
+        for c in &map.columns {
+            let cell = map
+                .cell(r, c)
                 .map(|e| {
                     format!(
                         "{:<4}{:>6}",
@@ -199,7 +130,7 @@ pub fn heat_map(data: &ReportData) -> String {
         }
         rows.push(Some(cells));
     }
-    let mut right = vec![true; cols.len() + 1];
+    let mut right = vec![true; map.columns.len() + 1];
     right[0] = false;
     out.push_str(&grid_lines(&rows, &right));
     out
@@ -207,7 +138,7 @@ pub fn heat_map(data: &ReportData) -> String {
 
 /// The grid of ⟨F⟩ as 2D maps, one per numerics and V0 (two grid axes only).
 pub fn grid_maps(data: &ReportData) -> String {
-    let Some(maps) = tables::grid_maps(data) else {
+    let Some(maps) = layout::grid_maps(data) else {
         return String::new();
     };
     let mut out = String::new();
@@ -280,62 +211,10 @@ pub fn heading(data: &ReportData) -> String {
     out
 }
 
-/// What is not (yet) in the tables, in words; empty when everything is done.
-pub fn progress_lines(data: &ReportData) -> String {
-    let mut out = String::new();
-    let done = data
-        .states
-        .iter()
-        .find(|s| s.state == JobState::Done)
-        .map(|s| s.jobs)
-        .unwrap_or(0);
-    if done == 0 {
-        out.push_str("No job of this campaign has finished yet: the tables below are empty.\n");
-    }
-    if !data.missing.is_empty() {
-        out.push_str(
-            "The campaign is not complete: the tables show the finished seeds only; \
-             the missing ones are listed at the end.\n",
-        );
-    }
-    if !data.without_roi.is_empty() {
-        let jobs: Vec<String> = data
-            .without_roi
-            .iter()
-            .map(|j| {
-                format!(
-                    "{} (V0 = {} mm/s, seed {})",
-                    j.id,
-                    short(j.v0 * 1e3, 6),
-                    j.seed
-                )
-            })
-            .collect();
-        out.push_str(&format!(
-            "Finished without drag statistics (the intruder never entered the ROI; a longer travel fixes it): {}\n",
-            jobs.join(", ")
-        ));
-    }
-    out
-}
-
-/// Rows of a series to print: evenly spaced, the last one included.
-pub fn series_rows(n: usize, max: usize) -> Vec<usize> {
-    if n <= max {
-        return (0..n).collect();
-    }
-    let step = n.div_ceil(max - 1);
-    let mut rows: Vec<usize> = (0..n).step_by(step).collect();
-    if rows.last() != Some(&(n - 1)) {
-        rows.push(n - 1);
-    }
-    rows
-}
-
 /// The whole report for the terminal.
 pub fn render(data: &ReportData) -> String {
     let mut parts = vec![heading(data)];
-    let progress = progress_lines(data);
+    let progress = tables::progress_lines(data);
     if !progress.is_empty() {
         parts.push(progress);
     }
@@ -359,7 +238,7 @@ pub fn render(data: &ReportData) -> String {
     if data.series_asked {
         for s in &data.series {
             let t = tables::series(s);
-            let keep = series_rows(t.rows.len(), SERIES_ROWS);
+            let keep = layout::series_rows(t.rows.len(), SERIES_ROWS);
             let mut text = table_rows(&t, &keep);
             if keep.len() < t.rows.len() {
                 text.push_str(&format!(

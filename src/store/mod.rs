@@ -7,6 +7,7 @@
 //! newer grainsweep is refused.
 
 pub mod merge;
+pub mod views;
 pub mod writer;
 
 use crate::domain::{JobState, Role};
