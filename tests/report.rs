@@ -6,8 +6,12 @@
 //! snapshots under tests/snapshots/ (inspect them before committing).
 
 use assert_cmd::cargo::CommandCargoExt;
+use grainsweep::domain::{Coefficient, JobState, Role};
+use grainsweep::engine::observe::{NetworkStats, Sample};
+use grainsweep::engine::Summary;
 use grainsweep::report::tables::{display, Kind, Value};
 use grainsweep::report::{self, SeriesChoice};
+use grainsweep::store::{Membership, NewJob, Store};
 use rusqlite::{params, Connection};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -33,249 +37,275 @@ fn stderr(o: &Output) -> String {
 // ---------------------------------------------------------------- hand-made database
 
 /// The base coefficients, in `Coefficients::KEYS` order.
-const BASE: [(&str, f64); 10] = [
-    ("mu_gg", 1.2),
-    ("mu_gi", 1.8),
-    ("mu_gw", 0.4),
-    ("e_gg", 0.3),
-    ("e_gi", 0.7),
-    ("e_gw", 0.7),
-    ("mu_base_dyn_g", 0.4),
-    ("mu_base_stat_g", 0.7),
-    ("mu_base_dyn_i", 0.7),
-    ("v_threshold", 5e-4),
+const BASE: [(Coefficient, f64); 10] = [
+    (Coefficient::MuGg, 1.2),
+    (Coefficient::MuGi, 1.8),
+    (Coefficient::MuGw, 0.4),
+    (Coefficient::EGg, 0.3),
+    (Coefficient::EGi, 0.7),
+    (Coefficient::EGw, 0.7),
+    (Coefficient::MuBaseDynG, 0.4),
+    (Coefficient::MuBaseStatG, 0.7),
+    (Coefficient::MuBaseDynI, 0.7),
+    (Coefficient::VThreshold, 5e-4),
 ];
 
 /// Plate friction on the hand-made intruder [N].
 const PLATE: f64 = 0.0386;
 
-struct Hand<'a> {
-    c: &'a Connection,
-    campaign: i64,
+/// The lease owner of the hand-made runs.
+const OWNER: &str = "hand";
+
+/// How far a hand-made job got.
+enum End {
+    Pending,
+    Running,
+    Failed(&'static str),
+    /// Done, with its ⟨F⟩ (None: the intruder never entered the ROI) and
+    /// whether it stores a time series.
+    Done(Option<f64>, bool),
 }
 
-impl Hand<'_> {
-    fn job(
-        &self,
-        id: &str,
-        v0: f64,
-        seed: i64,
-        state: &str,
-        changes: &[(&str, f64)],
-        error: Option<&str>,
-    ) {
-        let coefficient = |k: &str| {
-            changes
-                .iter()
-                .chain(BASE.iter())
-                .find(|(key, _)| *key == k)
-                .map(|(_, v)| *v)
-                .unwrap()
+/// A job of the hand-made database.
+struct HandJob {
+    id: String,
+    v0: f64,
+    seed: u64,
+    role: Role,
+    changes: Vec<(Coefficient, f64)>,
+    end: End,
+}
+
+impl HandJob {
+    fn new(id: &str, v0: f64, seed: u64, role: Role, end: End) -> HandJob {
+        let changes = match &role {
+            Role::OneAtATime { coefficient, level } => vec![(*coefficient, *level)],
+            Role::Grid { point } => point.clone(),
+            _ => Vec::new(),
         };
-        let c: Vec<f64> = BASE.iter().map(|(k, _)| coefficient(k)).collect();
-        self.c
-            .execute(
-                "INSERT OR IGNORE INTO jobs (id, model_version, config_json, scene, grains, v0, travel, seed, dt, law,
-                     mu_gg, mu_gi, mu_gw, e_gg, e_gi, e_gw, mu_base_dyn_g, mu_base_stat_g, mu_base_dyn_i, v_threshold,
-                     total_steps, state, error, created_at)
-                 VALUES (?1, 'test', '{\"scene\":{\"roi_half_width\":0.001}}', 'tiny', 100, ?2, 0.004, ?3, 3.2e-6,
-                     'cylinder', ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, 1000, ?14, ?15, '2026-01-01T00:00:00Z')",
-                params![id, v0, seed, c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], state, error],
-            )
-            .unwrap();
-    }
-
-    fn member(
-        &self,
-        id: &str,
-        role: &str,
-        coefficient: &str,
-        level: Option<f64>,
-        grid_point: &str,
-    ) {
-        self.c
-            .execute(
-                "INSERT INTO campaign_jobs (campaign_id, job_id, role, coefficient, level, grid_point)
-                 VALUES (?1, ?2, ?3, NULLIF(?4, ''), ?5, ?6)",
-                params![self.campaign, id, role, coefficient, level, grid_point],
-            )
-            .unwrap();
-    }
-
-    fn result(&self, id: &str, drag: Option<f64>) {
-        let std = drag.map(|d| 0.2 * d);
-        self.c
-            .execute(
-                "INSERT INTO results (job_id, drag_mean, drag_std, drag_min, drag_max, lift_mean,
-                     intruder_basal_friction, pull_mean, z_mean, rho_mean, nonrattlers_mean, rattlers_mean,
-                     roi_z_mean, roi_rho_mean, roi_nonrattlers_mean, roi_rattlers_mean, held_fraction_mean,
-                     roi_steps, series_samples, steps, dt_critical, dt_over_critical, dt_rayleigh, neighbor_rebuilds,
-                     wall_seconds, particle_steps_per_second, summary_json)
-                 VALUES (?1, ?2, ?3, 0.0, 0.3, 0.001, ?4, ?5, ?6, ?7, ?8, 20.0, 3.0, 0.1, 40.0, 5.0, 0.9,
-                     500, 9, 1000, 1e-5, 0.32, 2e-4, 10, 1.5, 6.7e7, '{}')",
-                params![
-                    id,
-                    drag,
-                    std,
-                    PLATE,
-                    drag.map(|d| d + PLATE),
-                    drag.map(|d| 3.0 + d),
-                    drag.map(|d| 0.05 + d / 4.0),
-                    drag.map(|d| 80.0 + 100.0 * d)
-                ],
-            )
-            .unwrap();
-    }
-
-    fn samples(&self, id: &str, v0: f64) {
-        for k in 0..9 {
-            let x = -0.002 + 0.0005 * k as f64;
-            let t = 0.0005 * k as f64 / v0;
-            self.c
-                .execute(
-                    "INSERT INTO samples (job_id, idx, time, intruder_x, drag, lift, z, rho, nonrattlers, rattlers,
-                         roi_z, roi_rho, roi_nonrattlers, roi_rattlers, held_fraction)
-                     VALUES (?1, ?2, ?3, ?4, ?5, 0.0, ?6, ?7, ?8, ?9, 3.0, 0.1, 40, 5, 0.9)",
-                    params![
-                        id,
-                        k,
-                        t,
-                        x,
-                        0.05 + 0.01 * k as f64,
-                        3.0 + 0.02 * k as f64,
-                        0.05 + 0.005 * k as f64,
-                        80 + k,
-                        20 - k
-                    ],
-                )
-                .unwrap();
+        HandJob {
+            id: id.to_string(),
+            v0,
+            seed,
+            role,
+            changes,
+            end,
         }
     }
 
-    /// A finished job of the campaign with its drag.
-    fn done(
-        &self,
-        id: &str,
-        v0: f64,
-        seed: i64,
-        role: (&str, &str, Option<f64>, &str),
-        changes: &[(&str, f64)],
-        drag: Option<f64>,
-    ) {
-        self.job(id, v0, seed, "done", changes, None);
-        self.member(id, role.0, role.1, role.2, role.3);
-        self.result(id, drag);
+    fn new_job(&self) -> NewJob {
+        let coefficients = BASE.map(|(k, base)| {
+            self.changes
+                .iter()
+                .find(|(c, _)| *c == k)
+                .map_or(base, |(_, v)| *v)
+        });
+        NewJob {
+            id: self.id.clone(),
+            config_json: r#"{"scene":{"roi_half_width":0.001}}"#.to_string(),
+            scene: "tiny".to_string(),
+            grains: 100,
+            v0: self.v0,
+            travel: 0.004,
+            seed: self.seed,
+            dt: 3.2e-6,
+            law: "cylinder".to_string(),
+            coefficients,
+            total_steps: 1000,
+        }
+    }
+
+    fn member(&self) -> Membership {
+        Membership {
+            job_id: self.id.clone(),
+            role: self.role.clone(),
+        }
     }
 }
 
-/// A database written by hand: campaign 'hand' with base points at 1 and
-/// 2 mm/s (two seeds done, a third pending or failed), two levels of mu_gi,
-/// one level of e_gg with one seed done and one running, a v_threshold level
-/// that never reached the ROI, a 2 × 2 grid over mu_gg and e_gi; and
-/// campaign 'idle' whose only job is pending.
-fn hand_made_db(dir: &Path) -> PathBuf {
-    let path = dir.join("hand.sqlite");
-    let store = grainsweep::store::Store::open(&path).unwrap();
-    let c = store.connection();
-    c.execute(
-        "INSERT INTO campaigns (id, name, spec_json, created_at, updated_at) VALUES
-             (1, 'idle', '{\"name\":\"idle\"}', '2026-01-01T00:00:00Z', '2026-01-01T00:00:00Z'),
-             (2, 'hand', '{\"name\":\"hand\",\"description\":\"A hand-made campaign for the report tests.\"}',
-              '2026-01-02T00:00:00Z', '2026-01-02T00:00:00Z')",
-        [],
-    )
+/// The summary a hand-made job finishes with; with no ⟨F⟩ its ROI
+/// statistics are missing (NaN, stored as NULL).
+fn summary(v0: f64, drag: Option<f64>) -> Summary {
+    let mut s: Summary = serde_json::from_value(serde_json::json!({
+        "drag_mean": 0.0, "drag_std": 0.0, "drag_min": 0.0, "drag_max": 0.3, "lift_mean": 0.001,
+        "intruder_basal_friction": PLATE, "pull_mean": 0.0, "z_mean": 0.0, "rho_mean": 0.0,
+        "nonrattlers_mean": 0.0, "rattlers_mean": 20.0, "roi_z_mean": 3.0, "roi_rho_mean": 0.1,
+        "roi_nonrattlers_mean": 40.0, "roi_rattlers_mean": 5.0, "held_fraction_mean": 0.9,
+        "samples": 500, "series_samples": 9, "steps": 1000, "grains": 100, "dt": 3.2e-6,
+        "dt_critical": 1e-5, "dt_over_critical": 0.32, "dt_rayleigh": 2e-4, "law": "cylinder",
+        "v0": v0, "travel": 0.004, "neighbor_rebuilds": 10, "wall_seconds": 1.5,
+        "particle_steps_per_second": 6.7e7,
+        "stage_seconds": {"predict": 0.0, "neighbors": 0.0, "forces": 0.0, "kick": 0.0, "observe": 0.0, "rebuilds": 10}
+    }))
     .unwrap();
-    let idle = Hand { c, campaign: 1 };
-    idle.job("i-base-1", 0.001, 9, "pending", &[], None);
-    idle.member("i-base-1", "base", "", None, "");
+    let d = drag.unwrap_or(f64::NAN);
+    s.drag_mean = d;
+    s.drag_std = 0.2 * d;
+    s.pull_mean = d + PLATE;
+    s.z_mean = 3.0 + d;
+    s.rho_mean = 0.05 + d / 4.0;
+    s.nonrattlers_mean = 80.0 + 100.0 * d;
+    s
+}
 
-    let h = Hand { c, campaign: 2 };
-    let base = ("base", "", None, "");
-    h.done("b1-1", 0.001, 1, base, &[], Some(0.100));
-    h.done("b1-2", 0.001, 2, base, &[], Some(0.110));
-    h.done("b2-1", 0.002, 1, base, &[], Some(0.120));
-    h.done("b2-2", 0.002, 2, base, &[], Some(0.126));
-    h.samples("b1-1", 0.001);
-    h.samples("b2-1", 0.002);
-    h.job("b1-3", 0.001, 3, "pending", &[], None);
-    h.member("b1-3", "base", "", None, "");
-    h.job(
-        "b2-3",
-        0.002,
-        3,
-        "failed",
-        &[],
-        Some("engine: grain 12 left the cell, \"x = 0.05 m\" | try a smaller dt"),
-    );
-    h.member("b2-3", "base", "", None, "");
+/// Nine samples of a job at `v0` [m/s] through the ROI.
+fn samples(v0: f64) -> Vec<Sample> {
+    (0..9)
+        .map(|k| Sample {
+            time: 0.0005 * k as f64 / v0,
+            intruder_x: -0.002 + 0.0005 * k as f64,
+            drag: 0.05 + 0.01 * k as f64,
+            lift: 0.0,
+            cell: NetworkStats {
+                z: 3.0 + 0.02 * k as f64,
+                rho: 0.05 + 0.005 * k as f64,
+                nonrattlers: 80 + k,
+                rattlers: 20 - k,
+            },
+            roi: NetworkStats {
+                z: 3.0,
+                rho: 0.1,
+                nonrattlers: 40,
+                rattlers: 5,
+            },
+            held_fraction: 0.9,
+        })
+        .collect()
+}
 
+/// The jobs of campaign 'hand': base points at 1 and 2 mm/s (two seeds
+/// done, a third pending or failed), two levels of mu_gi, one level of e_gg
+/// with one seed done and one running, a v_threshold level that never
+/// reached the ROI, a 2 × 2 grid over mu_gg and e_gi.
+fn hand_jobs() -> Vec<HandJob> {
+    use End::{Done, Failed, Pending, Running};
+    let mut jobs = vec![
+        HandJob::new("b1-1", 0.001, 1, Role::Base, Done(Some(0.100), true)),
+        HandJob::new("b1-2", 0.001, 2, Role::Base, Done(Some(0.110), false)),
+        HandJob::new("b2-1", 0.002, 1, Role::Base, Done(Some(0.120), true)),
+        HandJob::new("b2-2", 0.002, 2, Role::Base, Done(Some(0.126), false)),
+        HandJob::new("b1-3", 0.001, 3, Role::Base, Pending),
+        HandJob::new(
+            "b2-3",
+            0.002,
+            3,
+            Role::Base,
+            Failed("engine: grain 12 left the cell, \"x = 0.05 m\" | try a smaller dt"),
+        ),
+    ];
     for (level, drags) in [
         (1.2, [0.090, 0.094, 0.095, 0.097]),
         (2.4, [0.104, 0.112, 0.150, 0.160]),
     ] {
-        let role = ("one_at_a_time", "mu_gi", Some(level), "");
-        let ch = [("mu_gi", level)];
-        h.done(
-            &format!("gi{level}-1-1"),
-            0.001,
-            1,
-            role,
-            &ch,
-            Some(drags[0]),
-        );
-        h.done(
-            &format!("gi{level}-1-2"),
-            0.001,
-            2,
-            role,
-            &ch,
-            Some(drags[1]),
-        );
-        h.done(
-            &format!("gi{level}-2-1"),
-            0.002,
-            1,
-            role,
-            &ch,
-            Some(drags[2]),
-        );
-        h.done(
-            &format!("gi{level}-2-2"),
-            0.002,
-            2,
-            role,
-            &ch,
-            Some(drags[3]),
-        );
+        let role = Role::OneAtATime {
+            coefficient: Coefficient::MuGi,
+            level,
+        };
+        for (k, (v, seed)) in [(1, 1), (1, 2), (2, 1), (2, 2)].into_iter().enumerate() {
+            let id = format!("gi{level}-{v}-{seed}");
+            let end = Done(Some(drags[k]), false);
+            jobs.push(HandJob::new(&id, 0.001 * v as f64, seed, role.clone(), end));
+        }
     }
-    let role = ("one_at_a_time", "e_gg", Some(0.6), "");
-    h.done("gg-1-1", 0.001, 1, role, &[("e_gg", 0.6)], Some(0.101));
-    h.job("gg-1-2", 0.001, 2, "running", &[("e_gg", 0.6)], None);
-    h.member("gg-1-2", "one_at_a_time", "e_gg", Some(0.6), "");
-    for (id, seed) in [("gg-2-1", 1), ("gg-2-2", 2)] {
-        h.job(id, 0.002, seed, "pending", &[("e_gg", 0.6)], None);
-        h.member(id, "one_at_a_time", "e_gg", Some(0.6), "");
-    }
-    let role = ("one_at_a_time", "v_threshold", Some(0.001), "");
-    h.done("vt-1-1", 0.001, 1, role, &[("v_threshold", 0.001)], None);
-
+    let e_gg = Role::OneAtATime {
+        coefficient: Coefficient::EGg,
+        level: 0.6,
+    };
+    jobs.push(HandJob::new(
+        "gg-1-1",
+        0.001,
+        1,
+        e_gg.clone(),
+        Done(Some(0.101), false),
+    ));
+    jobs.push(HandJob::new("gg-1-2", 0.001, 2, e_gg.clone(), Running));
+    jobs.push(HandJob::new("gg-2-1", 0.002, 1, e_gg.clone(), Pending));
+    jobs.push(HandJob::new("gg-2-2", 0.002, 2, e_gg, Pending));
+    let v_threshold = Role::OneAtATime {
+        coefficient: Coefficient::VThreshold,
+        level: 0.001,
+    };
+    jobs.push(HandJob::new(
+        "vt-1-1",
+        0.001,
+        1,
+        v_threshold,
+        Done(None, false),
+    ));
     for (mu_gg, e_gi, drag) in [
         (0.8, 0.5, 0.080),
         (0.8, 0.9, 0.085),
         (1.6, 0.5, 0.115),
         (1.6, 0.9, 0.125),
     ] {
-        let point = format!("{{\"e_gi\":{e_gi},\"mu_gg\":{mu_gg}}}");
+        let point = vec![(Coefficient::EGi, e_gi), (Coefficient::MuGg, mu_gg)];
         let id = format!("grid-{mu_gg}-{e_gi}");
-        h.done(
+        jobs.push(HandJob::new(
             &id,
             0.001,
             1,
-            ("grid", "", None, &point),
-            &[("mu_gg", mu_gg), ("e_gi", e_gi)],
-            Some(drag),
-        );
+            Role::Grid { point },
+            Done(Some(drag), false),
+        ));
     }
+    jobs
+}
+
+/// A database made through the store's own writes: campaign 'idle' whose
+/// only job is pending, and campaign 'hand' ([`hand_jobs`]), whose jobs are
+/// claimed, run and ended in order as a runner would.
+fn hand_made_db(dir: &Path) -> PathBuf {
+    let path = dir.join("hand.sqlite");
+    let mut store = Store::open(&path).unwrap();
+    let idle = HandJob::new("i-base-1", 0.001, 9, Role::Base, End::Pending);
+    store
+        .register_campaign(
+            "idle",
+            r#"{"name":"idle"}"#,
+            &[idle.new_job()],
+            &[idle.member()],
+        )
+        .unwrap();
+    let spec = r#"{"name":"hand","description":"A hand-made campaign for the report tests."}"#;
+    let jobs = hand_jobs();
+    let register = |store: &mut Store, jobs: &[&HandJob]| {
+        let new: Vec<NewJob> = jobs.iter().map(|j| j.new_job()).collect();
+        let members: Vec<Membership> = jobs.iter().map(|j| j.member()).collect();
+        store
+            .register_campaign("hand", spec, &new, &members)
+            .unwrap()
+    };
+    // The jobs that started first, so that each claim takes the next of them.
+    let started: Vec<&HandJob> = jobs
+        .iter()
+        .filter(|j| !matches!(j.end, End::Pending))
+        .collect();
+    let campaign = register(&mut store, &started).campaign_id;
+    for j in &started {
+        let claimed = store
+            .claim_job(campaign, OWNER, 3600.0, &|_| false)
+            .unwrap()
+            .unwrap();
+        assert_eq!(claimed.id, j.id);
+        let ours = match j.end {
+            End::Pending | End::Running => true,
+            End::Failed(error) => store
+                .end_job(&j.id, OWNER, JobState::Failed, 0, Some(error))
+                .unwrap(),
+            End::Done(drag, with_series) => {
+                let series = if with_series {
+                    samples(j.v0)
+                } else {
+                    Vec::new()
+                };
+                store
+                    .finish_job(&j.id, OWNER, &summary(j.v0, drag), &series)
+                    .unwrap()
+            }
+        };
+        assert!(ours, "{} ended under its lease", j.id);
+    }
+    register(&mut store, &jobs.iter().collect::<Vec<_>>());
     drop(store);
     path
 }

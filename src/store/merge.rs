@@ -285,12 +285,13 @@ fn rank_of(column: &str) -> String {
 fn copy_rows(
     from: &Connection,
     select: &str,
+    select_params: &[&dyn rusqlite::ToSql],
     insert: &mut rusqlite::CachedStatement<'_>,
     map: &dyn Fn(&mut Vec<Value>),
 ) -> Result<usize, rusqlite::Error> {
     let mut st = from.prepare(select)?;
     let n = st.column_count();
-    let mut rows = st.query([])?;
+    let mut rows = st.query(select_params)?;
     let mut changed = 0;
     while let Some(r) = rows.next()? {
         let mut values = (0..n)
@@ -442,6 +443,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<MergeReport, MergeError> 
                     "SELECT {} FROM campaigns ORDER BY id",
                     campaign_columns.join(", ")
                 ),
+                &[],
                 &mut insert,
                 &|_| {},
             )?;
@@ -479,6 +481,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<MergeReport, MergeError> 
             report.jobs += copy_rows(
                 conn,
                 &format!("SELECT {} FROM jobs ORDER BY rowid", job_columns.join(", ")),
+                &[],
                 &mut upsert,
                 &|_| {},
             )?;
@@ -499,6 +502,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<MergeReport, MergeError> 
                     "SELECT {} FROM campaign_jobs ORDER BY rowid",
                     member_columns.join(", ")
                 ),
+                &[],
                 &mut insert,
                 &|row| {
                     if let Value::Integer(id) = row[position] {
@@ -514,7 +518,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<MergeReport, MergeError> 
             // Checkpoints only of the jobs this shard has not finished.
             (
                 "checkpoints",
-                "WHERE job_id IN (SELECT id FROM jobs WHERE state <> 'done')",
+                "WHERE job_id IN (SELECT id FROM jobs WHERE state <> ?1)",
                 None,
             ),
         ] {
@@ -524,9 +528,15 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<MergeReport, MergeError> 
                 cols.join(", "),
                 marks(cols.len())
             ))?;
+            let done: &[&dyn rusqlite::ToSql] = if filter.is_empty() {
+                &[]
+            } else {
+                &[&JobState::Done]
+            };
             let n = copy_rows(
                 conn,
                 &format!("SELECT {} FROM {table} {filter}", cols.join(", ")),
+                done,
                 &mut insert,
                 &|_| {},
             )?;
@@ -537,8 +547,8 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<MergeReport, MergeError> 
     }
     // A job done in one shard needs no checkpoint from another.
     tx.execute(
-        "DELETE FROM checkpoints WHERE job_id IN (SELECT id FROM jobs WHERE state = 'done')",
-        [],
+        "DELETE FROM checkpoints WHERE job_id IN (SELECT id FROM jobs WHERE state = ?1)",
+        [JobState::Done],
     )?;
     report.checkpoints = (count_checkpoints(&tx)? - checkpoints_before).max(0) as usize;
     tx.commit()?;
