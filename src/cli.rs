@@ -1,8 +1,69 @@
 //! The command line: subcommands and their flags, nothing else.
 
 use crate::campaign::shard::Shard;
+use crate::engine::contact_law::ContactLaw;
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::num::{NonZeroU64, NonZeroUsize};
 use std::path::PathBuf;
+
+/// A number parsed from a flag that must pass `ok`; `what` ends the message otherwise.
+fn number(s: &str, ok: fn(f64) -> bool, what: &str) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a number"))?;
+    if ok(v) {
+        Ok(v)
+    } else {
+        Err(format!("{v} must be {what}"))
+    }
+}
+
+fn positive(v: f64) -> bool {
+    v.is_finite() && v > 0.0
+}
+
+/// A travel in mm, above 0.
+fn positive_mm(s: &str) -> Result<f64, String> {
+    number(s, positive, "a positive travel in mm")
+}
+
+/// A speed in mm/s, above 0.
+fn positive_mm_s(s: &str) -> Result<f64, String> {
+    number(s, positive, "a positive speed in mm/s")
+}
+
+/// A duration in s, above 0.
+fn positive_seconds(s: &str) -> Result<f64, String> {
+    number(s, positive, "a positive number of seconds")
+}
+
+/// A count of steps (or anything else a run needs at least one of): 1 or more.
+fn nonzero_u64(s: &str) -> Result<NonZeroU64, String> {
+    let n: u64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{s}' is not a whole number"))?;
+    NonZeroU64::new(n).ok_or_else(|| "0 cannot run anything; give 1 or more".to_string())
+}
+
+/// A count of workers, threads, shards or CPUs: 1 or more.
+fn nonzero_usize(s: &str) -> Result<NonZeroUsize, String> {
+    let n = nonzero_u64(s)?;
+    usize::try_from(n.get())
+        .ok()
+        .and_then(NonZeroUsize::new)
+        .ok_or_else(|| format!("'{s}' is too large"))
+}
+
+/// A duration in s, 0 or more.
+fn seconds(s: &str) -> Result<f64, String> {
+    number(
+        s,
+        |v| v.is_finite() && v >= 0.0,
+        "a number of seconds, 0 or more",
+    )
+}
 
 /// The version `--version` prints: the package, the model version that job
 /// ids hash, and the git commit it was built from.
@@ -91,8 +152,8 @@ pub struct StabilityArgs {
     #[arg(long)]
     pub json: bool,
     /// Steps of each trial run on the test scene.
-    #[arg(long, default_value_t = 5000)]
-    pub steps: u64,
+    #[arg(long, default_value = "5000", value_parser = nonzero_u64)]
+    pub steps: NonZeroU64,
     /// Bisection halvings per point (each one halves the bracket in log dt).
     #[arg(long, default_value_t = 6)]
     pub halvings: u32,
@@ -122,18 +183,18 @@ pub struct RunArgs {
     #[arg(long, default_value = "grainsweep.sqlite")]
     pub db: PathBuf,
     /// Jobs run side by side [default: the number of cores].
-    #[arg(long)]
-    pub jobs: Option<usize>,
+    #[arg(long, value_parser = nonzero_usize)]
+    pub jobs: Option<NonZeroUsize>,
     /// Seconds a job's lease lasts without a heartbeat; a job whose lease has
     /// expired is taken over by the next run.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, value_parser = positive_seconds)]
     pub lease_seconds: f64,
     /// Run failed and unstable jobs again.
     #[arg(long)]
     pub retry_failed: bool,
     /// Seconds between two timestamped progress lines on stderr when it is
     /// not a terminal (batch logs, nohup); a terminal shows progress bars.
-    #[arg(long, value_name = "SECONDS", default_value_t = 60.0)]
+    #[arg(long, value_name = "SECONDS", default_value_t = 60.0, value_parser = seconds)]
     pub progress_seconds: f64,
     /// Run only shard I of N of the campaign's jobs (counted from 0; the
     /// partition balances the estimated cost), e.g. `--shard
@@ -154,8 +215,8 @@ pub struct CheckArgs {
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,
     /// Also show how `run --shard I/N` splits the jobs into N shards.
-    #[arg(long, value_name = "N")]
-    pub shards: Option<usize>,
+    #[arg(long, value_name = "N", value_parser = nonzero_usize)]
+    pub shards: Option<NonZeroUsize>,
 }
 
 /// Flags of `grainsweep status`.
@@ -176,8 +237,8 @@ pub struct SlurmArgs {
     /// The campaign spec (JSON); a copy goes next to the script.
     pub spec: PathBuf,
     /// Tasks of the job array, one shard and one database each.
-    #[arg(long, value_name = "N")]
-    pub shards: usize,
+    #[arg(long, value_name = "N", value_parser = nonzero_usize)]
+    pub shards: NonZeroUsize,
     /// Time limit of each task, [D-]HH:MM:SS [default: the partition's].
     #[arg(long, value_name = "HH:MM:SS")]
     pub time: Option<String>,
@@ -185,8 +246,8 @@ pub struct SlurmArgs {
     #[arg(long, value_name = "P")]
     pub partition: Option<String>,
     /// CPUs of each task; its jobs run side by side on them.
-    #[arg(long, value_name = "C", default_value_t = 1)]
-    pub cpus_per_task: usize,
+    #[arg(long, value_name = "C", default_value = "1", value_parser = nonzero_usize)]
+    pub cpus_per_task: NonZeroUsize,
     /// Seconds before the time limit at which SLURM sends SIGTERM, on which
     /// a task checkpoints and exits (SLURM may send it up to 60 s earlier).
     #[arg(long, value_name = "S", default_value_t = 180)]
@@ -257,7 +318,7 @@ pub struct ReportArgs {
     pub job: Option<String>,
     /// Show the time series of the base job (lowest seed) at this intruder speed [mm/s]
     /// [default: with --out, the base jobs at every speed are plotted].
-    #[arg(long = "v0-mm-s", value_name = "MM_PER_S")]
+    #[arg(long = "v0-mm-s", value_name = "MM_PER_S", value_parser = positive_mm_s)]
     pub v0_mm_s: Option<f64>,
 }
 
@@ -310,8 +371,8 @@ pub struct SimArgs {
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,
     /// Threads for the job's stages (the result does not depend on it).
-    #[arg(long, default_value_t = 1)]
-    pub threads: usize,
+    #[arg(long, default_value = "1", value_parser = nonzero_usize)]
+    pub threads: NonZeroUsize,
     /// Integrate every grain at every step instead of only the awake ones
     /// (the same result, slower: for comparisons).
     #[arg(long)]
@@ -369,13 +430,13 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 200)]
     pub paper_steps: u64,
     /// Travel of the active set against integrating every grain, in mm.
-    #[arg(long, value_name = "MM", default_value_t = 0.5)]
+    #[arg(long, value_name = "MM", default_value_t = 0.5, value_parser = positive_mm)]
     pub compare_mm: f64,
     /// Travel of the active-set run on the paper scene, in mm.
-    #[arg(long, value_name = "MM", default_value_t = 4.0)]
+    #[arg(long, value_name = "MM", default_value_t = 4.0, value_parser = positive_mm)]
     pub paper_travel_mm: f64,
     /// Stretch of travel over which the awake fraction is reported, in mm.
-    #[arg(long, value_name = "MM", default_value_t = 1.0)]
+    #[arg(long, value_name = "MM", default_value_t = 1.0, value_parser = positive_mm)]
     pub segment_mm: f64,
     /// Also run the paper travel with this spin threshold, in rad/s, and
     /// report its cost and drag error against the exact active set.
@@ -419,4 +480,14 @@ pub struct BenchArgs {
     /// Print the figures as one JSON object on stdout.
     #[arg(long)]
     pub json: bool,
+}
+
+impl From<LawName> for ContactLaw {
+    fn from(l: LawName) -> ContactLaw {
+        match l {
+            LawName::Cylinder => ContactLaw::Cylinder,
+            LawName::Hooke => ContactLaw::Hooke,
+            LawName::Hertz => ContactLaw::Hertz,
+        }
+    }
 }

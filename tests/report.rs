@@ -556,7 +556,7 @@ fn bad_databases_campaigns_and_jobs_give_clear_messages() {
         (
             vec!["report", "--v0-mm-s", "-1"],
             db.clone(),
-            "--v0-mm-s: -1 must be a positive speed",
+            "'--v0-mm-s <MM_PER_S>': -1 must be a positive speed in mm/s",
         ),
         (
             vec!["report"],

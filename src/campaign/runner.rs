@@ -209,7 +209,7 @@ pub fn progress_line(
     let pace = match (rate, eta) {
         (Some(r), Some(e)) => format!(
             "{r:.2e} particle-steps/s, ETA {}",
-            crate::app::human_duration(e)
+            crate::human::human_duration(e)
         ),
         _ => "ETA not yet measured".to_string(),
     };
@@ -238,7 +238,7 @@ impl Shared<'_> {
             self.campaign_bar.set_message(match (rate, eta) {
                 (Some(r), Some(e)) => format!(
                     "{left:.2e} particle-steps left at {r:.2e}/s: ETA {}",
-                    crate::app::human_duration(e)
+                    crate::human::human_duration(e)
                 ),
                 _ => format!("{left:.2e} particle-steps left"),
             });
@@ -708,7 +708,7 @@ fn record(shared: &Shared, job: &ClaimedJob, end: JobEnd, wall: f64) -> Result<(
     let took = if wall < 120.0 {
         format!("{wall:.1} s")
     } else {
-        crate::app::human_duration(wall)
+        crate::human::human_duration(wall)
     };
     match end {
         JobEnd::Done => {

@@ -417,11 +417,6 @@ impl Store {
         &self.conn
     }
 
-    /// The connection itself, for a reader that runs its own transaction.
-    pub fn into_connection(self) -> Connection {
-        self.conn
-    }
-
     /// Record a campaign's spec and jobs: new jobs are inserted, known ones
     /// kept as they are, members no longer in the spec dropped from it.
     pub fn register_campaign(

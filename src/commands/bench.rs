@@ -1,0 +1,278 @@
+//! `grainsweep bench`: the engine's throughput and cost per stage, on the paper scene.
+
+use super::{default_cache_dir, UsageError};
+use crate::bench;
+use crate::cli::{BenchArgs, MovingPath};
+use crate::engine::active::SleepThresholds;
+use crate::engine::contact_law::ContactLaw;
+use crate::engine::World;
+use anyhow::{Context, Result};
+use std::path::PathBuf;
+
+pub(super) fn run(args: BenchArgs) -> Result<()> {
+    let cache = args.cache_dir.clone().unwrap_or_else(default_cache_dir);
+    let mut figures = Vec::new();
+    let mut active = None;
+    let paths = [
+        (MovingPath::Plain, 1, false),
+        (MovingPath::Two, 2, false),
+        (MovingPath::Lists, 1, true),
+    ];
+    if let Some(only) = args.only {
+        let moving =
+            bench::paper_driven_world(ContactLaw::Cylinder, &cache).context("paper scene")?;
+        let (_, threads, lists) = paths.into_iter().find(|p| p.0 == only).expect("listed");
+        let f = measure_moving(&moving, threads, lists, &args)?;
+        println!(
+            "paper scene, every grain moving, {threads} thread(s), lists {lists}: {:.3e} p-steps/s (median of {}, {} steps)",
+            f.particle_steps_per_second, f.repeats, f.steps
+        );
+        return Ok(());
+    }
+    if !args.skip_paper {
+        let world = bench::paper_world(ContactLaw::Cylinder, SleepThresholds::default(), &cache)
+            .context("paper scene")?;
+        let thresholds = SleepThresholds {
+            spin: args.sleep_spin,
+            wake_force: args.wake_force,
+        };
+        let problems = thresholds.problems();
+        if !problems.is_empty() {
+            return Err(UsageError(problems.join("; ")).into());
+        }
+        let approximate = if thresholds.is_exact() {
+            None
+        } else {
+            Some(bench::paper_world(
+                ContactLaw::Cylinder,
+                thresholds,
+                &cache,
+            )?)
+        };
+        let dt = world.config().numerics.dt;
+        let v0 = world.config().v0;
+        let compare_steps = (args.compare_mm * 1e-3 / v0 / dt).ceil() as u64;
+        eprintln!(
+            "paper scene (7924 grains, V0 = 2.7 mm/s, cylinder law): active set against every grain over {} mm ({} steps) x {} repeats, then {} mm of travel",
+            args.compare_mm, compare_steps, args.repeats, args.paper_travel_mm
+        );
+        active = Some(bench::active_set(
+            &world,
+            approximate.as_ref(),
+            compare_steps,
+            args.repeats,
+            args.paper_travel_mm * 1e-3,
+            args.segment_mm * 1e-3,
+        )?);
+        eprintln!(
+            "paper scene, every grain integrated: {} steps x {} repeats",
+            args.paper_steps, args.repeats
+        );
+        let mut w = world.clone();
+        w.set_active_set(false);
+        figures.push(bench::measure(
+            "paper-all",
+            &w,
+            args.paper_steps,
+            args.repeats,
+        )?);
+        let moving =
+            bench::paper_driven_world(ContactLaw::Cylinder, &cache).context("paper scene")?;
+        for (_, threads, lists) in paths {
+            figures.push(measure_moving(&moving, threads, lists, &args)?);
+        }
+    }
+    for law in ContactLaw::ALL {
+        eprintln!(
+            "driven scene (small, every grain moving, {law} law): {} steps x {} repeats",
+            args.driven_steps, args.repeats
+        );
+        let world = bench::driven_world(law, &cache).context("driven scene")?;
+        figures.push(bench::measure(
+            "driven",
+            &world,
+            args.driven_steps,
+            args.repeats,
+        )?);
+    }
+    if let Some(driven) = figures
+        .iter()
+        .find(|f| f.scene == "driven" && f.law == ContactLaw::Cylinder)
+    {
+        let record = serde_json::json!({
+            "particle_steps_per_second": driven.particle_steps_per_second,
+            "scene": "driven",
+            "law": "cylinder",
+        });
+        if std::fs::create_dir_all(&cache).is_ok() {
+            let _ = std::fs::write(throughput_file(&cache), record.to_string());
+        }
+    }
+    let peer = match &args.peer {
+        Some(script) if lammps_installed() => {
+            let out = args.peer_out.clone().unwrap_or_else(|| cache.join("peer"));
+            eprintln!(
+                "peer (LAMMPS): {} {} steps x {} repeats on 1 and 2 ranks, output in {}",
+                args.peer_vars,
+                args.peer_steps,
+                args.repeats,
+                out.display()
+            );
+            Some(
+                bench::peer(script, &out, args.peer_steps, args.repeats, &args.peer_vars)
+                    .map_err(anyhow::Error::msg)?,
+            )
+        }
+        Some(_) => {
+            eprintln!("peer: LAMMPS (lmp) is not installed; skipped");
+            None
+        }
+        None => None,
+    };
+    if args.json {
+        let all = serde_json::json!({"throughput": figures, "active_set": active, "peer": peer});
+        println!("{}", serde_json::to_string_pretty(&all)?);
+        return Ok(());
+    }
+    if let Some(a) = &active {
+        println!(
+            "active set, paper scene, V0 = {} mm/s, dt = {:.2e} s, first {:.2} mm (median of {}):",
+            a.v0 * 1e3,
+            a.dt,
+            a.compare_travel * 1e3,
+            args.repeats
+        );
+        println!(
+            "  every grain {:.3} s, active set {:.3} s: speed-up {:.1}x, same final state bit for bit: {}",
+            a.all_seconds,
+            a.active_seconds,
+            a.speedup,
+            if a.identical { "yes" } else { "NO" }
+        );
+        println!(
+            "  {:>15} {:>8} {:>9} {:>14} {:>20}",
+            "travel mm", "awake %", "wall s", "p-steps/s", "integrated p-steps/s"
+        );
+        print_segments(&a.segments);
+        println!(
+            "  full travel: {} steps, about {} at the last stretch's pace",
+            a.full_travel_steps,
+            crate::human::human_duration(a.full_travel_seconds_estimate)
+        );
+        if let Some(p) = &a.approximate {
+            println!(
+                "  with sleep thresholds spin {} rad/s, wake force {} N: {:.2} s against {:.2} s exact ({:.2}x); drag error over the samples: rms {:.2e} of the rms drag, max {:.2e} N",
+                p.thresholds.spin,
+                p.thresholds.wake_force,
+                p.approximate_seconds,
+                p.exact_seconds,
+                p.exact_seconds / p.approximate_seconds,
+                p.drag_rms_error,
+                p.drag_max_error
+            );
+            print_segments(&p.segments);
+        }
+        println!();
+    }
+    println!(
+        "{:<12} {:<9} {:>6} {:>7} {:>7} {:>14} {:>23}  ns per particle-step: predict / neighbors / forces / kick / observe",
+        "scene", "law", "grains", "threads", "steps", "p-steps/s", "range"
+    );
+    for f in &figures {
+        let c = f.stage_ns_per_particle_step;
+        println!(
+            "{:<12} {:<9} {:>6} {:>7} {:>7} {:>14.3e} {:>11.3e}-{:<11.3e}  {:.1} / {:.1} / {:.1} / {:.1} / {:.1}",
+            f.scene,
+            f.law.name(),
+            f.grains,
+            f.threads,
+            f.steps,
+            f.particle_steps_per_second,
+            f.particle_steps_per_second_range.0,
+            f.particle_steps_per_second_range.1,
+            c.predict,
+            c.neighbors,
+            c.forces,
+            c.kick,
+            c.observe
+        );
+    }
+    println!("(medians of {} repeats)", args.repeats);
+    if let Some(p) = &peer {
+        let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3e}"));
+        println!(
+            "peer (LAMMPS, {}, {} steps, median of {}): 1 rank {} p-steps/s, 2 ranks {} p-steps/s",
+            p.variables,
+            p.steps,
+            p.repeats,
+            show(p.one_rank),
+            show(p.two_ranks)
+        );
+        if let Some(ours) = figures.iter().find(|f| f.scene == "paper-moving") {
+            if let Some(one) = p.one_rank {
+                println!(
+                    "  paper-moving on one thread / peer on one rank: {:.2}x",
+                    ours.particle_steps_per_second / one
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The paper scene with every grain moving on `threads` threads, on the
+/// awake grains' lists or not.
+fn measure_moving(
+    moving: &World,
+    threads: usize,
+    lists: bool,
+    args: &BenchArgs,
+) -> Result<bench::BenchFigure> {
+    eprintln!(
+        "paper scene, every grain moving, {threads} thread(s){}: {} steps x {} repeats",
+        if lists { ", awake grains' lists" } else { "" },
+        args.paper_driven_steps,
+        args.repeats
+    );
+    let mut w = moving.clone();
+    w.set_active_set(false);
+    w.set_threads(threads)?;
+    w.set_lists_always(lists);
+    let name = if lists { "paper-lists" } else { "paper-moving" };
+    Ok(bench::measure(
+        name,
+        &w,
+        args.paper_driven_steps,
+        args.repeats,
+    )?)
+}
+
+/// Whether the peer's code (LAMMPS, `lmp`) is on the PATH.
+fn lammps_installed() -> bool {
+    std::process::Command::new("lmp")
+        .arg("-h")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .status()
+        .is_ok()
+}
+
+/// One line per stretch of travel of an active-set run.
+fn print_segments(segments: &[bench::TravelSegment]) {
+    for s in segments {
+        println!(
+            "  {:>6.2} - {:<6.2} {:>8.2} {:>9.2} {:>14.3e} {:>20.3e}",
+            s.travel.0 * 1e3,
+            s.travel.1 * 1e3,
+            100.0 * s.awake_fraction,
+            s.wall_seconds,
+            s.particle_steps_per_second,
+            s.integrated_particle_steps_per_second
+        );
+    }
+}
+
+/// Where `bench` leaves its last throughput figure for `check`.
+pub(super) fn throughput_file(cache: &std::path::Path) -> PathBuf {
+    cache.join("throughput.json")
+}
