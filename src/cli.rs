@@ -38,22 +38,42 @@ fn positive_seconds(s: &str) -> Result<f64, String> {
     number(s, positive, "a positive number of seconds")
 }
 
-/// A count of steps (or anything else a run needs at least one of): 1 or more.
-fn nonzero_u64(s: &str) -> Result<NonZeroU64, String> {
+/// A whole number of 1 or more; `zero` says why 0 is refused.
+fn nonzero(s: &str, zero: &str) -> Result<NonZeroU64, String> {
     let n: u64 = s
         .trim()
         .parse()
         .map_err(|_| format!("'{s}' is not a whole number"))?;
-    NonZeroU64::new(n).ok_or_else(|| "0 cannot run anything; give 1 or more".to_string())
+    NonZeroU64::new(n).ok_or_else(|| zero.to_string())
 }
 
-/// A count of workers, threads, shards or CPUs: 1 or more.
-fn nonzero_usize(s: &str) -> Result<NonZeroUsize, String> {
-    let n = nonzero_u64(s)?;
+/// [`nonzero`] as a `NonZeroUsize`.
+fn nonzero_usize(s: &str, zero: &str) -> Result<NonZeroUsize, String> {
+    let n = nonzero(s, zero)?;
     usize::try_from(n.get())
         .ok()
         .and_then(NonZeroUsize::new)
         .ok_or_else(|| format!("'{s}' is too large"))
+}
+
+fn threads(s: &str) -> Result<NonZeroUsize, String> {
+    nonzero_usize(s, "0 threads cannot run anything; give 1 or more")
+}
+
+fn workers(s: &str) -> Result<NonZeroUsize, String> {
+    nonzero_usize(s, "0 workers cannot run anything; give 1 or more")
+}
+
+fn shards(s: &str) -> Result<NonZeroUsize, String> {
+    nonzero_usize(s, "0 shards cannot hold any job; give 1 or more")
+}
+
+fn cpus(s: &str) -> Result<NonZeroUsize, String> {
+    nonzero_usize(s, "0 CPUs cannot run anything; give 1 or more")
+}
+
+fn trial_steps(s: &str) -> Result<NonZeroU64, String> {
+    nonzero(s, "a trial needs at least one step")
 }
 
 /// A duration in s, 0 or more.
@@ -152,7 +172,7 @@ pub struct StabilityArgs {
     #[arg(long)]
     pub json: bool,
     /// Steps of each trial run on the test scene.
-    #[arg(long, default_value = "5000", value_parser = nonzero_u64)]
+    #[arg(long, default_value = "5000", value_parser = trial_steps)]
     pub steps: NonZeroU64,
     /// Bisection halvings per point (each one halves the bracket in log dt).
     #[arg(long, default_value_t = 6)]
@@ -183,7 +203,7 @@ pub struct RunArgs {
     #[arg(long, default_value = "grainsweep.sqlite")]
     pub db: PathBuf,
     /// Jobs run side by side [default: the number of cores].
-    #[arg(long, value_parser = nonzero_usize)]
+    #[arg(long, value_parser = workers)]
     pub jobs: Option<NonZeroUsize>,
     /// Seconds a job's lease lasts without a heartbeat; a job whose lease has
     /// expired is taken over by the next run.
@@ -215,7 +235,7 @@ pub struct CheckArgs {
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,
     /// Also show how `run --shard I/N` splits the jobs into N shards.
-    #[arg(long, value_name = "N", value_parser = nonzero_usize)]
+    #[arg(long, value_name = "N", value_parser = shards)]
     pub shards: Option<NonZeroUsize>,
 }
 
@@ -237,7 +257,7 @@ pub struct SlurmArgs {
     /// The campaign spec (JSON); a copy goes next to the script.
     pub spec: PathBuf,
     /// Tasks of the job array, one shard and one database each.
-    #[arg(long, value_name = "N", value_parser = nonzero_usize)]
+    #[arg(long, value_name = "N", value_parser = shards)]
     pub shards: NonZeroUsize,
     /// Time limit of each task, [D-]HH:MM:SS [default: the partition's].
     #[arg(long, value_name = "HH:MM:SS")]
@@ -246,7 +266,7 @@ pub struct SlurmArgs {
     #[arg(long, value_name = "P")]
     pub partition: Option<String>,
     /// CPUs of each task; its jobs run side by side on them.
-    #[arg(long, value_name = "C", default_value = "1", value_parser = nonzero_usize)]
+    #[arg(long, value_name = "C", default_value = "1", value_parser = cpus)]
     pub cpus_per_task: NonZeroUsize,
     /// Seconds before the time limit at which SLURM sends SIGTERM, on which
     /// a task checkpoints and exits (SLURM may send it up to 60 s earlier).
@@ -371,7 +391,7 @@ pub struct SimArgs {
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,
     /// Threads for the job's stages (the result does not depend on it).
-    #[arg(long, default_value = "1", value_parser = nonzero_usize)]
+    #[arg(long, default_value = "1", value_parser = threads)]
     pub threads: NonZeroUsize,
     /// Integrate every grain at every step instead of only the awake ones
     /// (the same result, slower: for comparisons).

@@ -195,7 +195,10 @@ fn the_shard_flag_is_validated() {
     assert_eq!(stdout.matches("  shard ").count(), 4, "{stdout}");
     let out_dir = dir.path().join("never");
     for (flags, needle) in [
-        (&["--shards", "0"][..], "--shards: 0 shards"),
+        (
+            &["--shards", "0"][..],
+            "'--shards <N>': 0 shards cannot hold any job",
+        ),
         (&["--shards", "2", "--time", "1:00"][..], "--time: '1:00'"),
         (
             &["--shards", "2", "--time", "00:02:00"][..],
@@ -203,7 +206,7 @@ fn the_shard_flag_is_validated() {
         ),
         (
             &["--shards", "2", "--cpus-per-task", "0"][..],
-            "--cpus-per-task: 0",
+            "'--cpus-per-task <C>': 0 CPUs",
         ),
     ] {
         let mut c = grainsweep(&["slurm"]);

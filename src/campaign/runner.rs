@@ -12,21 +12,21 @@
 //! so a resumed job ends with bitwise the results of an uninterrupted one.
 
 use super::expand::Job;
+use super::progress::{CampaignProgress, JobProgress, Observer};
 use super::shard::{self, Shard};
 use super::spec::CampaignSpec;
 use crate::domain::JobState;
 use crate::engine::packing::{self, Packing};
 use crate::engine::{EngineError, SimConfig, World};
-use crate::store::writer::{Writer, WriterHandle};
-use crate::store::{ClaimedJob, Store, StoreError};
-use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use crate::store::writer::{Lease, Writer, WriterHandle};
+use crate::store::{Store, StoreError};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
-/// Steps between two looks at the stop flag, the clock and the progress bar.
+/// Steps between two looks at the stop flag, the clock and the observer.
 const CHUNK_STEPS: u64 = 500;
 
 /// Wall time between two heartbeats of a running job [s].
@@ -43,9 +43,6 @@ pub struct RunOptions {
     pub lease_seconds: f64,
     /// Put failed and unstable jobs back to pending first.
     pub retry_failed: bool,
-    /// Wall time between two progress lines when stderr is not a terminal [s]
-    /// (0: at every look, for tests).
-    pub progress_seconds: f64,
     /// Run only this shard of the campaign's jobs (its database holds no other).
     pub shard: Option<Shard>,
 }
@@ -142,12 +139,15 @@ struct Shared<'a> {
     stop: &'a AtomicBool,
     outcome: Mutex<RunOutcome>,
     packings: PackingCache,
-    bars: MultiProgress,
-    campaign_bar: ProgressBar,
+    observer: &'a dyn Observer,
+    /// Jobs of the campaign (of this shard).
+    total: u64,
+    /// Jobs finished (done, failed, unstable), before and during this run.
+    finished: AtomicU64,
     running: AtomicUsize,
     /// What each job is in the campaign, by id: 'base', 'mu_gi = 1.2', ...
     labels: HashMap<String, String>,
-    /// The cost model of what is left, and when the last progress line was printed.
+    /// The cost model of what is left.
     progress: Progress,
 }
 
@@ -157,18 +157,16 @@ struct Progress {
     /// Particle-steps left when the run started.
     remaining_at_start: f64,
     /// Particle-steps done by this run's workers (all jobs).
-    done: std::sync::atomic::AtomicU64,
+    done: AtomicU64,
     started: Instant,
-    last_line: Mutex<Option<Instant>>,
 }
 
 impl Progress {
     fn new(remaining_at_start: f64) -> Progress {
         Progress {
             remaining_at_start,
-            done: std::sync::atomic::AtomicU64::new(0),
+            done: AtomicU64::new(0),
             started: Instant::now(),
-            last_line: Mutex::new(None),
         }
     }
 
@@ -195,29 +193,6 @@ pub fn eta_seconds(left: f64, done: f64, elapsed: f64) -> Option<f64> {
     (done > 0.0 && elapsed > 0.0).then(|| left / (done / elapsed))
 }
 
-/// The progress line printed when stderr is not a terminal.
-/// `jobs` = (finished, in the campaign, running now).
-pub fn progress_line(
-    time: &str,
-    campaign: &str,
-    jobs: (u64, u64, usize),
-    left: f64,
-    rate: Option<f64>,
-    eta: Option<f64>,
-) -> String {
-    let (finished, total, running) = jobs;
-    let pace = match (rate, eta) {
-        (Some(r), Some(e)) => format!(
-            "{r:.2e} particle-steps/s, ETA {}",
-            crate::human::human_duration(e)
-        ),
-        _ => "ETA not yet measured".to_string(),
-    };
-    format!(
-        "{time} campaign '{campaign}': {finished}/{total} jobs finished, {running} running, {left:.3e} particle-steps left, {pace}"
-    )
-}
-
 impl Shared<'_> {
     /// The job's label in messages: its id, what it is in the campaign, V0 and seed.
     fn label(&self, id: &str, config: Option<&SimConfig>) -> String {
@@ -228,50 +203,28 @@ impl Shared<'_> {
         }
     }
 
-    /// Count `particle_steps` done, refresh the campaign bar's ETA and, when
-    /// stderr is not a terminal, print a progress line every
-    /// `progress_seconds`.
+    /// Count `particle_steps` done and tell the observer where the campaign stands.
     fn progressed(&self, particle_steps: u64) {
         self.progress.add(particle_steps);
         let (left, rate, eta) = self.progress.now();
-        if !self.bars.is_hidden() {
-            self.campaign_bar.set_message(match (rate, eta) {
-                (Some(r), Some(e)) => format!(
-                    "{left:.2e} particle-steps left at {r:.2e}/s: ETA {}",
-                    crate::human::human_duration(e)
-                ),
-                _ => format!("{left:.2e} particle-steps left"),
-            });
-            return;
-        }
-        let mut last = self.progress.last_line.lock().expect("progress clock");
-        let due = last.is_none_or(|t| t.elapsed().as_secs_f64() >= self.options.progress_seconds);
-        if due {
-            *last = Some(Instant::now());
-            eprintln!(
-                "{}",
-                progress_line(
-                    &crate::store::now_iso(),
-                    &self.spec.name,
-                    (
-                        self.campaign_bar.position(),
-                        self.campaign_bar.length().unwrap_or(0),
-                        self.running.load(Ordering::SeqCst),
-                    ),
-                    left,
-                    rate,
-                    eta
-                )
-            );
-        }
+        self.observer.campaign(&CampaignProgress {
+            finished: self.finished.load(Ordering::SeqCst),
+            total: self.total,
+            running: self.running.load(Ordering::SeqCst),
+            left,
+            rate,
+            eta,
+        });
     }
 
     fn say(&self, message: &str) {
-        if self.bars.is_hidden() {
-            eprintln!("{message}");
-        } else {
-            let _ = self.bars.println(message);
-        }
+        self.observer.say(message);
+    }
+
+    /// Jobs of the campaign not finished yet (running ones included).
+    fn unfinished(&self) -> u64 {
+        self.total
+            .saturating_sub(self.finished.load(Ordering::SeqCst))
     }
 
     /// The packing of (scene, seed), from the store or built once per process.
@@ -295,8 +248,9 @@ impl Shared<'_> {
                 }
             }
             let p = packing::build(&config.scene, config.seed).map_err(|e| e.to_string())?;
+            let (seed, grains, data) = (config.seed, p.x.len(), p.encode());
             self.writer
-                .put_packing(key, config.seed, p.x.len(), p.encode())
+                .call(move |s| s.put_packing(key, seed, grains, &data))
                 .map_err(|e| e.to_string())?;
             Ok(p)
         })
@@ -304,11 +258,14 @@ impl Shared<'_> {
     }
 }
 
-/// Register the spec's jobs and run them until none is left or `stop` is set.
-pub fn run(
+/// Register the spec's jobs and run them until none is left or `stop` is
+/// set. `observer` makes what shows the run's events, from the campaign's
+/// name, its jobs finished before this run and its job count.
+pub fn run<O: Observer>(
     spec: &CampaignSpec,
     options: &RunOptions,
     stop: &AtomicBool,
+    observer: impl FnOnce(&str, u64, u64) -> O,
 ) -> Result<RunOutcome, RunError> {
     let all = super::expand::expand(spec);
     let mut store = Store::open(&options.db)?;
@@ -386,14 +343,7 @@ pub fn run(
     }
 
     let writer = Writer::spawn(&options.db)?;
-    let bars = MultiProgress::with_draw_target(ProgressDrawTarget::stderr());
-    let campaign_bar = bars.add(ProgressBar::new(jobs.len() as u64));
-    campaign_bar.set_style(
-        ProgressStyle::with_template("{prefix} [{bar:30.green/white}] {pos}/{len} jobs  {msg}")
-            .expect("valid template"),
-    );
-    campaign_bar.set_prefix(spec.name.clone());
-    campaign_bar.set_position(finished);
+    let observer = observer(&spec.name, finished, jobs.len() as u64);
     let shared = Shared {
         spec,
         options,
@@ -402,8 +352,9 @@ pub fn run(
         stop,
         outcome: Mutex::new(RunOutcome::default()),
         packings: Mutex::new(HashMap::new()),
-        bars,
-        campaign_bar,
+        observer: &observer,
+        total: jobs.len() as u64,
+        finished: AtomicU64::new(finished),
         running: AtomicUsize::new(0),
         labels,
         progress: Progress::new(remaining),
@@ -425,7 +376,7 @@ pub fn run(
             });
         }
     });
-    shared.campaign_bar.finish_and_clear();
+    observer.finish();
     drop(shared.writer);
     writer.close();
     if let Some(e) = first_error.into_inner().expect("error slot") {
@@ -466,7 +417,7 @@ fn refuse_other_shards(
 fn worker(shared: &Shared) -> Result<(), StoreError> {
     let reader = Store::open(&shared.options.db)?;
     while !shared.stop.load(Ordering::SeqCst) {
-        let Some(job) = shared.writer.claim(
+        let Some(lease) = shared.writer.claim(
             shared.campaign_id,
             owner_id(),
             shared.options.lease_seconds,
@@ -480,7 +431,7 @@ fn worker(shared: &Shared) -> Result<(), StoreError> {
             break;
         };
         shared.running.fetch_add(1, Ordering::SeqCst);
-        let result = run_job(shared, &reader, &job);
+        let result = run_job(shared, &reader, lease);
         shared.running.fetch_sub(1, Ordering::SeqCst);
         result?;
     }
@@ -496,93 +447,105 @@ enum JobEnd {
     Lost,
 }
 
-fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), StoreError> {
-    let owner = owner_id();
-    let lease = shared.options.lease_seconds;
-    let config: SimConfig = match serde_json::from_str(&job.config_json) {
-        Ok(c) => c,
-        Err(e) => {
-            let msg = format!("the stored configuration does not parse: {e}");
-            shared
-                .writer
-                .end(&job.id, owner, JobState::Failed, 0, Some(msg.clone()))?;
-            return record(shared, job, JobEnd::Failed(msg), 0.0);
+/// Run one claimed job: acquire its world (from its newest usable
+/// checkpoint or from the start), drive it under its lease until it ends
+/// or the run stops, and settle the lease with the outcome.
+fn run_job(shared: &Shared, reader: &Store, lease: Lease) -> Result<(), StoreError> {
+    let started = Instant::now();
+    let id = lease.job.id.clone();
+    let config: Option<SimConfig> = serde_json::from_str(&lease.job.config_json).ok();
+    let label = shared.label(&id, config.as_ref());
+    let end = match acquire(shared, reader, &lease)? {
+        Ok(mut world) => {
+            let grains = world.grains.len();
+            shared.observer.job_started(
+                &id,
+                &label,
+                grains,
+                (world.step_index(), world.total_steps()),
+            );
+            let end = drive(shared, &lease, &mut world);
+            shared.observer.job_ended(&id);
+            let end = end?;
+            // What this job still would have cost no longer counts as left.
+            if !matches!(end, JobEnd::Done | JobEnd::Interrupted) {
+                let rest = world.total_steps().saturating_sub(world.step_index());
+                shared.progressed(rest * grains as u64);
+            }
+            settle(lease, Some(&world), end)?
         }
+        Err(message) => settle(lease, None, JobEnd::Failed(message))?,
+    };
+    record(shared, &label, end, started.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// The world of a claimed job, ready to step on the threads it gets; Err
+/// with why if it cannot be built (the job fails). Damaged checkpoints are
+/// reported and removed in favour of older ones or a clean start.
+fn acquire(
+    shared: &Shared,
+    reader: &Store,
+    lease: &Lease,
+) -> Result<Result<World, String>, StoreError> {
+    let id = &lease.job.id;
+    let config: SimConfig = match serde_json::from_str(&lease.job.config_json) {
+        Ok(c) => c,
+        Err(e) => return Ok(Err(format!("the stored configuration does not parse: {e}"))),
     };
     let packing = match shared.packing(&config, reader) {
         Ok(p) => p,
-        Err(msg) => {
-            shared.writer.end(
-                &job.id,
-                owner,
-                JobState::Failed,
-                0,
-                Some(format!("initial packing: {msg}")),
-            )?;
-            return record(shared, job, JobEnd::Failed(msg), 0.0);
-        }
+        Err(msg) => return Ok(Err(format!("initial packing: {msg}"))),
     };
     let mut world = None;
-    for (step, bytes) in reader.checkpoints(&job.id)? {
+    for (step, bytes) in reader.checkpoints(id)? {
         match World::restore(config.clone(), &packing, &bytes) {
             Ok(w) => {
                 shared.say(&format!(
                     "job {}: resuming from its checkpoint at step {step}",
-                    shared.label(&job.id, Some(&config))
+                    shared.label(id, Some(&config))
                 ));
                 world = Some(w);
                 break;
             }
             Err(e) => {
                 shared.say(&format!(
-                    "job {}: the checkpoint at step {step} is unusable ({e}); trying an older one",
-                    job.id
+                    "job {id}: the checkpoint at step {step} is unusable ({e}); trying an older one"
                 ));
-                shared.writer.delete_checkpoint(&job.id, step)?;
+                lease.delete_checkpoint(step)?;
             }
         }
     }
     let mut world = match world {
         Some(w) => w,
-        None => match World::new(config.clone(), &packing) {
+        None => match World::new(config, &packing) {
             Ok(w) => w,
-            Err(e) => {
-                let msg = e.to_string();
-                shared
-                    .writer
-                    .end(&job.id, owner, JobState::Failed, 0, Some(msg.clone()))?;
-                return record(shared, job, JobEnd::Failed(msg), 0.0);
-            }
+            Err(e) => return Ok(Err(e.to_string())),
         },
     };
-
     // With fewer jobs left than workers, a job takes the idle cores; the
     // result does not depend on its thread count.
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let left = shared
-        .campaign_bar
-        .length()
-        .unwrap_or(1)
-        .saturating_sub(shared.campaign_bar.position())
-        .max(1) as usize;
+    let left = shared.unfinished().max(1) as usize;
     let threads = (cores / shared.options.workers.min(left).max(1)).max(1);
     if let Err(e) = world.set_threads(threads) {
-        shared.say(&format!("job {}: running on one thread ({e})", job.id));
+        shared.say(&format!("job {id}: running on one thread ({e})"));
     }
-    let bar = shared.bars.add(ProgressBar::new(world.total_steps()));
-    bar.set_style(
-        ProgressStyle::with_template("  {prefix} [{bar:25.cyan/blue}] {percent:>3}% {msg}")
-            .expect("valid template"),
-    );
-    bar.set_prefix(shared.label(&job.id, Some(&config)));
-    let grains = world.grains.len() as f64;
-    let started = Instant::now();
+    Ok(Ok(world))
+}
+
+/// Step the job in chunks until it is finished, fails, or the run stops;
+/// checkpoint (by steps or wall time) and renew the lease between chunks.
+/// Done and Interrupted leave what to write to [`settle`]; a store that
+/// refuses a renewal means the lease was lost.
+fn drive(shared: &Shared, lease: &Lease, world: &mut World) -> Result<JobEnd, StoreError> {
+    let id = &lease.job.id;
+    let grains = world.grains.len() as u64;
     let mut last_heartbeat = Instant::now();
     let mut last_checkpoint = Instant::now();
-    let mut rate_clock = (Instant::now(), world.step_index());
-    let end = loop {
+    loop {
         if world.is_finished() {
-            break JobEnd::Done;
+            return Ok(JobEnd::Done);
         }
         let before = world.step_index();
         // A checkpoint by steps falls on a chunk's end.
@@ -591,150 +554,105 @@ fn run_job(shared: &Shared, reader: &Store, job: &ClaimedJob) -> Result<(), Stor
             None => CHUNK_STEPS,
         };
         if let Err(e) = world.advance(chunk) {
-            break match e {
+            return Ok(match e {
                 EngineError::Unstable(_) => JobEnd::Unstable(e.to_string()),
                 other => JobEnd::Failed(other.to_string()),
-            };
+            });
         }
-        shared.progressed((world.step_index() - before) * grains as u64);
+        shared.progressed((world.step_index() - before) * grains);
+        shared.observer.job(
+            id,
+            &JobProgress {
+                step: world.step_index(),
+                travel: world.travel(),
+                total_travel: world.config().travel,
+            },
+        );
         crate::fault::stepped(before, world.step_index());
-        // A checkpoint that the store refuses means the lease was lost.
-        let checkpoint = || {
-            shared
-                .writer
-                .checkpoint(&job.id, owner, world.step_index(), world.snapshot(), lease)
-        };
         if shared.stop.load(Ordering::SeqCst) {
-            break if checkpoint()? {
+            return Ok(if lease.checkpoint(world.step_index(), world.snapshot())? {
                 JobEnd::Interrupted
             } else {
                 JobEnd::Lost
-            };
+            });
         }
         let checkpoint_due = match shared.spec.checkpoint_steps {
-            Some(n) => world.step_index() % n == 0,
+            Some(n) => world.step_index().is_multiple_of(n),
             None => last_checkpoint.elapsed().as_secs_f64() >= shared.spec.checkpoint_seconds,
         };
         if checkpoint_due {
-            if !checkpoint()? {
-                break JobEnd::Lost;
+            if !lease.checkpoint(world.step_index(), world.snapshot())? {
+                return Ok(JobEnd::Lost);
             }
             last_checkpoint = Instant::now();
             last_heartbeat = Instant::now();
         } else if last_heartbeat.elapsed().as_secs_f64() >= HEARTBEAT_SECONDS {
-            if !shared
-                .writer
-                .heartbeat(&job.id, owner, world.step_index(), lease)?
-            {
-                break JobEnd::Lost;
+            if !lease.heartbeat(world.step_index())? {
+                return Ok(JobEnd::Lost);
             }
             last_heartbeat = Instant::now();
         }
-        let elapsed = rate_clock.0.elapsed();
-        if elapsed > Duration::from_millis(500) {
-            let rate = (world.step_index() - rate_clock.1) as f64 * grains / elapsed.as_secs_f64();
-            bar.set_position(world.step_index());
-            bar.set_message(format!(
-                "{:.2}/{:.2} mm, {:.2e} particle-steps/s",
-                world.travel() * 1e3,
-                world.config().travel * 1e3,
-                rate
-            ));
-            rate_clock = (Instant::now(), world.step_index());
-        }
-    };
-    bar.finish_and_clear();
-    shared.bars.remove(&bar);
-    let step = world.step_index();
-    // What this job still would have cost no longer counts as left.
-    if !matches!(end, JobEnd::Done | JobEnd::Interrupted) {
-        shared.progressed(world.total_steps().saturating_sub(step) * grains as u64);
     }
-    let wall = started.elapsed().as_secs_f64();
-    let end = match end {
-        JobEnd::Done => {
-            let summary = world.summary(world.timings().total());
-            let samples = world.observations().samples.clone();
-            if shared.writer.finish(&job.id, owner, summary, samples)? {
-                JobEnd::Done
-            } else {
-                JobEnd::Lost
-            }
-        }
-        JobEnd::Failed(m) => ended(shared, job, JobState::Failed, step, m, JobEnd::Failed)?,
-        JobEnd::Unstable(m) => ended(shared, job, JobState::Unstable, step, m, JobEnd::Unstable)?,
-        JobEnd::Interrupted => {
-            if shared
-                .writer
-                .end(&job.id, owner, JobState::Interrupted, step, None)?
-            {
-                JobEnd::Interrupted
-            } else {
-                JobEnd::Lost
-            }
-        }
-        JobEnd::Lost => JobEnd::Lost,
-    };
-    record(shared, job, end, wall)
 }
 
-fn ended(
-    shared: &Shared,
-    job: &ClaimedJob,
-    state: JobState,
-    step: u64,
-    message: String,
-    make: fn(String) -> JobEnd,
-) -> Result<JobEnd, StoreError> {
-    Ok(
-        if shared
-            .writer
-            .end(&job.id, owner_id(), state, step, Some(message.clone()))?
-        {
-            make(message)
-        } else {
-            JobEnd::Lost
-        },
-    )
+/// Write how the job ended and release its lease: the results of a done
+/// job, the state and message of one that failed, became unstable or was
+/// interrupted; Lost if another process holds the lease by now.
+fn settle(lease: Lease, world: Option<&World>, end: JobEnd) -> Result<JobEnd, StoreError> {
+    let step = world.map_or(0, |w| w.step_index());
+    let ended = |ours: bool, end: JobEnd| if ours { end } else { JobEnd::Lost };
+    Ok(match (end, world) {
+        (JobEnd::Done, Some(w)) => {
+            let summary = w.summary(w.timings().total());
+            let samples = w.observations().samples.clone();
+            ended(lease.finish(summary, samples)?, JobEnd::Done)
+        }
+        (JobEnd::Failed(m), _) => ended(
+            lease.end(JobState::Failed, step, Some(m.clone()))?,
+            JobEnd::Failed(m),
+        ),
+        (JobEnd::Unstable(m), _) => ended(
+            lease.end(JobState::Unstable, step, Some(m.clone()))?,
+            JobEnd::Unstable(m),
+        ),
+        (JobEnd::Interrupted, _) => ended(
+            lease.end(JobState::Interrupted, step, None)?,
+            JobEnd::Interrupted,
+        ),
+        (JobEnd::Lost, _) | (JobEnd::Done, None) => JobEnd::Lost,
+    })
 }
 
 /// Count how a job ended and say so, with its wall time in this run [s].
-fn record(shared: &Shared, job: &ClaimedJob, end: JobEnd, wall: f64) -> Result<(), StoreError> {
-    let mut o = shared.outcome.lock().expect("outcome");
-    let label = shared.label(
-        &job.id,
-        serde_json::from_str(&job.config_json).ok().as_ref(),
-    );
+fn record(shared: &Shared, label: &str, end: JobEnd, wall: f64) {
     let took = if wall < 120.0 {
         format!("{wall:.1} s")
     } else {
         crate::human::human_duration(wall)
     };
-    match end {
-        JobEnd::Done => {
-            o.done += 1;
-            shared.campaign_bar.inc(1);
-            shared.say(&format!("job {label} done in {took}"));
-        }
-        JobEnd::Failed(m) => {
-            o.failed += 1;
-            shared.campaign_bar.inc(1);
-            shared.say(&format!("job {label} failed after {took}: {m}"));
-        }
-        JobEnd::Unstable(m) => {
-            o.unstable += 1;
-            shared.campaign_bar.inc(1);
-            shared.say(&format!("job {label} unstable after {took}: {m}"));
-        }
-        JobEnd::Interrupted => o.interrupted += 1,
-        JobEnd::Lost => {
-            o.lost += 1;
-            shared.say(&format!(
-                "job {label}: another process holds its lease now; left to it"
-            ));
+    {
+        let mut o = shared.outcome.lock().expect("outcome");
+        match &end {
+            JobEnd::Done => o.done += 1,
+            JobEnd::Failed(_) => o.failed += 1,
+            JobEnd::Unstable(_) => o.unstable += 1,
+            JobEnd::Interrupted => o.interrupted += 1,
+            JobEnd::Lost => o.lost += 1,
         }
     }
-    Ok(())
+    if matches!(end, JobEnd::Done | JobEnd::Failed(_) | JobEnd::Unstable(_)) {
+        shared.finished.fetch_add(1, Ordering::SeqCst);
+        shared.progressed(0);
+    }
+    match end {
+        JobEnd::Done => shared.say(&format!("job {label} done in {took}")),
+        JobEnd::Failed(m) => shared.say(&format!("job {label} failed after {took}: {m}")),
+        JobEnd::Unstable(m) => shared.say(&format!("job {label} unstable after {took}: {m}")),
+        JobEnd::Interrupted => {}
+        JobEnd::Lost => shared.say(&format!(
+            "job {label}: another process holds its lease now; left to it"
+        )),
+    }
 }
 
 #[cfg(test)]
@@ -746,13 +664,17 @@ mod tests {
         // 3e9 particle-steps done in 100 s: 3e7/s; 6e9 left take 200 s.
         assert_eq!(eta_seconds(6e9, 3e9, 100.0), Some(200.0));
         assert_eq!(eta_seconds(6e9, 0.0, 100.0), None, "nothing measured yet");
-        let line = progress_line(
+        let line = super::super::progress::progress_line(
             "2026-12-15T01:00:00Z",
             "quick",
-            (3, 18, 2),
-            6e9,
-            Some(3e7),
-            Some(200.0),
+            &CampaignProgress {
+                finished: 3,
+                total: 18,
+                running: 2,
+                left: 6e9,
+                rate: Some(3e7),
+                eta: Some(200.0),
+            },
         );
         assert_eq!(
             line,

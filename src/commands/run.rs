@@ -1,11 +1,13 @@
 //! `grainsweep run`: a campaign's jobs, resumed where they stopped.
 
 use super::{check_db_directory, FailedJobs, Interrupted, UnstableJobs};
+use crate::campaign::progress::{Bars, Lines, Observer};
 use crate::campaign::runner::{self, RunOptions};
 use crate::campaign::spec::{self};
 use crate::cli::RunArgs;
 use crate::report::{self, SeriesChoice};
 use anyhow::{Context, Result};
+use std::io::IsTerminal;
 use std::time::Instant;
 
 pub(super) fn run(args: RunArgs) -> Result<()> {
@@ -30,11 +32,19 @@ pub(super) fn run(args: RunArgs) -> Result<()> {
         workers,
         lease_seconds: args.lease_seconds,
         retry_failed: args.retry_failed,
-        progress_seconds: args.progress_seconds,
         shard: args.shard,
     };
     let t0 = Instant::now();
-    let outcome = runner::run(&spec, &options, &stop).with_context(|| {
+    // Bars on a terminal, timestamped lines in a log.
+    let terminal = std::io::stderr().is_terminal();
+    let observer = |name: &str, finished: u64, total: u64| -> Box<dyn Observer> {
+        if terminal {
+            Box::new(Bars::new(name, finished, total))
+        } else {
+            Box::new(Lines::new(name, args.progress_seconds))
+        }
+    };
+    let outcome = runner::run(&spec, &options, &stop, observer).with_context(|| {
         format!(
             "running campaign '{}' into {}",
             spec.name,

@@ -1,5 +1,7 @@
-//! The single writer: one thread owns the write connection and serves the
-//! workers' requests in order; each request gets its answer back.
+//! The single writer: one thread owns the write connection and runs the
+//! workers' requests in order; each request gets its answer back. A
+//! request is a call of one of [`Store`]'s writes, and a job's writes go
+//! through the [`Lease`] that holds it.
 
 use super::{ClaimedJob, Store, StoreError};
 use crate::domain::JobState;
@@ -9,62 +11,11 @@ use std::path::Path;
 use std::sync::mpsc::{channel, Sender};
 use std::thread::JoinHandle;
 
-type Reply<T> = Sender<Result<T, StoreError>>;
-
 /// Decides whether a lease owner is a process that no longer exists.
 pub type OwnerCheck = fn(&str) -> bool;
 
-enum Request {
-    Claim {
-        campaign_id: i64,
-        owner: String,
-        lease_seconds: f64,
-        is_dead: OwnerCheck,
-        reply: Reply<Option<ClaimedJob>>,
-    },
-    Heartbeat {
-        job: String,
-        owner: String,
-        step: u64,
-        lease_seconds: f64,
-        reply: Reply<bool>,
-    },
-    Checkpoint {
-        job: String,
-        owner: String,
-        step: u64,
-        state: Vec<u8>,
-        lease_seconds: f64,
-        reply: Reply<bool>,
-    },
-    DeleteCheckpoint {
-        job: String,
-        step: u64,
-        reply: Reply<()>,
-    },
-    Finish {
-        job: String,
-        owner: String,
-        summary: Box<Summary>,
-        samples: Vec<Sample>,
-        reply: Reply<bool>,
-    },
-    End {
-        job: String,
-        owner: String,
-        state: JobState,
-        step: u64,
-        error: Option<String>,
-        reply: Reply<bool>,
-    },
-    PutPacking {
-        key: u64,
-        seed: u64,
-        grains: usize,
-        data: Vec<u8>,
-        reply: Reply<()>,
-    },
-}
+/// A write to run on the writer thread; it sends its own answer.
+type Request = Box<dyn FnOnce(&mut Store) + Send>;
 
 /// The writer thread.
 pub struct Writer {
@@ -90,7 +41,7 @@ impl Writer {
             .name("grainsweep-writer".into())
             .spawn(move || {
                 for request in receiver {
-                    serve(&mut store, request);
+                    request(&mut store);
                 }
             })
             .expect("spawn the writer thread");
@@ -126,201 +77,95 @@ impl Drop for Writer {
     }
 }
 
-fn serve(store: &mut Store, request: Request) {
-    // A worker that gave up waiting is not an error of the writer.
-    match request {
-        Request::Claim {
-            campaign_id,
-            owner,
-            lease_seconds,
-            is_dead,
-            reply,
-        } => {
-            let _ = reply.send(store.claim_job(campaign_id, &owner, lease_seconds, &is_dead));
-        }
-        Request::Heartbeat {
-            job,
-            owner,
-            step,
-            lease_seconds,
-            reply,
-        } => {
-            let _ = reply.send(store.heartbeat(&job, &owner, step, lease_seconds));
-        }
-        Request::Checkpoint {
-            job,
-            owner,
-            step,
-            state,
-            lease_seconds,
-            reply,
-        } => {
-            let _ = reply.send(store.write_checkpoint(
-                &job,
-                &owner,
-                step,
-                &state,
-                CHECKPOINTS_KEPT,
-                lease_seconds,
-            ));
-        }
-        Request::DeleteCheckpoint { job, step, reply } => {
-            let _ = reply.send(store.delete_checkpoint(&job, step));
-        }
-        Request::Finish {
-            job,
-            owner,
-            summary,
-            samples,
-            reply,
-        } => {
-            let _ = reply.send(store.finish_job(&job, &owner, &summary, &samples));
-        }
-        Request::End {
-            job,
-            owner,
-            state,
-            step,
-            error,
-            reply,
-        } => {
-            let _ = reply.send(store.end_job(&job, &owner, state, step, error.as_deref()));
-        }
-        Request::PutPacking {
-            key,
-            seed,
-            grains,
-            data,
-            reply,
-        } => {
-            let _ = reply.send(store.put_packing(key, seed, grains, &data));
-        }
-    }
-}
-
 impl WriterHandle {
-    fn ask<T>(&self, make: impl FnOnce(Reply<T>) -> Request) -> Result<T, StoreError> {
+    /// Run `write` on the writer thread and wait for its answer.
+    pub fn call<T: Send + 'static>(
+        &self,
+        write: impl FnOnce(&mut Store) -> Result<T, StoreError> + Send + 'static,
+    ) -> Result<T, StoreError> {
+        let stopped = || StoreError::Corrupt("the writer thread has stopped".into());
         let (reply, answer) = channel();
         self.sender
-            .send(make(reply))
-            .map_err(|_| StoreError::Corrupt("the writer thread has stopped".into()))?;
-        answer
-            .recv()
-            .map_err(|_| StoreError::Corrupt("the writer thread has stopped".into()))?
+            .send(Box::new(move |store: &mut Store| {
+                // A worker that gave up waiting is not an error of the writer.
+                let _ = reply.send(write(store));
+            }))
+            .map_err(|_| stopped())?;
+        answer.recv().map_err(|_| stopped())?
     }
 
-    /// See [`Store::claim_job`].
+    /// Take the next free job of the campaign under a lease of
+    /// `lease_seconds` for `owner` (see [`Store::claim_job`]).
     pub fn claim(
         &self,
         campaign_id: i64,
         owner: &str,
         lease_seconds: f64,
         is_dead: OwnerCheck,
-    ) -> Result<Option<ClaimedJob>, StoreError> {
-        self.ask(|reply| Request::Claim {
-            campaign_id,
+    ) -> Result<Option<Lease>, StoreError> {
+        let who = owner.to_string();
+        let job = self.call(move |s| s.claim_job(campaign_id, &who, lease_seconds, &is_dead))?;
+        Ok(job.map(|job| Lease {
+            job,
             owner: owner.to_string(),
-            lease_seconds,
-            is_dead,
-            reply,
-        })
+            seconds: lease_seconds,
+            writer: self.clone(),
+        }))
     }
+}
 
-    /// See [`Store::heartbeat`].
-    pub fn heartbeat(
+/// A job this process holds: every write of the job renews or ends the
+/// lease, and answers false (writing nothing) once another process holds it.
+pub struct Lease {
+    /// The job as claimed.
+    pub job: ClaimedJob,
+    owner: String,
+    seconds: f64,
+    writer: WriterHandle,
+}
+
+impl Lease {
+    /// Run `write` on the writer with the job's id and owner.
+    fn call<T: Send + 'static>(
         &self,
-        job: &str,
-        owner: &str,
-        step: u64,
-        lease_seconds: f64,
-    ) -> Result<bool, StoreError> {
-        self.ask(|reply| Request::Heartbeat {
-            job: job.to_string(),
-            owner: owner.to_string(),
-            step,
-            lease_seconds,
-            reply,
+        write: impl FnOnce(&mut Store, &str, &str) -> Result<T, StoreError> + Send + 'static,
+    ) -> Result<T, StoreError> {
+        let (job, owner) = (self.job.id.clone(), self.owner.clone());
+        self.writer.call(move |s| write(s, &job, &owner))
+    }
+
+    /// Renew the lease and record progress (see [`Store::heartbeat`]).
+    pub fn heartbeat(&self, step: u64) -> Result<bool, StoreError> {
+        let seconds = self.seconds;
+        self.call(move |s, job, owner| s.heartbeat(job, owner, step, seconds))
+    }
+
+    /// Store a checkpoint and renew the lease (see [`Store::write_checkpoint`]).
+    pub fn checkpoint(&self, step: u64, state: Vec<u8>) -> Result<bool, StoreError> {
+        let seconds = self.seconds;
+        self.call(move |s, job, owner| {
+            s.write_checkpoint(job, owner, step, &state, CHECKPOINTS_KEPT, seconds)
         })
     }
 
-    /// See [`Store::write_checkpoint`].
-    pub fn checkpoint(
-        &self,
-        job: &str,
-        owner: &str,
-        step: u64,
-        state: Vec<u8>,
-        lease_seconds: f64,
-    ) -> Result<bool, StoreError> {
-        self.ask(|reply| Request::Checkpoint {
-            job: job.to_string(),
-            owner: owner.to_string(),
-            step,
-            state,
-            lease_seconds,
-            reply,
-        })
+    /// Remove a damaged checkpoint of the job.
+    pub fn delete_checkpoint(&self, step: u64) -> Result<(), StoreError> {
+        self.call(move |s, job, _| s.delete_checkpoint(job, step))
     }
 
-    /// See [`Store::delete_checkpoint`].
-    pub fn delete_checkpoint(&self, job: &str, step: u64) -> Result<(), StoreError> {
-        self.ask(|reply| Request::DeleteCheckpoint {
-            job: job.to_string(),
-            step,
-            reply,
-        })
+    /// Commit the job's results and release it (see [`Store::finish_job`]).
+    pub fn finish(self, summary: Summary, samples: Vec<Sample>) -> Result<bool, StoreError> {
+        self.call(move |s, job, owner| s.finish_job(job, owner, &summary, &samples))
     }
 
-    /// See [`Store::finish_job`].
-    pub fn finish(
-        &self,
-        job: &str,
-        owner: &str,
-        summary: Summary,
-        samples: Vec<Sample>,
-    ) -> Result<bool, StoreError> {
-        self.ask(|reply| Request::Finish {
-            job: job.to_string(),
-            owner: owner.to_string(),
-            summary: Box::new(summary),
-            samples,
-            reply,
-        })
-    }
-
-    /// See [`Store::end_job`].
+    /// Release the job in `state` (failed, unstable or interrupted) at
+    /// `step`, with why (see [`Store::end_job`]).
     pub fn end(
-        &self,
-        job: &str,
-        owner: &str,
+        self,
         state: JobState,
         step: u64,
         error: Option<String>,
     ) -> Result<bool, StoreError> {
-        self.ask(|reply| Request::End {
-            job: job.to_string(),
-            owner: owner.to_string(),
-            state,
-            step,
-            error,
-            reply,
-        })
-    }
-
-    /// See [`Store::put_packing`].
-    pub fn put_packing(
-        &self,
-        key: u64,
-        seed: u64,
-        grains: usize,
-        data: Vec<u8>,
-    ) -> Result<(), StoreError> {
-        self.ask(|reply| Request::PutPacking {
-            key,
-            seed,
-            grains,
-            data,
-            reply,
-        })
+        self.call(move |s, job, owner| s.end_job(job, owner, state, step, error.as_deref()))
     }
 }
