@@ -9,7 +9,6 @@
 use super::spec::CampaignSpec;
 use crate::domain::{Coefficient, Role};
 use crate::engine::scene::{Coefficients, SimConfig};
-use crate::engine::snapshot::fnv1a64;
 use crate::engine::variants::ModelVariants;
 use crate::engine::MODEL_VERSION;
 use crate::store::{Membership, NewJob};
@@ -27,15 +26,23 @@ pub struct Job {
     pub roles: Vec<Membership>,
 }
 
-/// The stable id of a configuration.
+/// The stable id of a configuration under this engine's model version.
 pub fn job_id(config_json: &str) -> String {
-    let mut text = String::with_capacity(config_json.len() + MODEL_VERSION.len() + 1);
-    text.push_str(MODEL_VERSION);
-    text.push('\n');
-    text.push_str(config_json);
+    id_of(MODEL_VERSION, config_json)
+}
+
+/// The id of `config_json` under `model_version`: 64-bit FNV-1a of
+/// "MODEL_VERSION\nCONFIG_JSON" through the SplitMix64 finaliser, in 16 hex
+/// digits. Every user's database stores these ids: not a bit may change.
+fn id_of(model_version: &str, config_json: &str) -> String {
+    use std::hash::Hasher;
+    let mut fnv = fnv::FnvHasher::default();
+    fnv.write(model_version.as_bytes());
+    fnv.write(b"\n");
+    fnv.write(config_json.as_bytes());
     // FNV-1a mixes the last bytes poorly; the SplitMix64 finaliser spreads
     // them over the whole id, so that neighbouring jobs get unlike ids.
-    let mut z = fnv1a64(text.as_bytes());
+    let mut z = fnv.finish();
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
     format!("{:016x}", z ^ (z >> 31))
@@ -196,6 +203,16 @@ mod tests {
             "t",
         )
         .unwrap()
+    }
+
+    /// Ids are stored in every database: this one was computed by the
+    /// hand-written FNV-1a that the fnv crate replaced.
+    #[test]
+    fn a_known_id_is_pinned() {
+        assert_eq!(
+            id_of("grainsweep-model-test", r#"{"v0":0.0027}"#),
+            "8709036ed6b74272"
+        );
     }
 
     #[test]

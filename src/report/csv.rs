@@ -3,36 +3,28 @@
 
 use super::tables::{exact, Table, Value};
 
-fn field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
-
 fn value(v: &Value) -> String {
     match v {
         Value::Missing | Value::Blank => String::new(),
-        Value::Text(s) => field(s),
+        Value::Text(s) => s.clone(),
         Value::Int(i) => i.to_string(),
         Value::Real(x) => exact(*x),
     }
 }
 
-/// One table as CSV (CRLF line ends are not used: `\n`).
+/// One table as CSV (line ends `\n`, fields quoted only where RFC 4180 needs it).
 pub fn table(t: &Table) -> String {
-    let header: Vec<String> = (0..t.columns.len())
-        .map(|c| field(&t.raw_header(c)))
-        .collect();
-    let mut out = header.join(",");
-    out.push('\n');
+    let mut w = csv::WriterBuilder::new()
+        .terminator(csv::Terminator::Any(b'\n'))
+        .flexible(true)
+        .from_writer(Vec::new());
+    let header: Vec<String> = (0..t.columns.len()).map(|c| t.raw_header(c)).collect();
+    // Writing to memory cannot fail.
+    w.write_record(&header).expect("CSV in memory");
     for r in &t.rows {
-        let cells: Vec<String> = r.iter().map(value).collect();
-        out.push_str(&cells.join(","));
-        out.push('\n');
+        w.write_record(r.iter().map(value)).expect("CSV in memory");
     }
-    out
+    String::from_utf8(w.into_inner().expect("CSV in memory")).expect("UTF-8 fields")
 }
 
 /// Several tables in one stream: each preceded by a `# name: title` line

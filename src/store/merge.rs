@@ -23,7 +23,6 @@
 
 use super::{Store, StoreError, MIGRATIONS};
 use crate::domain::JobState;
-use crate::engine::snapshot::fnv1a64;
 use rusqlite::types::{Value, ValueRef};
 use rusqlite::{params_from_iter, Connection, TransactionBehavior};
 use std::collections::HashMap;
@@ -241,7 +240,9 @@ fn fingerprints(conn: &Connection) -> Result<HashMap<String, Fingerprint>, rusql
     let finish = |c: Option<(String, u64, Vec<u8>)>, out: &mut HashMap<String, Fingerprint>| {
         if let Some((id, count, bytes)) = c {
             if let Some(f) = out.get_mut(&id) {
-                f.samples = (count, fnv1a64(&bytes));
+                let mut fnv = fnv::FnvHasher::default();
+                std::hash::Hasher::write(&mut fnv, &bytes);
+                f.samples = (count, std::hash::Hasher::finish(&fnv));
             }
         }
     };

@@ -156,21 +156,9 @@ fn renew_lease(
     Ok(n == 1)
 }
 
-/// Current UTC time as ISO 8601 (second precision).
+/// Current UTC time as ISO 8601 (RFC 3339, second precision), e.g. 2026-12-15T01:00:00Z.
 pub fn now_iso() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs() as i64)
-        .unwrap_or(0);
-    let days = secs.div_euclid(86_400);
-    let rem = secs.rem_euclid(86_400);
-    let (y, m, d) = civil_from_days(days);
-    format!(
-        "{y:04}-{m:02}-{d:02}T{:02}:{:02}:{:02}Z",
-        rem / 3600,
-        (rem / 60) % 60,
-        rem % 60
-    )
+    humantime::format_rfc3339_seconds(std::time::SystemTime::now()).to_string()
 }
 
 /// Current time in unix seconds.
@@ -179,20 +167,6 @@ pub fn now_unix() -> f64 {
         .duration_since(std::time::UNIX_EPOCH)
         .map(|d| d.as_secs_f64())
         .unwrap_or(0.0)
-}
-
-/// Days since 1970-01-01 to (year, month, day) (H. Hinnant's algorithm).
-fn civil_from_days(z: i64) -> (i64, u32, u32) {
-    let z = z + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let y = yoe + era * 400;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
-    (if m <= 2 { y + 1 } else { y }, m, d)
 }
 
 /// A job as the campaign expands it.
@@ -966,8 +940,18 @@ mod tests {
 
     #[test]
     fn iso_dates() {
-        assert_eq!(civil_from_days(0), (1970, 1, 1));
-        assert_eq!(civil_from_days(20_800), (2026, 12, 13));
+        let day = std::time::UNIX_EPOCH + Duration::from_secs(20_800 * 86_400 + 3_723);
+        let text = humantime::format_rfc3339_seconds(day).to_string();
+        assert_eq!(text, "2026-12-13T01:02:03Z");
+        // SQLite reads what the store writes as the same instant.
+        let c = Connection::open_in_memory().unwrap();
+        let back: i64 = c
+            .query_row("SELECT CAST(strftime('%s', ?1) AS INTEGER)", [&text], |r| {
+                r.get(0)
+            })
+            .unwrap();
+        assert_eq!(back, 20_800 * 86_400 + 3_723);
+        assert_eq!(now_iso().len(), text.len());
     }
 
     /// The bundled SQLite is a stock build: no math functions. Every view
