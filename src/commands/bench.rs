@@ -1,6 +1,6 @@
 //! `grainsweep bench`: the engine's throughput and cost per stage, on the paper scene.
 
-use super::{default_cache_dir, UsageError};
+use super::common::{default_cache_dir, UsageError};
 use crate::bench;
 use crate::cli::{BenchArgs, MovingPath};
 use crate::engine::active::SleepThresholds;

@@ -1,6 +1,6 @@
 //! `grainsweep check`: a spec validated, its jobs and estimated cost shown, nothing run.
 
-use super::{check_db_directory, default_cache_dir};
+use super::common::{check_db_directory, default_cache_dir};
 use crate::campaign::spec::{self};
 use crate::cli::CheckArgs;
 use crate::domain::Role;

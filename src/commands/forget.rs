@@ -1,6 +1,6 @@
 //! `grainsweep forget`: a campaign removed from the database (its jobs and results stay).
 
-use super::{known_campaign, open_existing};
+use super::common::{known_campaign, open_existing};
 use crate::cli::ForgetArgs;
 use anyhow::Result;
 

@@ -4,6 +4,7 @@
 
 mod bench;
 mod check;
+mod common;
 mod forget;
 mod merge;
 mod report;
@@ -19,14 +20,9 @@ use crate::campaign::spec::SpecError;
 use crate::cli::{Cli, Command};
 use crate::engine::EngineError;
 use crate::store::merge::MergeError;
-use crate::store::{Store, StoreError};
+use crate::store::StoreError;
 use anyhow::Result;
-use std::path::PathBuf;
-
-/// A problem with what the user asked for (exit code 2).
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct UsageError(pub String);
+use common::{Interrupted, UnstableJobs, UsageError};
 
 /// Run a parsed command line.
 pub fn run(cli: Cli) -> Result<()> {
@@ -45,11 +41,6 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Stability(args) => stability::run(args),
     }
 }
-
-/// A run stopped by a signal (exit code 130).
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct Interrupted(pub String);
 
 /// The process exit code for an error: 2 for bad input (flags, spec, a
 /// database that cannot be used), 3 for an unstable simulation or a run in
@@ -95,24 +86,6 @@ pub fn exit_code(err: &anyhow::Error) -> i32 {
     1
 }
 
-/// A campaign run in which jobs ended unstable (exit code 3).
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct UnstableJobs(pub String);
-
-/// Jobs of a run that failed for another reason (exit code 1).
-#[derive(Debug, thiserror::Error)]
-#[error("{0}")]
-pub struct FailedJobs(pub String);
-
-/// Refuse a --db whose directory does not exist, with one message naming it.
-fn check_db_directory(db: &std::path::Path) -> Result<()> {
-    match crate::store::missing_directory(db) {
-        Some(e) => Err(e.into()),
-        None => Ok(()),
-    }
-}
-
 fn init_logging() {
     let filter = tracing_subscriber::EnvFilter::try_from_env("GRAINSWEEP_LOG")
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("warn"));
@@ -121,43 +94,4 @@ fn init_logging() {
         .with_writer(std::io::stderr)
         .without_time()
         .try_init();
-}
-
-/// Where packings are cached when no directory is given.
-pub fn default_cache_dir() -> PathBuf {
-    if let Some(dir) = std::env::var_os("XDG_CACHE_HOME").filter(|d| !d.is_empty()) {
-        return PathBuf::from(dir).join("grainsweep");
-    }
-    if let Some(home) = std::env::var_os("HOME").filter(|d| !d.is_empty()) {
-        return PathBuf::from(home).join(".cache").join("grainsweep");
-    }
-    PathBuf::from(".grainsweep-cache")
-}
-
-/// An existing grainsweep database for a command that writes (it is
-/// migrated, but never created: these commands change what is there).
-fn open_existing(db: &std::path::Path) -> Result<Store> {
-    // The read-only open refuses missing, empty, foreign and newer files.
-    drop(Store::open_read_only(db)?);
-    Ok(Store::open(db)?)
-}
-
-/// The campaign `name` of the store, or a usage error listing the others.
-fn known_campaign(store: &Store, db: &std::path::Path, name: &str) -> Result<i64> {
-    match store.campaign_id(name)? {
-        Some(id) => Ok(id),
-        None => {
-            let names = store.campaign_names()?;
-            Err(UsageError(format!(
-                "no campaign '{name}' in {} (it has: {})",
-                db.display(),
-                if names.is_empty() {
-                    "none".to_string()
-                } else {
-                    names.join(", ")
-                }
-            ))
-            .into())
-        }
-    }
 }

@@ -1,6 +1,6 @@
 //! `grainsweep report`: a campaign's report from the database, printed or written to files.
 
-use super::{check_db_directory, UsageError};
+use super::common::{check_db_directory, UsageError};
 use crate::cli::{ReportArgs, ReportFormat, SeriesX};
 use crate::report::{self, ReportError, SeriesChoice};
 use anyhow::Result;

@@ -1,6 +1,6 @@
 //! `grainsweep reset-failed`: failed and unstable jobs back to pending.
 
-use super::{known_campaign, open_existing};
+use super::common::{known_campaign, open_existing};
 use crate::cli::ResetFailedArgs;
 use anyhow::Result;
 

@@ -1,6 +1,6 @@
 //! `grainsweep run`: a campaign's jobs, resumed where they stopped.
 
-use super::{check_db_directory, FailedJobs, Interrupted, UnstableJobs};
+use super::common::{check_db_directory, FailedJobs, Interrupted, UnstableJobs};
 use crate::campaign::progress::{Bars, Lines, Observer};
 use crate::campaign::runner::{self, RunOptions};
 use crate::campaign::spec::{self};

@@ -1,6 +1,6 @@
 //! `grainsweep sim`: one simulation from flags or a stored job, its summary as text or JSON.
 
-use super::{check_db_directory, default_cache_dir, UsageError};
+use super::common::{check_db_directory, default_cache_dir, UsageError};
 use crate::cli::{SceneName, SimArgs};
 use crate::engine::packing::Packing;
 use crate::engine::{packing, EngineError, Scene, SimConfig, Summary, World};

@@ -1,6 +1,6 @@
 //! `grainsweep slurm`: a SLURM job-array script that runs a campaign in shards.
 
-use super::UsageError;
+use super::common::UsageError;
 use crate::campaign::spec::{self};
 use crate::cli::SlurmArgs;
 use anyhow::{Context, Result};

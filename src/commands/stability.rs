@@ -1,6 +1,6 @@
 //! `grainsweep stability`: the map of the largest stable time step.
 
-use super::{default_cache_dir, UsageError};
+use super::common::{default_cache_dir, UsageError};
 use crate::cli::StabilityArgs;
 use crate::engine::contact_law::ContactLaw;
 use anyhow::{Context, Result};

@@ -1,6 +1,6 @@
 //! `grainsweep status`: the jobs of a database (or of shards) by state, the running ones and the failures.
 
-use super::UsageError;
+use super::common::UsageError;
 use crate::campaign::runner::{self};
 use crate::cli::StatusArgs;
 use crate::domain::JobState;

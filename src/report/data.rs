@@ -8,8 +8,8 @@
 //! here is only what the views do not hold: the noise verdict of an effect,
 //! the tornado ranking (a choice among the view's rows), and what is missing.
 
+use super::error::ReportError;
 use super::numbers::short;
-use super::ReportError;
 use crate::domain::{JobState, Role, RoleColumns, RoleKind};
 use crate::engine::scene::{CoefficientKind, Coefficients};
 use crate::store::views::{

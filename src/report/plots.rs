@@ -3,6 +3,7 @@
 //! series F(t), ρ(t), Z(t), N(t) with the ROI passage shaded.
 
 use super::data::{MeanSem, Numerics, ReportData, Series, SeriesAxis, VariantRow, Verdict};
+use super::error::PlotError;
 use super::layout::{self, HeatMap};
 use super::tables::{self, exact, short};
 use plotters::coord::Shift;
@@ -18,17 +19,6 @@ pub struct Plot {
     pub title: String,
     /// The SVG document.
     pub svg: String,
-}
-
-/// A drawing failed.
-#[derive(Debug, Clone, thiserror::Error)]
-#[error("plot: {0}")]
-pub struct PlotError(String);
-
-impl<E: std::error::Error + Send + Sync> From<DrawingAreaErrorKind<E>> for PlotError {
-    fn from(e: DrawingAreaErrorKind<E>) -> PlotError {
-        PlotError(e.to_string())
-    }
 }
 
 type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
