@@ -87,14 +87,14 @@ pub enum Verdict {
     NoiseUnknown,
 }
 
-impl Verdict {
-    /// The word used in tables.
-    pub fn label(self) -> &'static str {
-        match self {
+/// The words used in tables.
+impl std::fmt::Display for Verdict {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
             Verdict::Effect => "effect",
             Verdict::WithinNoise => "within noise",
             Verdict::NoiseUnknown => "noise unknown",
-        }
+        })
     }
 }
 
@@ -285,13 +285,13 @@ pub struct VariantRow {
     pub verdict: Option<Verdict>,
 }
 
-impl VariantRow {
-    /// 'default' or 'static_friction = reset'.
-    pub fn label(&self) -> String {
+/// 'default' or 'static_friction = reset'.
+impl std::fmt::Display for VariantRow {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         if self.option.is_empty() {
-            self.choice.clone()
+            f.write_str(&self.choice)
         } else {
-            format!("{} = {}", self.option, self.choice)
+            write!(f, "{} = {}", self.option, self.choice)
         }
     }
 }

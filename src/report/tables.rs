@@ -337,7 +337,7 @@ pub fn sensitivity(data: &ReportData) -> Table {
                 Value::real(e.base_drag_sem),
                 Value::Real(e.relative_change),
                 Value::real(e.relative_noise),
-                Value::Text(e.verdict.label().to_string()),
+                Value::Text(e.verdict.to_string()),
             ]);
             row
         })
@@ -391,13 +391,13 @@ pub fn variants(data: &ReportData) -> Table {
             let mut row = numerics_values(&v.numerics);
             row.extend([
                 Value::Real(v.v0_mm_s),
-                Value::Text(v.label()),
+                Value::Text(v.to_string()),
                 Value::Int(v.seeds),
             ]);
             row.extend([Value::real(v.drag.mean), Value::real(v.drag.sem)]);
             row.push(Value::real(v.relative_change));
             row.push(match v.verdict {
-                Some(verdict) => Value::Text(verdict.label().to_string()),
+                Some(verdict) => Value::Text(verdict.to_string()),
                 None => Value::Blank,
             });
             for m in [
@@ -474,7 +474,7 @@ pub fn tornado(data: &ReportData) -> Table {
                 Value::Real(t.largest.relative_change),
                 Value::Real(t.largest.level),
                 Value::Real(t.largest.v0_mm_s),
-                Value::Text(t.largest.verdict.label().to_string()),
+                Value::Text(t.largest.verdict.to_string()),
             ]
         })
         .collect();
