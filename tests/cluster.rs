@@ -9,7 +9,7 @@ use grainsweep::campaign::shard::{self, Shard};
 use rusqlite::Connection;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 /// Six jobs of a second or less each (two speeds, so two costs; the
 /// intruder enters the region of interest after 4 mm, so 5 mm give a drag),
@@ -457,15 +457,35 @@ fn sh(program: &str, args: &[&str]) -> String {
     String::from_utf8_lossy(&out.stdout).trim().to_string()
 }
 
-/// Wait until `done` says yes, at most `limit`: `done` looks for an event
-/// (a checkpoint row, a queue left empty), every 20 ms; no step of the test
-/// depends on how long the wait took.
-fn poll(what: &str, limit: Duration, mut done: impl FnMut() -> bool) {
-    let t0 = Instant::now();
-    while !done() {
-        assert!(t0.elapsed() < limit, "gave up waiting for {what}");
-        std::thread::sleep(Duration::from_millis(20));
-    }
+/// Submit with `sbatch --wait --parsable`: the child ends when the job
+/// array has ended; its first line is the job id.
+fn submit_waiting(mut sbatch: Command) -> (std::process::Child, String) {
+    let mut child = sbatch.stdout(Stdio::piped()).spawn().unwrap();
+    let mut line = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(child.stdout.as_mut().unwrap()),
+        &mut line,
+    )
+    .unwrap();
+    let job = line.trim().split(';').next().unwrap().to_string();
+    assert!(!job.is_empty(), "sbatch printed no job id");
+    (child, job)
+}
+
+/// Block until a task announces its checkpoint on the FIFO `path` (the
+/// read returns when the task has written and closed it); a task that
+/// never gets there fails the test after 240 s instead of hanging it.
+fn announced(path: &Path) {
+    let (tx, rx) = std::sync::mpsc::channel();
+    let p = path.to_path_buf();
+    std::thread::spawn(move || {
+        let _ = tx.send(std::fs::read_to_string(p));
+    });
+    let line = rx
+        .recv_timeout(Duration::from_secs(240))
+        .unwrap_or_else(|_| panic!("no checkpoint announced on {}", path.display()))
+        .unwrap();
+    assert_eq!(line, "checkpointed\n");
 }
 
 /// Checkpoint rows of a shard database that may not exist yet.
@@ -504,10 +524,6 @@ impl Drop for CancelOnDrop {
             .stderr(Stdio::null())
             .status();
     }
-}
-
-fn array_finished(job: &str) -> bool {
-    sh("squeue", &["-h", "-j", job, "-o", "%i"]).is_empty()
 }
 
 /// The test on a real SLURM: an array of 3 tasks; one task gets the
@@ -554,28 +570,35 @@ fn slurm_job_array_with_cancelled_tasks_merges_to_one_run() {
         assert!(text.contains(line), "{line} missing from\n{text}");
     }
 
-    let job = sh("sbatch", &["--parsable", script.to_str().unwrap()]);
-    let job = job.split(';').next().unwrap().to_string();
+    // Tasks 1 and 2 announce their first committed checkpoint on a FIFO
+    // each and wait for a signal there (a named fault point): the test
+    // signals a job that has a checkpoint and cannot have finished.
+    let ready = |i: usize| array.join(format!("ready-{i}"));
+    for i in [1, 2] {
+        sh("mkfifo", &[ready(i).to_str().unwrap()]);
+    }
+    let mut submit = Command::new("sbatch");
+    submit
+        .args(["--wait", "--parsable"])
+        .arg(&script)
+        .env("GRAINSWEEP_FAULT", "pause-after-checkpoint:1@task=1,2")
+        .env("GRAINSWEEP_FAULT_FIFO", array.join("ready-%a"));
+    let (mut first, job) = submit_waiting(submit);
     eprintln!("submitted job array {job}");
     let _cancel = CancelOnDrop(job.clone());
     let shard = |i: usize| array.join(format!("shard-{i}.sqlite"));
     // Task 1: the time limit's SIGTERM to the batch shell, once a job of it
     // has written a checkpoint.
-    poll("a checkpoint of shard 1", Duration::from_secs(240), || {
-        checkpoint_rows(&shard(1)) > 0
-    });
+    announced(&ready(1));
     sh(
         "scancel",
         &["--batch", "--signal=TERM", &format!("{job}_1")],
     );
     // Task 2: cancelled outright, mid-job too.
-    poll("a checkpoint of shard 2", Duration::from_secs(240), || {
-        checkpoint_rows(&shard(2)) > 0
-    });
+    announced(&ready(2));
     sh("scancel", &[&format!("{job}_2")]);
-    poll("the array to end", Duration::from_secs(240), || {
-        array_finished(&job)
-    });
+    // `sbatch --wait` returns when the whole array has ended.
+    first.wait().unwrap();
     let (state1, code1) = task_state(&format!("{job}_1"));
     let (state2, _) = task_state(&format!("{job}_2"));
     eprintln!("task 1: {state1} exit {code1}; task 2: {state2}");
@@ -602,15 +625,12 @@ fn slurm_job_array_with_cancelled_tasks_merges_to_one_run() {
     assert_eq!(done0.len(), shard_jobs(&spec, 0));
 
     // Submit the script again: shards 1 and 2 resume, shard 0 does nothing.
-    let again = sh("sbatch", &["--parsable", script.to_str().unwrap()]);
-    let again = again.split(';').next().unwrap().to_string();
+    let mut submit = Command::new("sbatch");
+    submit.args(["--wait", "--parsable"]).arg(&script);
+    let (mut second, again) = submit_waiting(submit);
     eprintln!("resubmitted as {again}");
     let _cancel_again = CancelOnDrop(again.clone());
-    poll(
-        "the resubmitted array to end",
-        Duration::from_secs(240),
-        || array_finished(&again),
-    );
+    second.wait().unwrap();
     for i in 0..3 {
         let (state, code) = task_state(&format!("{again}_{i}"));
         assert_eq!(

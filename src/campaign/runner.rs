@@ -584,6 +584,7 @@ fn drive(shared: &Shared, lease: &Lease, world: &mut World) -> Result<JobEnd, St
             if !lease.checkpoint(world.step_index(), world.snapshot())? {
                 return Ok(JobEnd::Lost);
             }
+            crate::fault::checkpointed();
             last_checkpoint = Instant::now();
             last_heartbeat = Instant::now();
         } else if last_heartbeat.elapsed().as_secs_f64() >= HEARTBEAT_SECONDS {
