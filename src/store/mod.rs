@@ -28,6 +28,10 @@ pub const MIGRATIONS: &[(&str, &str)] = &[
         "0003_model_variants",
         include_str!("../../schema/0003_model_variants.sql"),
     ),
+    (
+        "0004_numerics_alternatives",
+        include_str!("../../schema/0004_numerics_alternatives.sql"),
+    ),
 ];
 
 /// How often `Store::open` tries when another process holds the new file.
