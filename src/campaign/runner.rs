@@ -683,6 +683,32 @@ mod tests {
         );
     }
 
+    /// The runner in-process with a silent observer: every job done once,
+    /// and a second run finds nothing left to do.
+    #[test]
+    fn a_silent_run_does_every_job_once() {
+        let spec = crate::campaign::spec::parse(
+            r#"{"name": "silent", "scene": {"box_side_mm": 60}, "travel_mm": 0.2,
+                "sweep": {"velocities_mm_s": [40], "seeds": [1, 2]}}"#,
+            "silent",
+        )
+        .unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let options = RunOptions {
+            db: dir.path().join("silent.sqlite"),
+            workers: 2,
+            lease_seconds: 30.0,
+            retry_failed: false,
+            shard: None,
+        };
+        let stop = AtomicBool::new(false);
+        let silent = |_: &str, _: u64, _: u64| super::super::progress::Silent;
+        let first = run(&spec, &options, &stop, silent).unwrap();
+        assert_eq!((first.done, first.failed, first.unstable), (2, 0, 0));
+        let second = run(&spec, &options, &stop, silent).unwrap();
+        assert_eq!(second, RunOutcome::default());
+    }
+
     #[test]
     fn leases_of_other_hosts_expire_except_in_a_shard() {
         let elsewhere = "another-host-of-the-cluster:1:abc";
