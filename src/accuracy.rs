@@ -18,7 +18,7 @@ use crate::engine::variants::{ModelVariants, StaticFriction};
 use serde::{Deserialize, Serialize};
 
 /// One job of an accuracy campaign, as the store reads it.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct StudyJob {
     /// Its role: the base (the reference) or an alternative.
     pub role: Role,

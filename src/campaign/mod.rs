@@ -3,6 +3,7 @@
 
 pub mod auto;
 pub mod expand;
+pub mod progress;
 pub mod runner;
 pub mod shard;
 pub mod spec;

@@ -2,8 +2,10 @@
 //! force–velocity table, the one-at-a-time sensitivity map with its tornado
 //! ranking, the grid map, and time series of chosen jobs.
 //!
-//! [`load`] reads the views into [`ReportData`]; [`tables`] turns it into
-//! format-neutral tables; one exporter per format writes them: [`text`]
+//! The store reads the views into typed rows ([`crate::store::views`]);
+//! [`data`] turns them into [`ReportData`] (pure functions, no SQL);
+//! [`tables`] turns that into format-neutral tables and [`layout`] into the
+//! heat map and grid maps; one exporter per format writes them: [`text`]
 //! (terminal), [`markdown`], [`csv`], [`json`], and [`plots`] (SVG).
 //!
 //! Text and Markdown print numbers with a fixed number of significant
@@ -11,17 +13,21 @@
 //! the views exactly.
 
 pub mod csv;
+pub mod data;
+mod error;
+pub use error::PlotError;
 pub mod json;
-pub mod load;
+pub mod layout;
 pub mod markdown;
+pub mod numbers;
 pub mod plots;
 pub mod tables;
 pub mod text;
 
-pub use load::{ReportData, SeriesAxis, SeriesChoice};
+pub use data::{ReportData, SeriesAxis, SeriesChoice};
+pub use error::ReportError;
 
 use crate::store::Store;
-use rusqlite::Connection;
 use std::path::{Path, PathBuf};
 
 /// What `report` prints on stdout.
@@ -37,108 +43,35 @@ pub enum Format {
     Json,
 }
 
-/// Errors of a report. [`ReportError::is_usage`] tells those the user can
-/// fix with other flags.
-#[derive(Debug, thiserror::Error)]
-pub enum ReportError {
-    /// The database cannot be read: missing, empty, foreign, newer or older.
-    #[error(transparent)]
-    Store(#[from] crate::store::StoreError),
-    /// The database holds no campaign.
-    #[error(
-        "--db: {0} is empty: it holds no campaign yet; `grainsweep run SPEC --db {0}` runs one"
-    )]
-    NoCampaigns(String),
-    /// No campaign of that name.
-    #[error("--campaign: no campaign '{name}' in {db} (it has: {})", .available.join(", "))]
-    UnknownCampaign {
-        /// The name asked for.
-        name: String,
-        /// The database.
-        db: String,
-        /// The campaigns it holds.
-        available: Vec<String>,
-    },
-    /// No job of that id in the campaign.
-    #[error("--job: no job '{id}' in campaign '{campaign}'; `grainsweep status --campaign {campaign}` lists the unfinished ones, the report's CSV files list the finished ones")]
-    UnknownJob {
-        /// The id asked for.
-        id: String,
-        /// The campaign.
-        campaign: String,
-    },
-    /// The job has no stored series yet.
-    #[error("--job: job '{id}' is {state}: only a finished (done) job has a time series")]
-    JobNotDone {
-        /// The id.
-        id: String,
-        /// Its state.
-        state: String,
-    },
-    /// No finished base job at that speed.
-    #[error("--v0-mm-s: campaign '{campaign}' has no finished base job at {v0_mm_s} mm/s (finished base jobs at: {})", if .available.is_empty() { "none yet".to_string() } else { format!("{} mm/s", .available.join(", ")) })]
-    NoBaseJobAt {
-        /// The speed asked for [mm/s], as printed.
-        v0_mm_s: String,
-        /// The campaign.
-        campaign: String,
-        /// Speeds with a finished base job [mm/s].
-        available: Vec<String>,
-    },
-    /// SQLite failed.
-    #[error("database: {0}")]
-    Sqlite(#[from] rusqlite::Error),
-    /// A plot could not be drawn.
-    #[error(transparent)]
-    Plot(#[from] plots::PlotError),
-    /// A file could not be written.
-    #[error("writing {path}: {source}")]
-    Write {
-        /// The file.
-        path: String,
-        /// Why.
-        source: std::io::Error,
-    },
-}
-
-impl ReportError {
-    /// Whether other flags (or another database) fix it: exit code 2.
-    pub fn is_usage(&self) -> bool {
-        match self {
-            ReportError::Store(e) => e.is_usage(),
-            ReportError::Sqlite(_) | ReportError::Plot(_) | ReportError::Write { .. } => false,
-            _ => true,
-        }
-    }
-}
-
-/// Open the database read-only (a report never writes, and never creates a
-/// file) and check that it is a grainsweep database of the current schema.
-pub fn open(path: &Path) -> Result<Connection, ReportError> {
-    let store = Store::open_read_only(path)?;
-    store.require_current(path)?;
-    Ok(store.into_connection())
-}
-
 /// Read the report of `campaign` (the most recently updated one if None)
-/// from the database at `db`.
+/// from the database at `db`, opened read-only (a report never writes, and
+/// never creates a file); the database must have the current schema.
 pub fn generate(
     db: &Path,
     campaign: Option<&str>,
     series: &SeriesChoice,
 ) -> Result<ReportData, ReportError> {
-    let conn = open(db)?;
+    let store = Store::open_read_only(db)?;
+    store.require_current(db)?;
     let label = db.display().to_string();
     let db_name = db
         .file_name()
         .map(|n| n.to_string_lossy().to_string())
         .unwrap_or_else(|| label.clone());
-    // One read transaction: a run that commits meanwhile is seen before or after, whole.
-    conn.execute_batch("BEGIN")?;
-    let (id, name) = load::choose_campaign(&conn, &label, campaign)?;
-    let data = load::load(&conn, &db_name, id, &name, series)?;
-    conn.execute_batch("COMMIT")?;
-    Ok(data)
+    store.read(|s| {
+        let chosen = data::choose_campaign(&s.campaigns_by_update()?, &label, campaign)?;
+        let rows = s.campaign_rows(&chosen)?;
+        let job_state = match series {
+            SeriesChoice::Job(id) => s.campaign_job_state(&chosen, id)?,
+            _ => None,
+        };
+        let mut picked = Vec::new();
+        for id in data::series_jobs(&chosen.name, &rows.done_base, series, job_state)? {
+            picked.push(data::series(s.job_series(&chosen, &id)?));
+        }
+        let asked = !matches!(series, SeriesChoice::BaseAtEveryVelocity);
+        Ok(data::assemble(&db_name, &chosen, rows, picked, asked))
+    })
 }
 
 /// The report in one format, as printed on stdout.

@@ -23,7 +23,6 @@
 
 use super::{Store, StoreError, MIGRATIONS};
 use crate::domain::JobState;
-use crate::engine::codec::fnv1a64;
 use rusqlite::types::{Value, ValueRef};
 use rusqlite::{params_from_iter, Connection, TransactionBehavior};
 use std::collections::HashMap;
@@ -242,7 +241,9 @@ fn fingerprints(conn: &Connection) -> Result<HashMap<String, Fingerprint>, rusql
     let finish = |c: Option<(String, u64, Vec<u8>)>, out: &mut HashMap<String, Fingerprint>| {
         if let Some((id, count, bytes)) = c {
             if let Some(f) = out.get_mut(&id) {
-                f.samples = (count, fnv1a64(&bytes));
+                let mut fnv = fnv::FnvHasher::default();
+                std::hash::Hasher::write(&mut fnv, &bytes);
+                f.samples = (count, std::hash::Hasher::finish(&fnv));
             }
         }
     };
@@ -286,12 +287,13 @@ fn rank_of(column: &str) -> String {
 fn copy_rows(
     from: &Connection,
     select: &str,
+    select_params: &[&dyn rusqlite::ToSql],
     insert: &mut rusqlite::CachedStatement<'_>,
     map: &dyn Fn(&mut Vec<Value>),
 ) -> Result<usize, rusqlite::Error> {
     let mut st = from.prepare(select)?;
     let n = st.column_count();
-    let mut rows = st.query([])?;
+    let mut rows = st.query(select_params)?;
     let mut changed = 0;
     while let Some(r) = rows.next()? {
         let mut values = (0..n)
@@ -443,6 +445,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<MergeReport, MergeError> 
                     "SELECT {} FROM campaigns ORDER BY id",
                     campaign_columns.join(", ")
                 ),
+                &[],
                 &mut insert,
                 &|_| {},
             )?;
@@ -480,6 +483,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<MergeReport, MergeError> 
             report.jobs += copy_rows(
                 conn,
                 &format!("SELECT {} FROM jobs ORDER BY rowid", job_columns.join(", ")),
+                &[],
                 &mut upsert,
                 &|_| {},
             )?;
@@ -500,6 +504,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<MergeReport, MergeError> 
                     "SELECT {} FROM campaign_jobs ORDER BY rowid",
                     member_columns.join(", ")
                 ),
+                &[],
                 &mut insert,
                 &|row| {
                     if let Value::Integer(id) = row[position] {
@@ -517,7 +522,7 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<MergeReport, MergeError> 
             // Checkpoints only of the jobs this shard has not finished.
             (
                 "checkpoints",
-                "WHERE job_id IN (SELECT id FROM jobs WHERE state <> 'done')",
+                "WHERE job_id IN (SELECT id FROM jobs WHERE state <> ?1)",
                 None,
             ),
         ] {
@@ -527,9 +532,15 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<MergeReport, MergeError> 
                 cols.join(", "),
                 marks(cols.len())
             ))?;
+            let done: &[&dyn rusqlite::ToSql] = if filter.is_empty() {
+                &[]
+            } else {
+                &[&JobState::Done]
+            };
             let n = copy_rows(
                 conn,
                 &format!("SELECT {} FROM {table} {filter}", cols.join(", ")),
+                done,
                 &mut insert,
                 &|_| {},
             )?;
@@ -540,8 +551,8 @@ pub fn merge(out: &Path, shards: &[PathBuf]) -> Result<MergeReport, MergeError> 
     }
     // A job done in one shard needs no checkpoint from another.
     tx.execute(
-        "DELETE FROM checkpoints WHERE job_id IN (SELECT id FROM jobs WHERE state = 'done')",
-        [],
+        "DELETE FROM checkpoints WHERE job_id IN (SELECT id FROM jobs WHERE state = ?1)",
+        [JobState::Done],
     )?;
     report.checkpoints = (count_checkpoints(&tx)? - checkpoints_before).max(0) as usize;
     tx.commit()?;
