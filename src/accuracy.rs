@@ -246,41 +246,47 @@ fn values(xs: &[(u64, f64)]) -> Vec<f64> {
     xs.iter().map(|&(_, x)| x).collect()
 }
 
-/// The error of `alt` against `reference`, paired by seed when `paired`.
+/// The error of `alt` against `reference`. Paired by seed (`paired`: both
+/// ran on the same packings), it compares the seeds both have finished, so
+/// that a point with fewer seeds done is not set against other packings;
+/// else every finished seed of each.
 fn relative_error(
     alt: &[(u64, f64)],
     reference: &[(u64, f64)],
     paired: bool,
 ) -> Option<RelativeError> {
-    let a = MeanSem::of(&values(alt))?;
-    let r = MeanSem::of(&values(reference))?;
-    if r.mean == 0.0 {
-        return None;
-    }
-    let relative = (a.mean - r.mean) / r.mean.abs();
-    let noise = if paired {
-        let diffs: Vec<f64> = alt
+    if paired {
+        let pairs: Vec<(f64, f64)> = alt
             .iter()
             .filter_map(|&(s, x)| {
                 reference
                     .iter()
                     .find(|&&(t, _)| t == s)
-                    .map(|&(_, y)| x - y)
+                    .map(|&(_, y)| (x, y))
             })
             .collect();
-        if diffs.len() == alt.len() && diffs.len() == reference.len() {
-            MeanSem::of(&diffs).and_then(|d| d.sem)
-        } else {
-            // Not every seed has its pair: no pairing.
-            a.sem.zip(r.sem).map(|(x, y)| x.hypot(y))
+        let a = MeanSem::of(&pairs.iter().map(|p| p.0).collect::<Vec<_>>())?;
+        let r = MeanSem::of(&pairs.iter().map(|p| p.1).collect::<Vec<_>>())?;
+        if r.mean == 0.0 {
+            return None;
         }
-    } else {
-        a.sem.zip(r.sem).map(|(x, y)| x.hypot(y))
-    };
+        let diffs: Vec<f64> = pairs.iter().map(|(x, y)| x - y).collect();
+        let noise = MeanSem::of(&diffs).and_then(|d| d.sem);
+        return Some(RelativeError {
+            value: a.mean,
+            relative: (a.mean - r.mean) / r.mean.abs(),
+            noise: noise.map(|n| n / r.mean.abs()),
+        });
+    }
+    let a = MeanSem::of(&values(alt))?;
+    let r = MeanSem::of(&values(reference))?;
+    if r.mean == 0.0 {
+        return None;
+    }
     Some(RelativeError {
         value: a.mean,
-        relative,
-        noise: noise.map(|n| n / r.mean.abs()),
+        relative: (a.mean - r.mean) / r.mean.abs(),
+        noise: a.sem.zip(r.sem).map(|(x, y)| x.hypot(y) / r.mean.abs()),
     })
 }
 
@@ -698,6 +704,21 @@ mod tests {
         assert_eq!(close.cost.unwrap().wall_seconds_per_mm, 3.0);
         assert_eq!(close.cost.unwrap().particle_steps_per_mm, 3.0e7);
         assert!((close.dt_over_network.unwrap() - 1e-5 / 3e-5).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_point_with_fewer_seeds_is_compared_on_the_seeds_it_has() {
+        let mut all = jobs();
+        let partial = alt(AlternativeKind::Law, "one seed");
+        all.push(job(partial, 2, 3.2e-6, 0.14 * 1.1, 60.0));
+        let s = study("t", &all).unwrap();
+        let p = s.points.iter().find(|p| p.name == "one seed").unwrap();
+        let e = p.errors.drag.unwrap();
+        assert!(
+            (e.relative - 0.1).abs() < 1e-12,
+            "against seed 2's 0.14, not the mean 0.12"
+        );
+        assert_eq!(e.noise, None, "one pair: no noise");
     }
 
     #[test]
