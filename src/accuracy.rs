@@ -573,8 +573,23 @@ pub fn choose(
         rejected,
     };
     let chosen = candidates
-        .into_iter()
+        .iter()
+        .copied()
         .find(|&(_, _, c)| reference_cost.is_none_or(|r| c < r));
+    let mut base = base;
+    for &(p, e, c) in &candidates {
+        if chosen.is_some_and(|(q, _, _)| std::ptr::eq(p, q)) {
+            continue;
+        }
+        let ratio = reference_cost.map_or(String::new(), |r| {
+            format!(", {:.2}× the reference's cost", c / r)
+        });
+        base.rejected.push(format!(
+            "'{}': within the tolerance (up to {:.1} %) but dearer{ratio}",
+            p.name,
+            e.bound().unwrap_or(0.0) * 100.0
+        ));
+    }
     let (alt, choice) = match chosen {
         None => (study.reference.numerics, base),
         Some((p, e, c)) => (

@@ -6,6 +6,6 @@ set -e
 gs="cargo run --release --"
 $gs run campaigns/accuracy-hold.json --db accuracy.sqlite --jobs 2
 $gs run campaigns/accuracy-reset.json --db accuracy.sqlite --jobs 2
-$gs stability --db accuracy.sqlite --law cylinder,hooke --e 0.3,0.7 --mu 0.4,1.2 --stiffness-scale 1,0.1,0.01
+$gs stability --db accuracy.sqlite --stiffness-scale 1,0.1,0.01
 $gs report --db accuracy.sqlite --campaign accuracy-hold --out reports/accuracy/hold
 $gs report --db accuracy.sqlite --campaign accuracy-reset --out reports/accuracy/reset
