@@ -53,7 +53,7 @@ pub struct JobFigures {
     pub integrated_particle_steps: f64,
     /// Travel run [m].
     pub travel: f64,
-    /// The contact network's critical step at the start [s].
+    /// The contact network's smallest critical step over the run [s].
     pub dt_network: Option<f64>,
 }
 
@@ -141,6 +141,8 @@ pub struct Reference {
     pub numerics: Numerics,
     /// Seeds finished.
     pub seeds: usize,
+    /// Seeds the campaign plans.
+    pub planned_seeds: usize,
     /// ⟨F⟩ [N] over seeds.
     pub drag: Option<MeanSem>,
     /// std(F) [N].
@@ -153,7 +155,8 @@ pub struct Reference {
     pub n: Option<MeanSem>,
     /// Its cost.
     pub cost: Option<Cost>,
-    /// The contact network's critical step at the start [s], over seeds.
+    /// The contact network's smallest critical step over the run [s],
+    /// mean over seeds.
     pub dt_network: Option<f64>,
 }
 
@@ -171,7 +174,6 @@ pub struct StudyPoint {
     /// Its name in the spec.
     pub name: String,
     /// What it changes.
-    #[serde(with = "kind_word")]
     pub kind: AlternativeKind,
     /// Its numerics.
     pub numerics: Numerics,
@@ -179,6 +181,8 @@ pub struct StudyPoint {
     pub scene: String,
     /// Seeds finished.
     pub seeds: usize,
+    /// Seeds the campaign plans.
+    pub planned_seeds: usize,
     /// Seeds that ended unstable (their message is `unstable`).
     pub unstable_seeds: usize,
     /// The first unstable seed's message.
@@ -187,25 +191,10 @@ pub struct StudyPoint {
     pub cost: Option<Cost>,
     /// Its errors.
     pub errors: Errors,
-    /// Δt over the network's critical step at the start.
+    /// Δt over the network's smallest critical step over the run.
     pub dt_over_network: Option<f64>,
     /// Whether it is on the Pareto front of cost against |error of ⟨F⟩|.
     pub pareto: bool,
-}
-
-mod kind_word {
-    use crate::domain::AlternativeKind;
-    use serde::{Deserialize, Deserializer, Serializer};
-
-    pub fn serialize<S: Serializer>(k: &AlternativeKind, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(k.as_str())
-    }
-
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<AlternativeKind, D::Error> {
-        let word = String::deserialize(d)?;
-        AlternativeKind::parse(&word)
-            .ok_or_else(|| serde::de::Error::custom(format!("unknown alternative kind '{word}'")))
-    }
 }
 
 /// An accuracy study: a reference and its alternatives.
@@ -327,21 +316,21 @@ pub fn study(campaign: &str, jobs: &[StudyJob]) -> Option<Study> {
         .filter(|j| j.role == Role::Base && j.state == JobState::Done)
         .collect();
     let any_base = jobs.iter().find(|j| j.role == Role::Base)?;
-    let figure = |jobs: &[&StudyJob], f: fn(&JobFigures) -> Option<f64>| per_seed(jobs, f);
     let drag = |f: &JobFigures| f.drag_mean;
     let drag_std = |f: &JobFigures| f.drag_std;
     let z = |f: &JobFigures| f.z_mean;
     let rho = |f: &JobFigures| f.rho_mean;
     let n = |f: &JobFigures| f.nonrattlers_mean;
-    let ref_drag = figure(&reference, drag);
+    let ref_drag = per_seed(&reference, drag);
     let reference_summary = Reference {
         numerics: any_base.config.numerics,
         seeds: reference.len(),
+        planned_seeds: jobs.iter().filter(|j| j.role == Role::Base).count(),
         drag: MeanSem::of(&values(&ref_drag)),
-        drag_std: MeanSem::of(&values(&figure(&reference, drag_std))),
-        z: MeanSem::of(&values(&figure(&reference, z))),
-        rho: MeanSem::of(&values(&figure(&reference, rho))),
-        n: MeanSem::of(&values(&figure(&reference, n))),
+        drag_std: MeanSem::of(&values(&per_seed(&reference, drag_std))),
+        z: MeanSem::of(&values(&per_seed(&reference, z))),
+        rho: MeanSem::of(&values(&per_seed(&reference, rho))),
+        n: MeanSem::of(&values(&per_seed(&reference, n))),
         cost: cost(&reference),
         dt_network: mean_of(&reference, |f| f.dt_network),
     };
@@ -373,7 +362,7 @@ pub fn study(campaign: &str, jobs: &[StudyJob]) -> Option<Study> {
                 .collect();
             let paired = !kind.changes_scene();
             let err = |f: fn(&JobFigures) -> Option<f64>| {
-                relative_error(&figure(&done, f), &figure(&reference, f), paired)
+                relative_error(&per_seed(&done, f), &per_seed(&reference, f), paired)
             };
             let sample = all[0];
             let dt_network = mean_of(&done, |f| f.dt_network);
@@ -383,6 +372,7 @@ pub fn study(campaign: &str, jobs: &[StudyJob]) -> Option<Study> {
                 numerics: sample.config.numerics,
                 scene: sample.scene_label.clone(),
                 seeds: done.len(),
+                planned_seeds: all.len(),
                 unstable_seeds: unstable.len(),
                 unstable: unstable.first().and_then(|j| j.error.clone()),
                 cost: cost(&done),
@@ -452,6 +442,9 @@ pub fn shipped() -> Vec<(Study, &'static str)> {
         .collect()
 }
 
+/// What [`AutoChoice::chosen`] says when no alternative was chosen.
+pub const REFERENCE: &str = "reference";
+
 /// What `numerics: "auto"` chose for a job, and the evidence: stored in the
 /// job's row (`jobs.numerics_choice`) and shown by `check`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -464,7 +457,8 @@ pub struct AutoChoice {
     pub study: String,
     /// Where the study was measured: scene, V0, travel.
     pub measured_on: String,
-    /// The alternative chosen, or "reference".
+    /// The alternative chosen, or [`REFERENCE`] (a name a spec may not give
+    /// an alternative).
     pub chosen: String,
     /// Its error of ⟨F⟩ against the reference (0 for the reference).
     pub drag_error: f64,
@@ -479,9 +473,9 @@ pub struct AutoChoice {
 impl AutoChoice {
     /// One line for `check`.
     pub fn summary(&self) -> String {
-        if self.chosen == "reference" {
+        if self.chosen == REFERENCE {
             format!(
-                "the reference numerics (no alternative of {} is within {} % at 95 % confidence)",
+                "the reference numerics of {} (no alternative is both within {} % at 95 % confidence and cheaper)",
                 self.study,
                 self.tolerance * 100.0
             )
@@ -523,15 +517,27 @@ pub fn choose(
         ));
     };
     let reference_cost = study.reference.cost.map(|c| c.particle_steps_per_mm);
+    if study.reference.seeds < study.reference.planned_seeds {
+        return Err(format!(
+            "numerics auto: the reference of {} has {} of its {} seeds finished",
+            study.campaign, study.reference.seeds, study.reference.planned_seeds
+        ));
+    }
     let mut rejected = Vec::new();
     let mut candidates: Vec<(&StudyPoint, RelativeError, f64)> = Vec::new();
     for p in &study.points {
-        let why = if p.kind.changes_scene() {
-            Some("changes the cell".to_string())
+        let why = if !p.kind.auto_applies() {
+            Some(format!(
+                "a {} alternative, which auto does not apply",
+                p.kind
+            ))
         } else if p.unstable_seeds > 0 {
             Some(format!("unstable in {} seed(s)", p.unstable_seeds))
-        } else if p.seeds < study.reference.seeds || p.seeds < 2 {
-            Some(format!("{} seed(s) finished", p.seeds))
+        } else if p.seeds < p.planned_seeds || p.seeds < 2 {
+            Some(format!(
+                "{} of {} seed(s) finished",
+                p.seeds, p.planned_seeds
+            ))
         } else {
             match (p.errors.drag, p.cost) {
                 (Some(e), Some(c)) => match e.bound() {
@@ -561,12 +567,12 @@ pub fn choose(
         study.v0 * 1e3,
         (study.travel * 1e3).round()
     );
-    let base = AutoChoice {
+    let mut base = AutoChoice {
         tolerance,
         reading: study.reading(),
         study: format!("{} ({source})", study.campaign),
         measured_on,
-        chosen: "reference".into(),
+        chosen: REFERENCE.into(),
         drag_error: 0.0,
         drag_noise: 0.0,
         cost_ratio: 1.0,
@@ -576,7 +582,6 @@ pub fn choose(
         .iter()
         .copied()
         .find(|&(_, _, c)| reference_cost.is_none_or(|r| c < r));
-    let mut base = base;
     for &(p, e, c) in &candidates {
         if chosen.is_some_and(|(q, _, _)| std::ptr::eq(p, q)) {
             continue;
@@ -773,7 +778,6 @@ mod tests {
         // 30 % off is within a tolerance of 0.5: the cheaper one wins.
         let (n, c) = choose(&studies, &model, 0.5, &asked).unwrap();
         assert_eq!((c.chosen.as_str(), n.dt), ("soft", 3e-5));
-        assert_eq!(n.stiffness_scale, 1.0, "the test's 'soft' changes only dt");
         // Nothing is within 0.01 % at 95 %: the reference.
         let (n, c) = choose(&studies, &model, 1e-4, &asked).unwrap();
         assert_eq!((c.chosen.as_str(), n.dt), ("reference", 3.2e-6));

@@ -284,10 +284,30 @@ impl AlternativeKind {
             .find(|k| k.as_str() == word)
     }
 
-    /// Whether it changes the scene rather than the numerics (then `auto`
-    /// may not choose it: the scene is the user's).
+    /// Whether it changes the scene rather than the numerics.
     pub fn changes_scene(self) -> bool {
         self == AlternativeKind::Cell
+    }
+
+    /// Whether `numerics: auto` may apply it: it sets only Δt, the law, the
+    /// sleep thresholds and the scalings (a cell is the user's; other
+    /// settings are the spec's).
+    pub fn auto_applies(self) -> bool {
+        !matches!(self, AlternativeKind::Cell | AlternativeKind::Other)
+    }
+}
+
+impl serde::Serialize for AlternativeKind {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for AlternativeKind {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<AlternativeKind, D::Error> {
+        let word = String::deserialize(d)?;
+        AlternativeKind::parse(&word)
+            .ok_or_else(|| serde::de::Error::custom(format!("unknown alternative kind '{word}'")))
     }
 }
 

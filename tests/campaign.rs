@@ -186,18 +186,26 @@ fn killed_runs_resume_to_the_uninterrupted_results() {
     let states = job_states(&db);
     assert_eq!(states.len(), 8);
     assert!(states.iter().all(|(_, s, _)| s == "done"), "{states:?}");
+    // A finished job's wall time is its last attempt's stage times plus
+    // what its checkpoint carried, which is at least what it carried at the
+    // interrupt.
     let c = Connection::open(&db).unwrap();
     for (job, before) in &carried {
-        let wall: f64 = c
+        let (wall, summary): (f64, String) = c
             .query_row(
-                "SELECT wall_seconds FROM results WHERE job_id = ?1",
+                "SELECT wall_seconds, summary_json FROM results WHERE job_id = ?1",
                 [job],
-                |r| r.get(0),
+                |r| Ok((r.get(0)?, r.get(1)?)),
             )
             .unwrap();
+        let s: serde_json::Value = serde_json::from_str(&summary).unwrap();
+        let last: f64 = ["predict", "neighbors", "forces", "kick", "observe"]
+            .iter()
+            .map(|k| s["stage_seconds"][k].as_f64().unwrap())
+            .sum();
         assert!(
-            wall >= *before,
-            "job {job}: {wall} s finished, {before} s at its checkpoint"
+            wall - last >= *before * (1.0 - 1e-9),
+            "job {job}: {wall} s in all, {last} s in its last attempt, {before} s carried at the interrupt"
         );
     }
     // Running the spec again adds nothing and runs nothing.

@@ -51,14 +51,15 @@ pub fn check_lines(spec: &CampaignSpec, jobs: &[Job], studies: &[(Study, &str)])
             out.push(format!("    not chosen: {r}"));
         }
     }
-    // The same jobs at the study's numerics: the spec without auto, whose
-    // numerics keep the defaults (auto forbids setting them).
+    // The same jobs at the default numerics (the study's, and the shipped
+    // studies' reference): the spec without auto, whose numerics keep the
+    // defaults, since auto forbids setting them.
     let mut plain = spec.clone();
     plain.auto = None;
     let reference = expand_with(&plain, studies);
     let (a, r) = (particle_steps(jobs), particle_steps(&reference));
     out.push(format!(
-        "  cost with auto: {a:.3e} particle-steps, against {r:.3e} at the study's numerics ({:.2}× fewer steps)",
+        "  cost with auto: {a:.3e} particle-steps, against {r:.3e} at the default numerics (the study's) ({:.2}× fewer steps)",
         r / a
     ));
     out

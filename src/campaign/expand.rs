@@ -316,10 +316,10 @@ mod tests {
     }
 
     #[test]
-    fn alternatives_cross_velocities_and_seeds_only_and_keep_the_base_ids() {
-        let plain = spec(r#"{"velocities_mm_s": [1, 2], "seeds": [1, 2], "dt": [3.2e-6, 1e-5]}"#);
+    fn alternatives_cross_the_seeds_and_keep_the_base_ids() {
+        let plain = spec(r#"{"velocities_mm_s": [1], "seeds": [1, 2, 3, 4]}"#);
         let with = spec(
-            r#"{"velocities_mm_s": [1, 2], "seeds": [1, 2], "dt": [3.2e-6, 1e-5],
+            r#"{"velocities_mm_s": [1], "seeds": [1, 2, 3, 4],
                 "alternatives": {"hooke": {"numerics": {"law": "hooke"}},
                                  "cell": {"scene": {"box_side_mm": 100}}}}"#,
         );

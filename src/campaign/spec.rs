@@ -126,17 +126,12 @@ pub struct Alternative {
     /// Its name in the spec (the key of `sweep.alternatives`).
     pub name: String,
     /// What it changes.
-    #[serde(serialize_with = "serialize_kind")]
     pub kind: AlternativeKind,
     /// The numerics it runs with.
     pub numerics: Numerics,
     /// Its cell, when it changes the scene.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub scene: Option<SceneChoice>,
-}
-
-fn serialize_kind<S: serde::Serializer>(kind: &AlternativeKind, s: S) -> Result<S::Ok, S::Error> {
-    s.serialize_str(kind.as_str())
 }
 
 /// Default wall time between checkpoints [s].
@@ -457,6 +452,13 @@ fn alternatives(w: &mut Walk, v: &Value, base: &Numerics) -> Vec<Alternative> {
             w.problem(&p, "an alternative needs a name");
             continue;
         }
+        if name == crate::accuracy::REFERENCE {
+            w.problem(
+                &p,
+                "'reference' names the base of a study; give the alternative another name",
+            );
+            continue;
+        }
         let Some(fields) = w.object(alt, &p, &["numerics", "scene"]) else {
             continue;
         };
@@ -553,7 +555,9 @@ fn auto_numerics(w: &mut Walk, v: &Value, numerics: &Map<String, Value>) -> Opti
 /// models no study holds for.
 fn auto_problems(spec: &CampaignSpec, _auto: AutoNumerics) -> Vec<String> {
     let mut out = Vec::new();
-    if spec.sweep.dts.len() > 1 || spec.sweep.laws.len() > 1 || !spec.sweep.alternatives.is_empty()
+    if spec.sweep.dts != [spec.numerics.dt]
+        || spec.sweep.laws != [spec.numerics.law]
+        || !spec.sweep.alternatives.is_empty()
     {
         out.push(
             "numerics.auto: auto chooses dt and the law; a spec with auto sweeps neither (nor alternatives)"
@@ -939,6 +943,19 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
         sweep,
         auto,
     };
+    // A study compares each alternative with the reference seed by seed at
+    // one V0 and one set of base numerics.
+    if !spec.sweep.alternatives.is_empty()
+        && (spec.sweep.velocities.len() > 1
+            || spec.sweep.dts.len() > 1
+            || spec.sweep.laws.len() > 1)
+    {
+        return Err(fail(vec![
+            "sweep.alternatives: an accuracy study runs at one velocity and one dt and law of the base \
+             (give several studies for several)"
+                .to_string(),
+        ]));
+    }
     if let Some(a) = spec.auto {
         let p = auto_problems(&spec, a);
         if !p.is_empty() {

@@ -1124,7 +1124,6 @@ pub fn variants(data: &ReportData) -> Result<Option<Plot>, PlotError> {
     }))
 }
 
-/// Every plot the data allows, in report order.
 /// The speed–accuracy chart: each alternative at its cost (particle-steps
 /// integrated per mm, log) and its |error of ⟨F⟩| (log), one marker per kind, its seed
 /// noise as a bar; the reference's own seed noise (2 SEM) as a band; the
@@ -1391,7 +1390,10 @@ pub fn stability_map(points: &[MapPoint]) -> Result<String, String> {
         let panels = root.split_evenly((1, laws.len().max(1)));
         for (area, &law) in panels.iter().zip(&laws) {
             let mut chart = ChartBuilder::on(area)
-                .caption(format!("{law} law: largest stable dt"), ("sans-serif", 16))
+                .caption(
+                    format!("{law} law, E x {first}: largest stable dt"),
+                    ("sans-serif", 16),
+                )
                 .margin(10)
                 .x_label_area_size(35)
                 .y_label_area_size(55)
@@ -1460,6 +1462,7 @@ pub fn stability_map(points: &[MapPoint]) -> Result<String, String> {
     Ok(buf)
 }
 
+/// Every plot the data allows, in report order.
 pub fn all(data: &ReportData) -> Result<Vec<Plot>, PlotError> {
     let mut out = Vec::new();
     out.extend(force_velocity(data)?);

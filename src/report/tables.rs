@@ -754,6 +754,7 @@ pub fn stability(data: &ReportData) -> Table {
         col("dt_pair", "s", "pair [s]", Kind::Number),
         col("dt_network", "s", "network [s]", Kind::Number),
         col("dt_network_bound", "s", "bound [s]", Kind::Number),
+        col("dt_network_in_run", "s", "in run [s]", Kind::Number),
         col("dt_stable", "s", "stable [s]", Kind::Number),
         col("dt_unstable", "s", "unstable [s]", Kind::Number),
         col(
@@ -763,6 +764,7 @@ pub fn stability(data: &ReportData) -> Table {
             Kind::Number,
         ),
         col("failure", "", "failure", Kind::Text),
+        col("trials", "-", "trials", Kind::Int),
     ];
     let rows = data
         .stability
@@ -776,10 +778,12 @@ pub fn stability(data: &ReportData) -> Table {
                 Value::Real(p.dt_pair),
                 Value::Real(p.dt_network),
                 Value::Real(p.dt_network_bound),
+                Value::Real(p.dt_network_in_run),
                 Value::Real(p.dt_stable),
                 Value::real(p.dt_unstable.is_finite().then_some(p.dt_unstable)),
                 Value::Real(p.measured_over_estimate),
                 Value::Text(p.failure.clone()),
+                Value::Int(i64::from(p.trials)),
             ]
         })
         .collect();
@@ -937,8 +941,8 @@ pub fn accuracy(data: &ReportData) -> Table {
         "cost: particle-steps integrated per job and per mm of travel (grains × steps × awake \
          fraction; the chart, the Pareto front and auto compare this one, which does not depend on \
          the machine) and wall seconds per mm (mean over seeds; on a shared machine it moves by \
-         whole factors with the load); dt/dt_net: dt over the contact network's critical step at \
-         the start"
+         whole factors with the load); dt/dt_net: dt over the contact network's smallest critical \
+         step in the run"
             .into(),
         "<Z>, <ρ>, N: whole cell over the run; N is not compared across cells".into(),
         "Pareto: no other point (nor the reference, error 0) is both cheaper and closer".into(),
