@@ -81,8 +81,8 @@ pub struct MapPoint {
     pub dt_stable: f64,
     /// Smallest Δt found unstable [s] (infinite if none was).
     pub dt_unstable: f64,
-    /// What stopped the run at `dt_unstable`.
-    pub failure: String,
+    /// What stopped the run at `dt_unstable` (None when no trial failed).
+    pub failure: Option<MapFailure>,
     /// dt_stable / dt_network.
     pub measured_over_estimate: f64,
     /// Trial runs made.
@@ -125,26 +125,83 @@ fn trial(
     dt: f64,
     steps: u64,
     pk: &packing::Packing,
-) -> Result<Option<String>, EngineError> {
+) -> Result<Option<MapFailure>, EngineError> {
     let mut w = trial_world(at, dt, pk)?;
     match w.advance(steps) {
         Ok(()) => Ok(None),
-        Err(EngineError::Unstable(info)) => Ok(Some(failure_name(&info.kind))),
+        Err(EngineError::Unstable(info)) => Ok(Some(MapFailure::of(&info.kind))),
         Err(other) => Err(other),
     }
 }
 
-fn failure_name(kind: &crate::engine::integrator::InstabilityKind) -> String {
-    use crate::engine::integrator::InstabilityKind as K;
-    match kind {
-        K::NotFinite => "not finite",
-        K::Escaped => "escape",
-        K::Overlap { .. } => "overlap",
-        K::NetworkMode { .. } => "network mode",
-        K::Chatter { .. } => "chatter",
-        K::EnergyGrowth { .. } => "energy",
+/// What stopped a trial run of the map: the kind of its instability.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum MapFailure {
+    /// A position, velocity or force became NaN or infinite.
+    #[serde(rename = "not finite")]
+    NotFinite,
+    /// A grain went through a wall.
+    #[serde(rename = "escape")]
+    Escape,
+    /// An overlap went beyond the law's fit range.
+    #[serde(rename = "overlap")]
+    Overlap,
+    /// The predictive network guard (off in the map's trials).
+    #[serde(rename = "network mode")]
+    NetworkMode,
+    /// Contacts chattered.
+    #[serde(rename = "chatter")]
+    Chatter,
+    /// The energy grew.
+    #[serde(rename = "energy")]
+    Energy,
+}
+
+impl MapFailure {
+    /// Every failure.
+    pub const ALL: [MapFailure; 6] = [
+        MapFailure::NotFinite,
+        MapFailure::Escape,
+        MapFailure::Overlap,
+        MapFailure::NetworkMode,
+        MapFailure::Chatter,
+        MapFailure::Energy,
+    ];
+
+    /// The stored word.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            MapFailure::NotFinite => "not finite",
+            MapFailure::Escape => "escape",
+            MapFailure::Overlap => "overlap",
+            MapFailure::NetworkMode => "network mode",
+            MapFailure::Chatter => "chatter",
+            MapFailure::Energy => "energy",
+        }
     }
-    .to_string()
+
+    /// The failure stored as `word`.
+    pub fn parse(word: &str) -> Option<MapFailure> {
+        MapFailure::ALL.into_iter().find(|f| f.as_str() == word)
+    }
+
+    fn of(kind: &crate::engine::integrator::InstabilityKind) -> MapFailure {
+        use crate::engine::integrator::InstabilityKind as K;
+        match kind {
+            K::NotFinite => MapFailure::NotFinite,
+            K::Escaped => MapFailure::Escape,
+            K::Overlap { .. } => MapFailure::Overlap,
+            K::NetworkMode { .. } => MapFailure::NetworkMode,
+            K::Chatter { .. } => MapFailure::Chatter,
+            K::EnergyGrowth { .. } => MapFailure::Energy,
+        }
+    }
+}
+
+impl std::fmt::Display for MapFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
 }
 
 /// One point: the estimates, then a bracket [stable, unstable] around the
@@ -163,20 +220,20 @@ pub fn point(
         trials += 1;
         trial(at, dt, options.steps, pk)
     };
-    let (mut lo, mut hi, mut failure) = (0.5 * start, 2.0 * start, String::new());
+    let (mut lo, mut hi, mut failure) = (0.5 * start, 2.0 * start, None);
     while let Some(f) = run(lo)? {
         hi = lo;
-        failure = f;
+        failure = Some(f);
         lo *= 0.5;
         if lo < 1e-3 * start {
             break;
         }
     }
-    if failure.is_empty() {
+    if failure.is_none() {
         loop {
             match run(hi)? {
                 Some(f) => {
-                    failure = f;
+                    failure = Some(f);
                     break;
                 }
                 None if hi > 16.0 * start => {
@@ -196,7 +253,7 @@ pub fn point(
             match run(mid)? {
                 Some(f) => {
                     hi = mid;
-                    failure = f;
+                    failure = Some(f);
                 }
                 None => lo = mid,
             }
@@ -268,7 +325,7 @@ pub fn csv(points: &[MapPoint]) -> String {
             p.dt_network_in_run,
             p.dt_stable,
             p.dt_unstable,
-            p.failure,
+            p.failure.map_or("", MapFailure::as_str),
             p.measured_over_estimate,
             p.trials
         ));
@@ -306,8 +363,24 @@ pub fn text(points: &[MapPoint]) -> String {
             p.dt_stable,
             p.dt_unstable,
             p.measured_over_estimate,
-            p.failure
+            p.failure.map_or("", MapFailure::as_str)
         ));
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn failures_round_trip_through_their_words() {
+        for f in MapFailure::ALL {
+            assert_eq!(MapFailure::parse(f.as_str()), Some(f));
+            let json = serde_json::to_string(&f).unwrap();
+            assert_eq!(json, format!("\"{}\"", f.as_str()));
+            assert_eq!(serde_json::from_str::<MapFailure>(&json).unwrap(), f);
+        }
+        assert_eq!(MapFailure::parse("melted"), None);
+    }
 }

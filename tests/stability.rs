@@ -218,7 +218,10 @@ fn the_map_brackets_the_limit_next_to_its_estimate() {
         p.dt_stable,
         p.dt_network
     );
-    assert_eq!(p.failure, "chatter");
+    assert_eq!(
+        p.failure,
+        Some(grainsweep::stability_map::MapFailure::Chatter)
+    );
     assert!(p.dt_network_bound < p.dt_network && p.dt_network < p.dt_pair);
 }
 

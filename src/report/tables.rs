@@ -782,7 +782,7 @@ pub fn stability(data: &ReportData) -> Table {
                 Value::Real(p.dt_stable),
                 Value::real(p.dt_unstable.is_finite().then_some(p.dt_unstable)),
                 Value::Real(p.measured_over_estimate),
-                Value::Text(p.failure.clone()),
+                Value::Text(p.failure.map_or("", |f| f.as_str()).to_string()),
                 Value::Int(i64::from(p.trials)),
             ]
         })

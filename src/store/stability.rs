@@ -3,7 +3,7 @@
 
 use super::{now_iso, Store, StoreError};
 use crate::engine::contact_law::ContactLaw;
-use crate::stability_map::MapPoint;
+use crate::stability_map::{MapFailure, MapPoint};
 use rusqlite::{params, Connection};
 
 impl Store {
@@ -30,7 +30,7 @@ impl Store {
                     p.dt_network_in_run,
                     p.dt_stable,
                     p.dt_unstable.is_finite().then_some(p.dt_unstable),
-                    p.failure,
+                    p.failure.map_or("", |f| f.as_str()),
                     p.trials,
                     now
                 ])?;
@@ -74,7 +74,19 @@ pub fn stability_map(conn: &Connection) -> rusqlite::Result<Vec<MapPoint>> {
             dt_network_in_run: r.get(7)?,
             dt_stable,
             dt_unstable: dt_unstable.unwrap_or(f64::INFINITY),
-            failure: r.get(10)?,
+            failure: {
+                let word: String = r.get(10)?;
+                match word.as_str() {
+                    "" => None,
+                    w => Some(MapFailure::parse(w).ok_or_else(|| {
+                        rusqlite::Error::FromSqlConversionFailure(
+                            10,
+                            rusqlite::types::Type::Text,
+                            format!("'{w}' is not a failure of the stability map").into(),
+                        )
+                    })?),
+                }
+            },
             measured_over_estimate: dt_stable / dt_network,
             trials: r.get(11)?,
         })
