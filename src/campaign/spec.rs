@@ -1,8 +1,13 @@
 //! Campaign specs: JSON in, a validated [`CampaignSpec`] out.
 //!
-//! The JSON is first parsed as a document (a syntax error reports its line
-//! and column), then walked field by field so that every problem, unknown
-//! fields included, is reported together with its JSON path and the fix.
+//! Three steps. The text is parsed as a JSON document (a syntax error
+//! reports its line and column). serde reads the document into the raw spec
+//! ([`SpecRaw`] and the structs under it), which declares the keys and the
+//! shape of every value; each key is read on its own ([`Field`]), so that a
+//! value of the wrong shape or an unknown key spoils nothing else. One
+//! validation pass then turns the raw spec into a [`CampaignSpec`], checking
+//! ranges and consistency. Every problem, of shape or of range, is reported
+//! together with its JSON path and the fix.
 //!
 //! ```json
 //! {
@@ -33,8 +38,11 @@ use crate::domain::AlternativeKind;
 use crate::engine::contact_law::ContactLaw;
 use crate::engine::scene::{coefficient_value_problem, Coefficients, Numerics, Scene, SimConfig};
 use crate::engine::variants::ModelVariants;
-use serde::Serialize;
-use serde_json::{Map, Value};
+use serde::de::{DeserializeOwned, Deserializer, Visitor};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use serde_path_to_error::Segment;
+use std::collections::BTreeMap;
 
 /// Everything wrong with a spec.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -137,124 +145,425 @@ pub struct Alternative {
 /// Default wall time between checkpoints [s].
 pub const DEFAULT_CHECKPOINT_SECONDS: f64 = 60.0;
 
-/// Collects problems while walking the document.
-struct Walk {
+// ---------------------------------------------------------------------------
+// The raw spec: the shape of the JSON, declared by serde.
+//
+// Every key of every section is a `Field`, read on its own: a value of the
+// wrong shape spoils its own field only, so that the validation pass can
+// report it together with every other problem. To add a key, add a `Field`
+// to its raw struct (the struct's field names are the spec's keys, and the
+// list that unknown keys are reported against) and read it in the pass below.
+// ---------------------------------------------------------------------------
+
+/// One key of the raw spec as read: absent, or given with its value when the
+/// value has the right shape, and what is wrong with it otherwise.
+///
+/// serde stops at the first error of a document; a spec's author wants every
+/// problem at once. So a field keeps its problems for the validation pass to
+/// report under the field's path:
+/// - an object read into a raw struct first loses the keys the struct does
+///   not declare, each kept as an unknown field with the struct's own field
+///   names as the fix. (`deny_unknown_fields` alone would stop the whole
+///   section at the first unknown key, hiding the problems of the others;
+///   it stays on the raw structs for any other reader of them.)
+/// - a shape error of the value keeps its path inside the value, from
+///   `serde_path_to_error` (e.g. `[2]` for the third element of a list).
+struct Field<T> {
+    /// Whether the key was given.
+    given: bool,
+    /// The kind of JSON value given ("a list", "a string", ...).
+    found: &'static str,
+    /// The value, when its shape is right.
+    value: Option<T>,
+    /// Shape problems: (path inside the value, e.g. "" or ".key" or "[2]", message).
+    problems: Vec<(String, String)>,
+}
+
+impl<T> Default for Field<T> {
+    fn default() -> Self {
+        Field {
+            given: false,
+            found: "nothing",
+            value: None,
+            problems: Vec::new(),
+        }
+    }
+}
+
+impl<T: DeserializeOwned> Field<T> {
+    fn read(mut doc: Value) -> Field<T> {
+        let found = kind(&doc);
+        let mut problems = Vec::new();
+        if let Some(known) = struct_fields::<T>() {
+            let Value::Object(map) = &mut doc else {
+                problems.push((String::new(), format!("expected an object, found {found}")));
+                return Field {
+                    given: true,
+                    found,
+                    value: None,
+                    problems,
+                };
+            };
+            map.retain(|key, _| {
+                let ok = known.contains(&key.as_str());
+                if !ok {
+                    problems.push((
+                        format!(".{key}"),
+                        format!("unknown field (expected one of: {})", known.join(", ")),
+                    ));
+                }
+                ok
+            });
+        }
+        let value = match serde_path_to_error::deserialize::<_, T>(doc) {
+            Ok(v) => Some(v),
+            Err(e) => {
+                let inside: String = e
+                    .path()
+                    .iter()
+                    .map(|s| match s {
+                        Segment::Seq { index } => format!("[{index}]"),
+                        Segment::Map { key } => format!(".{key}"),
+                        Segment::Enum { variant } => format!(".{variant}"),
+                        Segment::Unknown => ".?".to_string(),
+                    })
+                    .collect();
+                problems.push((inside, e.into_inner().to_string()));
+                None
+            }
+        };
+        Field {
+            given: true,
+            found,
+            value,
+            problems,
+        }
+    }
+}
+
+impl<'de, T: DeserializeOwned> Deserialize<'de> for Field<T> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        Ok(Field::read(Value::deserialize(d)?))
+    }
+}
+
+/// The field names of `T` if it is a struct deriving `Deserialize` (its
+/// keys in a spec), else None: serde hands them to `deserialize_struct`,
+/// which this deserializer only records.
+fn struct_fields<T: DeserializeOwned>() -> Option<&'static [&'static str]> {
+    struct Probe<'a>(&'a mut Option<&'static [&'static str]>);
+    impl<'de> Deserializer<'de> for Probe<'_> {
+        type Error = serde::de::value::Error;
+        fn deserialize_any<V: Visitor<'de>>(self, _: V) -> Result<V::Value, Self::Error> {
+            Err(serde::de::Error::custom("not a struct"))
+        }
+        fn deserialize_struct<V: Visitor<'de>>(
+            self,
+            _name: &'static str,
+            fields: &'static [&'static str],
+            _: V,
+        ) -> Result<V::Value, Self::Error> {
+            *self.0 = Some(fields);
+            Err(serde::de::Error::custom("a struct"))
+        }
+        serde::forward_to_deserialize_any! {
+            bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string
+            bytes byte_buf option unit unit_struct newtype_struct seq tuple
+            tuple_struct map enum identifier ignored_any
+        }
+    }
+    let mut fields = None;
+    let _ = T::deserialize(Probe(&mut fields));
+    fields
+}
+
+/// Reads a leaf value through `read`, whose error is the message.
+fn leaf<'de, D: Deserializer<'de>, T>(
+    d: D,
+    read: impl FnOnce(&Value) -> Result<T, String>,
+) -> Result<T, D::Error> {
+    read(&Value::deserialize(d)?).map_err(serde::de::Error::custom)
+}
+
+/// A number.
+struct Number(f64);
+
+impl<'de> Deserialize<'de> for Number {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        leaf(d, |v| match v.as_f64() {
+            Some(x) if x.is_finite() => Ok(Number(x)),
+            _ => Err(format!("expected a number, found {}", kind(v))),
+        })
+    }
+}
+
+/// A whole number >= 0 (a seed).
+struct Whole(u64);
+
+impl<'de> Deserialize<'de> for Whole {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        leaf(d, |v| {
+            v.as_u64()
+                .map(Whole)
+                .ok_or_else(|| format!("expected a whole number >= 0, found {v}"))
+        })
+    }
+}
+
+/// A whole number of steps above 0.
+struct Steps(u64);
+
+impl<'de> Deserialize<'de> for Steps {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        leaf(d, |v| match v.as_u64() {
+            Some(n) if n > 0 => Ok(Steps(n)),
+            _ => Err(format!("{v} is not a whole number of steps above 0")),
+        })
+    }
+}
+
+/// A string.
+struct Text(String);
+
+impl<'de> Deserialize<'de> for Text {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        leaf(d, |v| match v {
+            Value::String(s) => Ok(Text(s.clone())),
+            _ => Err(format!("expected a string, found {}", kind(v))),
+        })
+    }
+}
+
+/// true or false.
+struct Flag(bool);
+
+impl<'de> Deserialize<'de> for Flag {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        leaf(d, |v| {
+            v.as_bool()
+                .map(Flag)
+                .ok_or_else(|| format!("expected true or false, found {}", kind(v)))
+        })
+    }
+}
+
+/// A closed set of names, each read from a string.
+trait Name: Sized {
+    /// The member called `s`, or a message that lists the valid names.
+    fn from_name(s: &str) -> Result<Self, String>;
+}
+
+impl Name for ContactLaw {
+    fn from_name(s: &str) -> Result<Self, String> {
+        s.parse()
+    }
+}
+
+/// A named scene.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum SceneName {
+    Small,
+    Paper,
+}
+
+impl SceneName {
+    fn label(self) -> &'static str {
+        match self {
+            SceneName::Small => "small",
+            SceneName::Paper => "paper",
+        }
+    }
+
+    fn scene(self) -> Scene {
+        match self {
+            SceneName::Small => Scene::small(),
+            SceneName::Paper => Scene::paper(),
+        }
+    }
+}
+
+impl Name for SceneName {
+    fn from_name(s: &str) -> Result<Self, String> {
+        match s {
+            "small" => Ok(SceneName::Small),
+            "paper" => Ok(SceneName::Paper),
+            other => Err(format!(
+                "unknown scene '{other}' (expected \"small\" or \"paper\")"
+            )),
+        }
+    }
+}
+
+/// A member of the closed set `T`, by its name.
+struct Named<T>(T);
+
+impl<'de, T: Name> Deserialize<'de> for Named<T> {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        leaf(d, |v| match v {
+            Value::String(s) => T::from_name(s).map(Named),
+            _ => Err(format!("expected a string, found {}", kind(v))),
+        })
+    }
+}
+
+/// An object keyed by free names (coefficients, model options, alternatives),
+/// in name order (which orders the sweep's axes, and so its jobs).
+type Keyed<T> = BTreeMap<String, Field<T>>;
+
+/// The whole spec.
+#[derive(Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct SpecRaw {
+    name: Field<Text>,
+    description: Field<Text>,
+    scene: Field<SceneRaw>,
+    travel_mm: Field<Number>,
+    /// Keyed by [`Coefficients::KEYS`]: the engine names its coefficients.
+    coefficients: Field<Keyed<Number>>,
+    /// Keyed by [`ModelVariants::KEYS`], each an option name the engine reads.
+    model: Field<Keyed<Text>>,
+    numerics: Field<NumericsSection>,
+    sweep: Field<SweepRaw>,
+}
+
+/// `scene`: a named scene, or an object (a cell, or a named scene changed).
+enum SceneRaw {
+    Named(SceneName),
+    Object(Box<Field<SceneFields>>),
+}
+
+impl<'de> Deserialize<'de> for SceneRaw {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        match Value::deserialize(d)? {
+            Value::String(s) => SceneName::from_name(&s).map(SceneRaw::Named).map_err(|_| {
+                serde::de::Error::custom(format!(
+                    "unknown scene '{s}' (expected \"small\", \"paper\" or an object with box_side_mm)"
+                ))
+            }),
+            other => Ok(SceneRaw::Object(Box::new(Field::read(other)))),
+        }
+    }
+}
+
+/// `scene` as an object.
+#[derive(Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct SceneFields {
+    base: Field<Named<SceneName>>,
+    box_side_mm: Field<Number>,
+    packing_fraction: Field<Number>,
+    intruder_start_mm: Field<Number>,
+    intruder_end_mm: Field<Number>,
+    roi_half_width_mm: Field<Number>,
+}
+
+/// `numerics`: an object; the word "auto" alone gets its own fix.
+struct NumericsSection(Field<NumericsRaw>);
+
+impl<'de> Deserialize<'de> for NumericsSection {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        match Value::deserialize(d)? {
+            Value::String(s) if s == "auto" => Err(serde::de::Error::custom(
+                "\"auto\" needs a tolerance on <F>: {\"auto\": {\"tolerance\": 0.02}} (a relative error)",
+            )),
+            other => Ok(NumericsSection(Field::read(other))),
+        }
+    }
+}
+
+/// `numerics`, at the top level or in an alternative (which takes the
+/// engine's settings only, not those of [`RUNNER_KEYS`]).
+#[derive(Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct NumericsRaw {
+    dt: Field<Number>,
+    law: Field<Named<ContactLaw>>,
+    sample_interval_mm: Field<Number>,
+    skin_mm: Field<Number>,
+    sleep_spin: Field<Number>,
+    wake_force: Field<Number>,
+    stiffness_scale: Field<Number>,
+    inertia_scale: Field<Number>,
+    full_travel: Field<Flag>,
+    checkpoint_seconds: Field<Number>,
+    checkpoint_steps: Field<Steps>,
+    auto: Field<AutoRaw>,
+}
+
+/// The keys of [`NumericsRaw`] that set the runner, not the engine.
+const RUNNER_KEYS: [&str; 3] = ["checkpoint_seconds", "checkpoint_steps", "auto"];
+
+impl NumericsRaw {
+    /// Whether any of the engine's settings is given.
+    fn sets_the_engine(&self) -> bool {
+        [
+            self.dt.given,
+            self.law.given,
+            self.sample_interval_mm.given,
+            self.skin_mm.given,
+            self.sleep_spin.given,
+            self.wake_force.given,
+            self.stiffness_scale.given,
+            self.inertia_scale.given,
+            self.full_travel.given,
+        ]
+        .contains(&true)
+    }
+}
+
+/// `numerics.auto`.
+#[derive(Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct AutoRaw {
+    tolerance: Field<Number>,
+}
+
+/// `sweep`.
+#[derive(Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct SweepRaw {
+    velocities_mm_s: Field<Vec<Number>>,
+    seeds: Field<Vec<Whole>>,
+    /// Keyed by [`Coefficients::KEYS`].
+    one_at_a_time: Field<Keyed<Vec<Number>>>,
+    /// Keyed by [`Coefficients::KEYS`].
+    grid: Field<Keyed<Vec<Number>>>,
+    dt: Field<Vec<Number>>,
+    laws: Field<Vec<Named<ContactLaw>>>,
+    /// Keyed by [`ModelVariants::KEYS`].
+    variants: Field<Keyed<Vec<Text>>>,
+    alternatives: Field<Keyed<AlternativeRaw>>,
+}
+
+/// One of `sweep.alternatives`.
+#[derive(Default, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct AlternativeRaw {
+    numerics: Field<NumericsRaw>,
+    scene: Field<SceneRaw>,
+}
+
+// ---------------------------------------------------------------------------
+// The validation pass: the raw spec to a `CampaignSpec`, every problem with
+// its path.
+// ---------------------------------------------------------------------------
+
+/// Collects problems while checking the raw spec.
+struct Check {
     problems: Vec<String>,
 }
 
-impl Walk {
-    fn problem(&mut self, path: &str, message: impl std::fmt::Display) {
-        self.problems.push(format!("{path}: {message}"));
-    }
-
-    /// `v` as an object whose keys are all in `allowed`.
-    fn object<'a>(
-        &mut self,
-        v: &'a Value,
-        path: &str,
-        allowed: &[&str],
-    ) -> Option<&'a Map<String, Value>> {
-        let Some(map) = v.as_object() else {
-            self.problem(path, format!("expected an object, found {}", kind(v)));
-            return None;
-        };
-        for key in map.keys() {
-            if !allowed.contains(&key.as_str()) {
-                self.problem(
-                    &join(path, key),
-                    format!("unknown field (expected one of: {})", allowed.join(", ")),
-                );
-            }
-        }
-        Some(map)
-    }
-
-    fn number(&mut self, v: &Value, path: &str) -> Option<f64> {
-        match v.as_f64() {
-            Some(x) if x.is_finite() => Some(x),
-            _ => {
-                self.problem(path, format!("expected a number, found {}", kind(v)));
-                None
-            }
-        }
-    }
-
-    fn positive(&mut self, v: &Value, path: &str, unit: &str) -> Option<f64> {
-        let x = self.number(v, path)?;
-        if x > 0.0 {
-            Some(x)
-        } else {
-            self.problem(path, format!("{x} must be positive ({unit})"));
-            None
-        }
-    }
-
-    fn non_negative(&mut self, v: &Value, path: &str, unit: &str) -> Option<f64> {
-        let x = self.number(v, path)?;
-        if x >= 0.0 {
-            Some(x)
-        } else {
-            self.problem(path, format!("{x} must be 0 or more ({unit})"));
-            None
-        }
-    }
-
-    fn string<'a>(&mut self, v: &'a Value, path: &str) -> Option<&'a str> {
-        let s = v.as_str();
-        if s.is_none() {
-            self.problem(path, format!("expected a string, found {}", kind(v)));
-        }
-        s
-    }
-
-    /// A non-empty array, each element read by `item`; duplicates are problems.
-    fn list<T: PartialEq + std::fmt::Debug>(
-        &mut self,
-        v: &Value,
-        path: &str,
-        what: &str,
-        mut item: impl FnMut(&mut Walk, &Value, &str) -> Option<T>,
-    ) -> Option<Vec<T>> {
-        let Some(arr) = v.as_array() else {
-            self.problem(
-                path,
-                format!("expected a list of {what}, found {}", kind(v)),
-            );
-            return None;
-        };
-        if arr.is_empty() {
-            self.problem(
-                path,
-                format!("the list is empty: give at least one of {what}"),
-            );
-            return None;
-        }
-        let mut out = Vec::new();
-        let mut ok = true;
-        for (k, x) in arr.iter().enumerate() {
-            let p = format!("{path}[{k}]");
-            match item(self, x, &p) {
-                Some(t) => {
-                    if out.contains(&t) {
-                        self.problem(&p, format!("{t:?} appears twice"));
-                        ok = false;
-                    } else {
-                        out.push(t);
-                    }
-                }
-                None => ok = false,
-            }
-        }
-        ok.then_some(out)
+/// `path` with a path inside its value ("" or ".key" or "[2]") appended.
+fn at(path: &str, inside: &str) -> String {
+    if path.is_empty() {
+        inside.trim_start_matches('.').to_string()
+    } else {
+        format!("{path}{inside}")
     }
 }
 
 fn join(path: &str, key: &str) -> String {
-    if path.is_empty() {
-        key.to_string()
-    } else {
-        format!("{path}.{key}")
-    }
+    at(path, &format!(".{key}"))
 }
 
 fn kind(v: &Value) -> &'static str {
@@ -268,60 +577,165 @@ fn kind(v: &Value) -> &'static str {
     }
 }
 
-fn coefficient_level(w: &mut Walk, key: &str, v: &Value, path: &str) -> Option<f64> {
-    let x = w.number(v, path)?;
+impl Check {
+    fn problem(&mut self, path: &str, message: impl std::fmt::Display) {
+        self.problems.push(format!("{path}: {message}"));
+    }
+
+    /// The value of `f` at `path`, its shape problems reported.
+    fn get<'a, T>(&mut self, f: &'a Field<T>, path: &str) -> Option<&'a T> {
+        for (inside, message) in &f.problems {
+            self.problem(&at(path, inside), message);
+        }
+        f.value.as_ref()
+    }
+
+    /// As [`Check::get`], and a problem `missing: {what}` when not given.
+    fn required<'a, T>(&mut self, f: &'a Field<T>, path: &str, what: &str) -> Option<&'a T> {
+        if !f.given {
+            self.problem(path, format!("missing: {what}"));
+        }
+        self.get(f, path)
+    }
+
+    fn positive(&mut self, x: f64, path: &str, unit: &str) -> Option<f64> {
+        if x > 0.0 {
+            Some(x)
+        } else {
+            self.problem(path, format!("{x} must be positive ({unit})"));
+            None
+        }
+    }
+
+    fn non_negative(&mut self, x: f64, path: &str, unit: &str) -> Option<f64> {
+        if x >= 0.0 {
+            Some(x)
+        } else {
+            self.problem(path, format!("{x} must be 0 or more ({unit})"));
+            None
+        }
+    }
+
+    /// The number of `f` if given, positive.
+    fn positive_field(&mut self, f: &Field<Number>, path: &str, unit: &str) -> Option<f64> {
+        let x = self.get(f, path)?.0;
+        self.positive(x, path, unit)
+    }
+
+    /// The list of `f` if given: non-empty, each element checked by `item`,
+    /// none twice.
+    fn list<T, U: PartialEq + std::fmt::Debug>(
+        &mut self,
+        f: &Field<Vec<T>>,
+        path: &str,
+        what: &str,
+        mut item: impl FnMut(&mut Check, &T, &str) -> Option<U>,
+    ) -> Option<Vec<U>> {
+        if !f.given {
+            return None;
+        }
+        let Some(items) = &f.value else {
+            // A list fails at its root only when it is not a list, else at
+            // its first element of the wrong shape.
+            match f.problems.first() {
+                Some((inside, message)) if !inside.is_empty() => {
+                    self.problem(&at(path, inside), message)
+                }
+                _ => self.problem(
+                    path,
+                    format!("expected a list of {what}, found {}", f.found),
+                ),
+            }
+            return None;
+        };
+        if items.is_empty() {
+            self.problem(
+                path,
+                format!("the list is empty: give at least one of {what}"),
+            );
+            return None;
+        }
+        let mut out = Vec::new();
+        let mut ok = true;
+        for (k, x) in items.iter().enumerate() {
+            let p = format!("{path}[{k}]");
+            match item(self, x, &p) {
+                Some(t) if out.contains(&t) => {
+                    self.problem(&p, format!("{t:?} appears twice"));
+                    ok = false;
+                }
+                Some(t) => out.push(t),
+                None => ok = false,
+            }
+        }
+        ok.then_some(out)
+    }
+
+    /// The entries of the object of `f` if given (`what` it should be);
+    /// with `keys`, the other keys are reported as unknown and left out.
+    fn keyed<'a, T>(
+        &mut self,
+        f: &'a Field<Keyed<T>>,
+        path: &str,
+        what: &str,
+        keys: Option<&[&str]>,
+    ) -> Vec<(&'a str, &'a Field<T>)> {
+        let Some(map) = &f.value else {
+            // An object of fields fails only when it is not an object.
+            if f.given {
+                self.problem(path, format!("expected {what}, found {}", f.found));
+            }
+            return Vec::new();
+        };
+        let mut out = Vec::new();
+        for (key, value) in map {
+            match keys {
+                Some(keys) if !keys.contains(&key.as_str()) => self.problem(
+                    &join(path, key),
+                    format!("unknown field (expected one of: {})", keys.join(", ")),
+                ),
+                _ => out.push((key.as_str(), value)),
+            }
+        }
+        out
+    }
+}
+
+fn coefficient_level(c: &mut Check, key: &str, x: f64, path: &str) -> Option<f64> {
     let kind = Coefficients::kind(key)?;
     if let Some(m) = coefficient_value_problem(kind, x) {
-        w.problem(path, m);
+        c.problem(path, m);
         return None;
     }
     Some(x)
 }
 
 /// Coefficient axes of `one_at_a_time` or `grid`: key → list of levels.
-fn coefficient_axes(w: &mut Walk, v: &Value, path: &str) -> Vec<(String, Vec<f64>)> {
-    let Some(map) = w.object(v, path, &Coefficients::KEYS) else {
-        return Vec::new();
-    };
+fn coefficient_axes(
+    c: &mut Check,
+    f: &Field<Keyed<Vec<Number>>>,
+    path: &str,
+) -> Vec<(String, Vec<f64>)> {
     let mut out = Vec::new();
-    for (key, levels) in map {
-        if Coefficients::kind(key).is_none() {
-            continue; // reported as an unknown field
-        }
+    for (key, levels) in c.keyed(f, path, "an object", Some(&Coefficients::KEYS)) {
         let p = join(path, key);
-        if let Some(values) = w.list(levels, &p, "coefficient values", |w, x, p| {
-            coefficient_level(w, key, x, p)
+        if let Some(values) = c.list(levels, &p, "coefficient values", |c, x, p| {
+            coefficient_level(c, key, x.0, p)
         }) {
-            out.push((key.clone(), values));
+            out.push((key.to_string(), values));
         }
     }
     out
 }
 
-fn law(w: &mut Walk, v: &Value, path: &str) -> Option<ContactLaw> {
-    let s = w.string(v, path)?;
-    match s.parse::<ContactLaw>() {
-        Ok(l) => Some(l),
-        Err(m) => {
-            w.problem(path, m);
-            None
-        }
-    }
-}
-
 /// The `model` section: option key → option name.
-fn model(w: &mut Walk, v: &Value) -> ModelVariants {
+fn model(c: &mut Check, f: &Field<Keyed<Text>>) -> ModelVariants {
     let mut m = ModelVariants::default();
-    if let Some(map) = w.object(v, "model", &ModelVariants::KEYS) {
-        for (key, x) in map {
-            if ModelVariants::options(key).is_none() {
-                continue; // reported as an unknown field
-            }
-            let p = join("model", key);
-            if let Some(name) = w.string(x, &p) {
-                if let Err(e) = m.set(key, name) {
-                    w.problem(&p, e);
-                }
+    for (key, name) in c.keyed(f, "model", "an object", Some(&ModelVariants::KEYS)) {
+        let p = join("model", key);
+        if let Some(name) = c.get(name, &p) {
+            if let Err(e) = m.set(key, &name.0) {
+                c.problem(&p, e);
             }
         }
     }
@@ -329,188 +743,169 @@ fn model(w: &mut Walk, v: &Value) -> ModelVariants {
 }
 
 /// `sweep.variants`: option key → list of option names, each a variant of the base.
-fn variant_axes(w: &mut Walk, v: &Value, path: &str) -> Vec<(String, Vec<String>)> {
-    let Some(map) = w.object(v, path, &ModelVariants::KEYS) else {
-        return Vec::new();
-    };
+fn variant_axes(c: &mut Check, f: &Field<Keyed<Vec<Text>>>) -> Vec<(String, Vec<String>)> {
+    let path = "sweep.variants";
     let mut out = Vec::new();
-    for (key, names) in map {
-        if ModelVariants::options(key).is_none() {
-            continue; // reported as an unknown field
-        }
+    for (key, names) in c.keyed(f, path, "an object", Some(&ModelVariants::KEYS)) {
         let p = join(path, key);
-        if let Some(list) = w.list(names, &p, "option names", |w, x, p| {
-            let name = w.string(x, p)?;
-            match ModelVariants::default().set(key, name) {
-                Ok(()) => Some(name.to_string()),
-                Err(e) => {
-                    w.problem(p, e);
-                    None
-                }
-            }
-        }) {
-            out.push((key.clone(), list));
+        if let Some(list) =
+            c.list(
+                names,
+                &p,
+                "option names",
+                |c, name, p| match ModelVariants::default().set(key, &name.0) {
+                    Ok(()) => Some(name.0.clone()),
+                    Err(e) => {
+                        c.problem(p, e);
+                        None
+                    }
+                },
+            )
+        {
+            out.push((key.to_string(), list));
         }
     }
     out
 }
 
-/// The keys of a numerics object that set the engine's [`Numerics`].
-const NUMERICS_KEYS: [&str; 9] = [
-    "dt",
-    "law",
-    "sample_interval_mm",
-    "skin_mm",
-    "sleep_spin",
-    "wake_force",
-    "stiffness_scale",
-    "inertia_scale",
-    "full_travel",
-];
-
-/// Sets the fields of `numerics` that `map` (a numerics object at `path`) names.
-fn numerics_overrides(w: &mut Walk, map: &Map<String, Value>, path: &str, numerics: &mut Numerics) {
+/// Sets the fields of `numerics` that `raw` (a numerics object at `path`) gives.
+fn numerics_overrides(c: &mut Check, raw: &NumericsRaw, path: &str, numerics: &mut Numerics) {
     let at = |key: &str| join(path, key);
-    if let Some(x) = map.get("stiffness_scale").and_then(|x| {
-        w.positive(
-            x,
-            &at("stiffness_scale"),
-            "factor on the grains' E; 1 is unscaled",
-        )
-    }) {
+    if let Some(x) = c.positive_field(
+        &raw.stiffness_scale,
+        &at("stiffness_scale"),
+        "factor on the grains' E; 1 is unscaled",
+    ) {
         numerics.stiffness_scale = x;
     }
-    if let Some(x) = map.get("inertia_scale").and_then(|x| {
-        w.positive(
-            x,
-            &at("inertia_scale"),
-            "factor on the masses, g / it; 1 is unscaled",
-        )
-    }) {
+    if let Some(x) = c.positive_field(
+        &raw.inertia_scale,
+        &at("inertia_scale"),
+        "factor on the masses, g / it; 1 is unscaled",
+    ) {
         numerics.inertia_scale = x;
     }
-    if let Some(x) = map.get("dt").and_then(|x| w.positive(x, &at("dt"), "s")) {
+    if let Some(x) = c.positive_field(&raw.dt, &at("dt"), "s") {
         numerics.dt = x;
     }
-    if let Some(l) = map.get("law").and_then(|x| law(w, x, &at("law"))) {
-        numerics.law = l;
+    if let Some(l) = c.get(&raw.law, &at("law")) {
+        numerics.law = l.0;
     }
-    if let Some(x) = map
-        .get("sample_interval_mm")
-        .and_then(|x| w.positive(x, &at("sample_interval_mm"), "mm"))
-    {
+    if let Some(x) = c.positive_field(&raw.sample_interval_mm, &at("sample_interval_mm"), "mm") {
         numerics.sample_interval = x * 1e-3;
     }
-    if let Some(x) = map
-        .get("skin_mm")
-        .and_then(|x| w.positive(x, &at("skin_mm"), "mm"))
-    {
+    if let Some(x) = c.positive_field(&raw.skin_mm, &at("skin_mm"), "mm") {
         numerics.skin = x * 1e-3;
     }
-    if let Some(x) = map
-        .get("sleep_spin")
-        .and_then(|x| w.non_negative(x, &at("sleep_spin"), "rad/s; 0 is exact"))
+    let p = at("sleep_spin");
+    if let Some(x) = c
+        .get(&raw.sleep_spin, &p)
+        .and_then(|x| c.non_negative(x.0, &p, "rad/s; 0 is exact"))
     {
         numerics.sleep.spin = x;
     }
-    if let Some(x) = map
-        .get("wake_force")
-        .and_then(|x| w.non_negative(x, &at("wake_force"), "N; 0 is exact"))
+    let p = at("wake_force");
+    if let Some(x) = c
+        .get(&raw.wake_force, &p)
+        .and_then(|x| c.non_negative(x.0, &p, "N; 0 is exact"))
     {
         numerics.sleep.wake_force = x;
     }
-    if let Some(v) = map.get("full_travel") {
-        match v.as_bool() {
-            Some(b) => numerics.full_travel = b,
-            None => w.problem(
-                &at("full_travel"),
-                format!("expected true or false, found {}", kind(v)),
-            ),
-        }
+    if let Some(b) = c.get(&raw.full_travel, &at("full_travel")) {
+        numerics.full_travel = b.0;
     }
 }
 
 /// The named alternatives of `sweep.alternatives`: each an object with
 /// `numerics` (settings changed from the base numerics) and/or `scene` (a
 /// whole scene, as the top-level key).
-fn alternatives(w: &mut Walk, v: &Value, base: &Numerics) -> Vec<Alternative> {
+fn alternatives(
+    c: &mut Check,
+    f: &Field<Keyed<AlternativeRaw>>,
+    base: &Numerics,
+) -> Vec<Alternative> {
     let path = "sweep.alternatives";
-    let Some(map) = v.as_object() else {
-        w.problem(
-            path,
-            format!(
-                "expected an object of named alternatives, found {}",
-                kind(v)
-            ),
-        );
-        return Vec::new();
-    };
     let mut out = Vec::new();
-    for (name, alt) in map {
+    for (name, alt) in c.keyed(f, path, "an object of named alternatives", None) {
         let p = join(path, name);
         if name.is_empty() {
-            w.problem(&p, "an alternative needs a name");
+            c.problem(&p, "an alternative needs a name");
             continue;
         }
         if name == crate::accuracy::REFERENCE {
-            w.problem(
+            c.problem(
                 &p,
                 "'reference' names the base of a study; give the alternative another name",
             );
             continue;
         }
-        let Some(fields) = w.object(alt, &p, &["numerics", "scene"]) else {
+        let Some(alt) = c.get(alt, &p) else {
             continue;
         };
         let mut numerics = *base;
-        let mut changed: Vec<&str> = Vec::new();
-        if let Some(n) = fields.get("numerics") {
-            let np = join(&p, "numerics");
-            if let Some(nmap) = w.object(n, &np, &NUMERICS_KEYS) {
-                numerics_overrides(w, nmap, &np, &mut numerics);
-                changed.extend(nmap.keys().map(String::as_str));
+        let np = join(&p, "numerics");
+        let changes = c.get(&alt.numerics, &np);
+        // A runner key here is a mistake, not "changes nothing".
+        let mut runner = [false; 3];
+        if let Some(n) = changes {
+            runner = [
+                n.checkpoint_seconds.given,
+                n.checkpoint_steps.given,
+                n.auto.given,
+            ];
+            let engine_keys: Vec<&str> = struct_fields::<NumericsRaw>()
+                .expect("a struct")
+                .iter()
+                .copied()
+                .filter(|k| !RUNNER_KEYS.contains(k))
+                .collect();
+            for (key, given) in RUNNER_KEYS.iter().zip(runner) {
+                if given {
+                    c.problem(
+                        &join(&np, key),
+                        format!(
+                            "unknown field (expected one of: {}; an alternative changes the engine's numerics only)",
+                            engine_keys.join(", ")
+                        ),
+                    );
+                }
             }
+            numerics_overrides(c, n, &np, &mut numerics);
         }
-        let scene = fields.get("scene").and_then(|sv| {
-            // The scene walk names its fields from `scene`; here they sit deeper.
-            let mut inner = Walk {
-                problems: Vec::new(),
-            };
-            let choice = scene(&mut inner, sv);
-            let prefix = join(&p, "");
-            for problem in inner.problems {
-                w.problems.push(format!("{prefix}{problem}"));
-            }
-            choice
-        });
-        let has = |key: &str| changed.contains(&key);
-        let kind = if fields.contains_key("scene") {
+        let scene = alt
+            .scene
+            .given
+            .then(|| scene(c, &alt.scene, &join(&p, "scene")))
+            .flatten();
+        let n = changes;
+        let given = |f: fn(&NumericsRaw) -> bool| n.is_some_and(f);
+        let kind = if alt.scene.given {
             AlternativeKind::Cell
-        } else if has("stiffness_scale") {
+        } else if given(|n| n.stiffness_scale.given) {
             AlternativeKind::Stiffness
-        } else if has("inertia_scale") {
+        } else if given(|n| n.inertia_scale.given) {
             AlternativeKind::Inertia
-        } else if has("sleep_spin") || has("wake_force") {
+        } else if given(|n| n.sleep_spin.given || n.wake_force.given) {
             AlternativeKind::Sleep
-        } else if has("law") {
+        } else if given(|n| n.law.given) {
             AlternativeKind::Law
-        } else if has("dt") {
+        } else if given(|n| n.dt.given) {
             AlternativeKind::TimeStep
         } else {
             AlternativeKind::Other
         };
-        if changed.is_empty() && !fields.contains_key("scene") {
-            w.problem(&p, "changes nothing: give numerics settings or a scene");
+        if !given(NumericsRaw::sets_the_engine) && !runner.contains(&true) && !alt.scene.given {
+            c.problem(&p, "changes nothing: give numerics settings or a scene");
             continue;
         }
         for problem in numerics.problems() {
-            w.problem(&p, problem);
+            c.problem(&p, problem);
         }
-        if fields.contains_key("scene") && scene.is_none() {
+        if alt.scene.given && scene.is_none() {
             continue;
         }
         out.push(Alternative {
-            name: name.clone(),
+            name: name.to_string(),
             kind,
             numerics,
             scene,
@@ -520,34 +915,32 @@ fn alternatives(w: &mut Walk, v: &Value, base: &Numerics) -> Vec<Alternative> {
 }
 
 /// The settings `auto` chooses; a spec that asks for `auto` leaves them out.
-const AUTO_CHOOSES: [&str; 6] = [
-    "dt",
-    "law",
-    "sleep_spin",
-    "wake_force",
-    "stiffness_scale",
-    "inertia_scale",
-];
-
-fn auto_numerics(w: &mut Walk, v: &Value, numerics: &Map<String, Value>) -> Option<AutoNumerics> {
+fn auto_numerics(c: &mut Check, raw: &NumericsRaw) -> Option<AutoNumerics> {
     let path = "numerics.auto";
-    let map = w.object(v, path, &["tolerance"])?;
-    for key in AUTO_CHOOSES {
-        if numerics.contains_key(key) {
-            w.problem(
+    let auto = c.get(&raw.auto, path)?;
+    let chosen = [
+        ("dt", raw.dt.given),
+        ("law", raw.law.given),
+        ("sleep_spin", raw.sleep_spin.given),
+        ("wake_force", raw.wake_force.given),
+        ("stiffness_scale", raw.stiffness_scale.given),
+        ("inertia_scale", raw.inertia_scale.given),
+    ];
+    for (key, given) in chosen {
+        if given {
+            c.problem(
                 &join("numerics", key),
                 "auto chooses it: give either auto or the setting",
             );
         }
     }
-    let Some(t) = map.get("tolerance") else {
-        w.problem(
-            &join(path, "tolerance"),
-            "missing: the largest relative error of <F> to accept, e.g. 0.02",
-        );
-        return None;
-    };
-    let t = w.positive(t, &join(path, "tolerance"), "a relative error, e.g. 0.02")?;
+    let p = join(path, "tolerance");
+    let t = c.required(
+        &auto.tolerance,
+        &p,
+        "the largest relative error of <F> to accept, e.g. 0.02",
+    )?;
+    let t = c.positive(t.0, &p, "a relative error, e.g. 0.02")?;
     Some(AutoNumerics { tolerance: t })
 }
 
@@ -582,79 +975,58 @@ fn auto_problems(spec: &CampaignSpec, _auto: AutoNumerics) -> Vec<String> {
     out
 }
 
-fn scene(w: &mut Walk, v: &Value) -> Option<SceneChoice> {
-    if let Some(name) = v.as_str() {
-        return match name {
-            "small" => Some(SceneChoice {
-                label: "small".into(),
-                scene: Scene::small(),
-            }),
-            "paper" => Some(SceneChoice {
-                label: "paper".into(),
-                scene: Scene::paper(),
-            }),
-            other => {
-                w.problem(
-                    "scene",
-                    format!("unknown scene '{other}' (expected \"small\", \"paper\" or an object with box_side_mm)"),
-                );
-                None
-            }
-        };
-    }
-    let allowed = [
-        "base",
-        "box_side_mm",
-        "packing_fraction",
-        "intruder_start_mm",
-        "intruder_end_mm",
-        "roi_half_width_mm",
-    ];
-    let map = w.object(v, "scene", &allowed)?;
+/// The scene of `f` at `path` (`scene`, or an alternative's).
+fn scene(c: &mut Check, f: &Field<SceneRaw>, path: &str) -> Option<SceneChoice> {
+    let fields = match c.get(f, path)? {
+        SceneRaw::Named(name) => {
+            return Some(SceneChoice {
+                label: name.label().into(),
+                scene: name.scene(),
+            })
+        }
+        SceneRaw::Object(fields) => c.get(fields, path)?,
+    };
+    let at = |key: &str| join(path, key);
     // A named scene with some of its settings changed keeps its grains (and
     // so its packings); a cell side builds a scaled cell.
-    let (mut s, base_label) = match (map.get("base"), map.get("box_side_mm")) {
-        (Some(_), Some(_)) => {
-            w.problem(
-                "scene",
+    let (mut s, base_label) = match (fields.base.given, fields.box_side_mm.given) {
+        (true, true) => {
+            c.problem(
+                path,
                 "give either base (a named scene to change) or box_side_mm (a scaled cell), not both",
             );
             return None;
         }
-        (Some(base), None) => {
-            let base = w.string(base, "scene.base")?;
-            if map.contains_key("packing_fraction") {
-                w.problem(
-                    "scene.packing_fraction",
+        (true, false) => {
+            let base = c.get(&fields.base, &at("base"));
+            if fields.packing_fraction.given {
+                c.problem(
+                    &at("packing_fraction"),
                     "a named scene keeps its grains; use box_side_mm for a cell of another packing fraction",
                 );
                 return None;
             }
-            match base {
-                "small" => (Scene::small(), "small".to_string()),
-                "paper" => (Scene::paper(), "paper".to_string()),
-                other => {
-                    w.problem(
-                        "scene.base",
-                        format!("unknown scene '{other}' (expected \"small\" or \"paper\")"),
-                    );
-                    return None;
-                }
-            }
+            let base = base?.0;
+            (base.scene(), base.label().to_string())
         }
-        (None, None) => {
-            w.problem(
-                "scene.box_side_mm",
+        (false, false) => {
+            c.problem(
+                &at("box_side_mm"),
                 "missing: the side of the square cell in mm (or base: a named scene to change)",
             );
             return None;
         }
-        (None, Some(side)) => {
-            let side = w.positive(side, "scene.box_side_mm", "mm")?;
-            let phi = match map.get("packing_fraction") {
-                Some(phi) => w.positive(phi, "scene.packing_fraction", "a fraction")?,
-                None => Scene::paper().packing_fraction,
+        (false, true) => {
+            let side = c.positive_field(&fields.box_side_mm, &at("box_side_mm"), "mm");
+            let phi = match fields.packing_fraction.given {
+                true => c.positive_field(
+                    &fields.packing_fraction,
+                    &at("packing_fraction"),
+                    "a fraction",
+                ),
+                false => Some(Scene::paper().packing_fraction),
             };
+            let (side, phi) = (side?, phi?);
             // The cell and the number ratio are kept; the grain counts follow φ.
             (
                 Scene::scaled_with_fraction(side * 1e-3, phi),
@@ -662,26 +1034,37 @@ fn scene(w: &mut Walk, v: &Value) -> Option<SceneChoice> {
             )
         }
     };
+    let start = c
+        .get(&fields.intruder_start_mm, &at("intruder_start_mm"))
+        .map(|x| x.0);
+    let end = c
+        .get(&fields.intruder_end_mm, &at("intruder_end_mm"))
+        .map(|x| x.0);
+    let roi = c.positive_field(&fields.roi_half_width_mm, &at("roi_half_width_mm"), "mm");
+    let failed = |f: &Field<Number>, x: Option<f64>| f.given && x.is_none();
+    if failed(&fields.intruder_start_mm, start)
+        || failed(&fields.intruder_end_mm, end)
+        || failed(&fields.roi_half_width_mm, roi)
+    {
+        return None;
+    }
     let mut changed = Vec::new();
-    if let Some(x) = map.get("intruder_start_mm") {
-        let x = w.number(x, "scene.intruder_start_mm")?;
+    if let Some(x) = start {
         s.intruder_start_x = x * 1e-3;
         changed.push(format!("start {x} mm"));
     }
-    if let Some(x) = map.get("intruder_end_mm") {
-        let x = w.number(x, "scene.intruder_end_mm")?;
+    if let Some(x) = end {
         s.intruder_end_x = x * 1e-3;
         changed.push(format!("end {x} mm"));
     }
-    if let Some(x) = map.get("roi_half_width_mm") {
-        let x = w.positive(x, "scene.roi_half_width_mm", "mm")?;
+    if let Some(x) = roi {
         s.roi_half_width = x * 1e-3;
         changed.push(format!("ROI ±{x} mm"));
     }
     for p in s.problems() {
-        w.problem("scene", p);
+        c.problem(path, p);
     }
-    let label = if map.contains_key("base") && !changed.is_empty() {
+    let label = if fields.base.given && !changed.is_empty() {
         format!("{base_label} ({})", changed.join(", "))
     } else {
         base_label
@@ -702,110 +1085,85 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
             e.column()
         )])
     })?;
-    let mut w = Walk {
+    let raw = Field::<SpecRaw>::read(doc);
+    let mut c = Check {
         problems: Vec::new(),
     };
-    let top = [
-        "name",
-        "description",
-        "scene",
-        "travel_mm",
-        "coefficients",
-        "model",
-        "numerics",
-        "sweep",
-    ];
-    let Some(root) = w.object(&doc, "", &top) else {
-        return Err(fail(w.problems));
+    let Some(root) = c.get(&raw, "") else {
+        return Err(fail(c.problems));
     };
 
-    let name = match root.get("name") {
-        None => {
-            w.problem("name", "missing: every campaign needs a name");
-            None
-        }
-        Some(v) => w.string(v, "name").and_then(|s| {
+    let name = c
+        .required(&root.name, "name", "every campaign needs a name")
+        .and_then(|Text(s)| {
             let ok = !s.is_empty()
                 && s.chars()
                     .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
             if !ok {
-                w.problem(
+                c.problem(
                     "name",
                     format!(
                         "'{s}' must be non-empty and use only letters, digits, '-', '_' and '.'"
                     ),
                 );
             }
-            ok.then(|| s.to_string())
-        }),
-    };
-    let description = root
-        .get("description")
-        .and_then(|v| w.string(v, "description"))
-        .unwrap_or("")
-        .to_string();
-    let scene = match root.get("scene") {
-        None => {
-            w.problem(
+            ok.then(|| s.clone())
+        });
+    let description = c
+        .get(&root.description, "description")
+        .map(|Text(s)| s.clone())
+        .unwrap_or_default();
+    let scene = match root.scene.given {
+        false => {
+            c.problem(
                 "scene",
                 "missing: \"small\", \"paper\" or {\"box_side_mm\": ...}",
             );
             None
         }
-        Some(v) => scene(&mut w, v),
+        true => scene(&mut c, &root.scene, "scene"),
     };
 
     let mut coefficients = Coefficients::default();
-    if let Some(v) = root.get("coefficients") {
-        if let Some(map) = w.object(v, "coefficients", &Coefficients::KEYS) {
-            for (key, x) in map {
-                if Coefficients::kind(key).is_some() {
-                    if let Some(x) = coefficient_level(&mut w, key, x, &join("coefficients", key)) {
-                        *coefficients.get_mut(key).expect("known key") = x;
-                    }
-                }
-            }
+    for (key, x) in c.keyed(
+        &root.coefficients,
+        "coefficients",
+        "an object",
+        Some(&Coefficients::KEYS),
+    ) {
+        let p = join("coefficients", key);
+        if let Some(x) = c
+            .get(x, &p)
+            .and_then(|x| coefficient_level(&mut c, key, x.0, &p))
+        {
+            *coefficients.get_mut(key).expect("known key") = x;
         }
     }
 
-    let model = root
-        .get("model")
-        .map(|v| model(&mut w, v))
-        .unwrap_or_default();
+    let model = model(&mut c, &root.model);
 
     let mut numerics = Numerics::default();
     let mut checkpoint_seconds = DEFAULT_CHECKPOINT_SECONDS;
     let mut checkpoint_steps = None;
     let mut auto = None;
-    if root.get("numerics").and_then(Value::as_str) == Some("auto") {
-        w.problem(
-            "numerics",
-            "\"auto\" needs a tolerance on <F>: {\"auto\": {\"tolerance\": 0.02}} (a relative error)",
-        );
-    } else if let Some(v) = root.get("numerics") {
-        let mut allowed = NUMERICS_KEYS.to_vec();
-        allowed.extend(["checkpoint_seconds", "checkpoint_steps", "auto"]);
-        if let Some(map) = w.object(v, "numerics", &allowed) {
-            if let Some(a) = map.get("auto") {
-                auto = auto_numerics(&mut w, a, map);
-            }
-            numerics_overrides(&mut w, map, "numerics", &mut numerics);
-            if let Some(x) = map
-                .get("checkpoint_seconds")
-                .and_then(|x| w.positive(x, "numerics.checkpoint_seconds", "s of wall time"))
-            {
-                checkpoint_seconds = x;
-            }
-            if let Some(x) = map.get("checkpoint_steps") {
-                match x.as_u64() {
-                    Some(n) if n > 0 => checkpoint_steps = Some(n),
-                    _ => w.problem(
-                        "numerics.checkpoint_steps",
-                        format!("{x} is not a whole number of steps above 0"),
-                    ),
-                }
-            }
+    if let Some(raw) = c
+        .get(&root.numerics, "numerics")
+        .and_then(|NumericsSection(n)| c.get(n, "numerics"))
+    {
+        if raw.auto.given {
+            auto = auto_numerics(&mut c, raw);
         }
+        numerics_overrides(&mut c, raw, "numerics", &mut numerics);
+        if let Some(x) = c.positive_field(
+            &raw.checkpoint_seconds,
+            "numerics.checkpoint_seconds",
+            "s of wall time",
+        ) {
+            checkpoint_seconds = x;
+        }
+        checkpoint_steps = c
+            .get(&raw.checkpoint_steps, "numerics.checkpoint_steps")
+            .map(|s| s.0);
     }
 
     let mut sweep = Sweep {
@@ -818,114 +1176,71 @@ pub fn parse(text: &str, source_name: &str) -> Result<CampaignSpec, SpecError> {
         variants: Vec::new(),
         alternatives: Vec::new(),
     };
-    match root.get("sweep") {
-        None => w.problem("sweep", "missing: at least velocities_mm_s and seeds"),
-        Some(v) => {
-            let allowed = [
-                "velocities_mm_s",
-                "seeds",
-                "one_at_a_time",
-                "grid",
-                "dt",
-                "laws",
-                "variants",
-                "alternatives",
-            ];
-            if let Some(map) = w.object(v, "sweep", &allowed) {
-                match map.get("velocities_mm_s") {
-                    None => w.problem(
-                        "sweep.velocities_mm_s",
-                        "missing: the intruder speeds in mm/s",
-                    ),
-                    Some(v) => {
-                        if let Some(vs) =
-                            w.list(v, "sweep.velocities_mm_s", "speeds in mm/s", |w, x, p| {
-                                w.positive(x, p, "mm/s")
-                            })
-                        {
-                            sweep.velocities = vs.into_iter().map(|v| v * 1e-3).collect();
-                        }
-                    }
-                }
-                match map.get("seeds") {
-                    None => w.problem("sweep.seeds", "missing: the packing seeds, e.g. [1, 2, 3]"),
-                    Some(v) => {
-                        if let Some(s) =
-                            w.list(v, "sweep.seeds", "seeds", |w, x, p| match x.as_u64() {
-                                Some(s) => Some(s),
-                                None => {
-                                    w.problem(
-                                        p,
-                                        format!("expected a whole number >= 0, found {x}"),
-                                    );
-                                    None
-                                }
-                            })
-                        {
-                            sweep.seeds = s;
-                        }
-                    }
-                }
-                if let Some(v) = map.get("one_at_a_time") {
-                    sweep.one_at_a_time = coefficient_axes(&mut w, v, "sweep.one_at_a_time");
-                }
-                if let Some(v) = map.get("grid") {
-                    sweep.grid = coefficient_axes(&mut w, v, "sweep.grid");
-                    if sweep.grid.len() == 1 {
-                        w.problem(
-                            "sweep.grid",
-                            "a grid needs two coefficients or more (use one_at_a_time for one)",
-                        );
-                    }
-                }
-                if let Some(v) = map.get("dt") {
-                    if let Some(d) = w.list(v, "sweep.dt", "time steps in s", |w, x, p| {
-                        w.positive(x, p, "s")
-                    }) {
-                        sweep.dts = d;
-                    }
-                }
-                if let Some(v) = map.get("laws") {
-                    if let Some(l) = w.list(v, "sweep.laws", "contact laws", law) {
-                        sweep.laws = l;
-                    }
-                }
-                if let Some(v) = map.get("variants") {
-                    sweep.variants = variant_axes(&mut w, v, "sweep.variants");
-                }
-                if let Some(v) = map.get("alternatives") {
-                    sweep.alternatives = alternatives(&mut w, v, &numerics);
-                }
-            }
+    if let Some(raw) = c.required(&root.sweep, "sweep", "at least velocities_mm_s and seeds") {
+        let p = "sweep.velocities_mm_s";
+        if !raw.velocities_mm_s.given {
+            c.problem(p, "missing: the intruder speeds in mm/s");
         }
+        if let Some(vs) = c.list(&raw.velocities_mm_s, p, "speeds in mm/s", |c, x, p| {
+            c.positive(x.0, p, "mm/s")
+        }) {
+            sweep.velocities = vs.into_iter().map(|v| v * 1e-3).collect();
+        }
+        let p = "sweep.seeds";
+        if !raw.seeds.given {
+            c.problem(p, "missing: the packing seeds, e.g. [1, 2, 3]");
+        }
+        if let Some(s) = c.list(&raw.seeds, p, "seeds", |_, x, _| Some(x.0)) {
+            sweep.seeds = s;
+        }
+        sweep.one_at_a_time = coefficient_axes(&mut c, &raw.one_at_a_time, "sweep.one_at_a_time");
+        sweep.grid = coefficient_axes(&mut c, &raw.grid, "sweep.grid");
+        if sweep.grid.len() == 1 {
+            c.problem(
+                "sweep.grid",
+                "a grid needs two coefficients or more (use one_at_a_time for one)",
+            );
+        }
+        if let Some(d) = c.list(&raw.dt, "sweep.dt", "time steps in s", |c, x, p| {
+            c.positive(x.0, p, "s")
+        }) {
+            sweep.dts = d;
+        }
+        if let Some(l) = c.list(&raw.laws, "sweep.laws", "contact laws", |_, x, _| Some(x.0)) {
+            sweep.laws = l;
+        }
+        sweep.variants = variant_axes(&mut c, &raw.variants);
+        sweep.alternatives = alternatives(&mut c, &raw.alternatives, &numerics);
     }
 
-    let travel = match (root.get("travel_mm"), &scene) {
-        (Some(v), Some(sc)) => w.positive(v, "travel_mm", "mm").and_then(|t| {
-            let full = sc.scene.full_travel();
-            if t * 1e-3 > full * (1.0 + 1e-12) {
-                w.problem(
-                    "travel_mm",
-                    format!(
-                        "{t} mm is beyond the scene's full travel of {} mm",
-                        full * 1e3
-                    ),
-                );
-                None
-            } else {
-                Some(t * 1e-3)
-            }
-        }),
-        (None, Some(sc)) => Some(sc.scene.full_travel()),
-        (Some(v), None) => {
-            w.positive(v, "travel_mm", "mm");
+    let travel = match (root.travel_mm.given, &scene) {
+        (true, Some(sc)) => c
+            .positive_field(&root.travel_mm, "travel_mm", "mm")
+            .and_then(|t| {
+                let full = sc.scene.full_travel();
+                if t * 1e-3 > full * (1.0 + 1e-12) {
+                    c.problem(
+                        "travel_mm",
+                        format!(
+                            "{t} mm is beyond the scene's full travel of {} mm",
+                            full * 1e3
+                        ),
+                    );
+                    None
+                } else {
+                    Some(t * 1e-3)
+                }
+            }),
+        (false, Some(sc)) => Some(sc.scene.full_travel()),
+        (true, None) => {
+            c.positive_field(&root.travel_mm, "travel_mm", "mm");
             None
         }
-        (None, None) => None,
+        (false, None) => None,
     };
 
-    if !w.problems.is_empty() {
-        return Err(fail(w.problems));
+    if !c.problems.is_empty() {
+        return Err(fail(c.problems));
     }
     let (Some(name), Some(scene), Some(travel)) = (name, scene, travel) else {
         return Err(fail(vec!["the spec is incomplete".into()]));
