@@ -2,8 +2,8 @@
 //!
 //! Three steps. The text is parsed as a JSON document (a syntax error
 //! reports its line and column). serde reads the document into the raw spec
-//! ([`SpecRaw`] and the structs under it), which declares the keys and the
-//! shape of every value; each key is read on its own ([`Field`]), so that a
+//! (`raw::SpecRaw` and the structs under it), which declares the keys and the
+//! shape of every value; each key is read on its own (`raw::Field`), so that a
 //! value of the wrong shape or an unknown key spoils nothing else. One
 //! validation pass then turns the raw spec into a [`CampaignSpec`], checking
 //! ranges and consistency. Every problem, of shape or of range, is reported
@@ -38,11 +38,12 @@ use crate::domain::AlternativeKind;
 use crate::engine::contact_law::ContactLaw;
 use crate::engine::scene::{coefficient_value_problem, Coefficients, Numerics, Scene, SimConfig};
 use crate::engine::variants::ModelVariants;
-use serde::de::{DeserializeOwned, Deserializer, Visitor};
-use serde::{Deserialize, Serialize};
+use raw::{
+    struct_fields, AlternativeRaw, Field, Keyed, Number, NumericsRaw, NumericsSection, SceneRaw,
+    SpecRaw, Text, RUNNER_KEYS,
+};
+use serde::Serialize;
 use serde_json::Value;
-use serde_path_to_error::Segment;
-use std::collections::BTreeMap;
 
 /// Everything wrong with a spec.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -121,7 +122,7 @@ pub struct Sweep {
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub variants: Vec<(String, Vec<String>)>,
     /// Named alternatives of the numerics (or the cell), one at a time
-    /// against the base numerics, in the spec's order; each crosses the
+    /// against the base numerics, in name order; each crosses the
     /// velocities and seeds only (not the dt and laws axes).
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub alternatives: Vec<Alternative>,
@@ -145,403 +146,7 @@ pub struct Alternative {
 /// Default wall time between checkpoints [s].
 pub const DEFAULT_CHECKPOINT_SECONDS: f64 = 60.0;
 
-// ---------------------------------------------------------------------------
-// The raw spec: the shape of the JSON, declared by serde.
-//
-// Every key of every section is a `Field`, read on its own: a value of the
-// wrong shape spoils its own field only, so that the validation pass can
-// report it together with every other problem. To add a key, add a `Field`
-// to its raw struct (the struct's field names are the spec's keys, and the
-// list that unknown keys are reported against) and read it in the pass below.
-// ---------------------------------------------------------------------------
-
-/// One key of the raw spec as read: absent, or given with its value when the
-/// value has the right shape, and what is wrong with it otherwise.
-///
-/// serde stops at the first error of a document; a spec's author wants every
-/// problem at once. So a field keeps its problems for the validation pass to
-/// report under the field's path:
-/// - an object read into a raw struct first loses the keys the struct does
-///   not declare, each kept as an unknown field with the struct's own field
-///   names as the fix. (`deny_unknown_fields` alone would stop the whole
-///   section at the first unknown key, hiding the problems of the others;
-///   it stays on the raw structs for any other reader of them.)
-/// - a shape error of the value keeps its path inside the value, from
-///   `serde_path_to_error` (e.g. `[2]` for the third element of a list).
-struct Field<T> {
-    /// Whether the key was given.
-    given: bool,
-    /// The kind of JSON value given ("a list", "a string", ...).
-    found: &'static str,
-    /// The value, when its shape is right.
-    value: Option<T>,
-    /// Shape problems: (path inside the value, e.g. "" or ".key" or "[2]", message).
-    problems: Vec<(String, String)>,
-}
-
-impl<T> Default for Field<T> {
-    fn default() -> Self {
-        Field {
-            given: false,
-            found: "nothing",
-            value: None,
-            problems: Vec::new(),
-        }
-    }
-}
-
-impl<T: DeserializeOwned> Field<T> {
-    fn read(mut doc: Value) -> Field<T> {
-        let found = kind(&doc);
-        let mut problems = Vec::new();
-        if let Some(known) = struct_fields::<T>() {
-            let Value::Object(map) = &mut doc else {
-                problems.push((String::new(), format!("expected an object, found {found}")));
-                return Field {
-                    given: true,
-                    found,
-                    value: None,
-                    problems,
-                };
-            };
-            map.retain(|key, _| {
-                let ok = known.contains(&key.as_str());
-                if !ok {
-                    problems.push((
-                        format!(".{key}"),
-                        format!("unknown field (expected one of: {})", known.join(", ")),
-                    ));
-                }
-                ok
-            });
-        }
-        let value = match serde_path_to_error::deserialize::<_, T>(doc) {
-            Ok(v) => Some(v),
-            Err(e) => {
-                let inside: String = e
-                    .path()
-                    .iter()
-                    .map(|s| match s {
-                        Segment::Seq { index } => format!("[{index}]"),
-                        Segment::Map { key } => format!(".{key}"),
-                        Segment::Enum { variant } => format!(".{variant}"),
-                        Segment::Unknown => ".?".to_string(),
-                    })
-                    .collect();
-                problems.push((inside, e.into_inner().to_string()));
-                None
-            }
-        };
-        Field {
-            given: true,
-            found,
-            value,
-            problems,
-        }
-    }
-}
-
-impl<'de, T: DeserializeOwned> Deserialize<'de> for Field<T> {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        Ok(Field::read(Value::deserialize(d)?))
-    }
-}
-
-/// The field names of `T` if it is a struct deriving `Deserialize` (its
-/// keys in a spec), else None: serde hands them to `deserialize_struct`,
-/// which this deserializer only records.
-fn struct_fields<T: DeserializeOwned>() -> Option<&'static [&'static str]> {
-    struct Probe<'a>(&'a mut Option<&'static [&'static str]>);
-    impl<'de> Deserializer<'de> for Probe<'_> {
-        type Error = serde::de::value::Error;
-        fn deserialize_any<V: Visitor<'de>>(self, _: V) -> Result<V::Value, Self::Error> {
-            Err(serde::de::Error::custom("not a struct"))
-        }
-        fn deserialize_struct<V: Visitor<'de>>(
-            self,
-            _name: &'static str,
-            fields: &'static [&'static str],
-            _: V,
-        ) -> Result<V::Value, Self::Error> {
-            *self.0 = Some(fields);
-            Err(serde::de::Error::custom("a struct"))
-        }
-        serde::forward_to_deserialize_any! {
-            bool i8 i16 i32 i64 i128 u8 u16 u32 u64 u128 f32 f64 char str string
-            bytes byte_buf option unit unit_struct newtype_struct seq tuple
-            tuple_struct map enum identifier ignored_any
-        }
-    }
-    let mut fields = None;
-    let _ = T::deserialize(Probe(&mut fields));
-    fields
-}
-
-/// Reads a leaf value through `read`, whose error is the message.
-fn leaf<'de, D: Deserializer<'de>, T>(
-    d: D,
-    read: impl FnOnce(&Value) -> Result<T, String>,
-) -> Result<T, D::Error> {
-    read(&Value::deserialize(d)?).map_err(serde::de::Error::custom)
-}
-
-/// A number.
-struct Number(f64);
-
-impl<'de> Deserialize<'de> for Number {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        leaf(d, |v| match v.as_f64() {
-            Some(x) if x.is_finite() => Ok(Number(x)),
-            _ => Err(format!("expected a number, found {}", kind(v))),
-        })
-    }
-}
-
-/// A whole number >= 0 (a seed).
-struct Whole(u64);
-
-impl<'de> Deserialize<'de> for Whole {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        leaf(d, |v| {
-            v.as_u64()
-                .map(Whole)
-                .ok_or_else(|| format!("expected a whole number >= 0, found {v}"))
-        })
-    }
-}
-
-/// A whole number of steps above 0.
-struct Steps(u64);
-
-impl<'de> Deserialize<'de> for Steps {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        leaf(d, |v| match v.as_u64() {
-            Some(n) if n > 0 => Ok(Steps(n)),
-            _ => Err(format!("{v} is not a whole number of steps above 0")),
-        })
-    }
-}
-
-/// A string.
-struct Text(String);
-
-impl<'de> Deserialize<'de> for Text {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        leaf(d, |v| match v {
-            Value::String(s) => Ok(Text(s.clone())),
-            _ => Err(format!("expected a string, found {}", kind(v))),
-        })
-    }
-}
-
-/// true or false.
-struct Flag(bool);
-
-impl<'de> Deserialize<'de> for Flag {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        leaf(d, |v| {
-            v.as_bool()
-                .map(Flag)
-                .ok_or_else(|| format!("expected true or false, found {}", kind(v)))
-        })
-    }
-}
-
-/// A closed set of names, each read from a string.
-trait Name: Sized {
-    /// The member called `s`, or a message that lists the valid names.
-    fn from_name(s: &str) -> Result<Self, String>;
-}
-
-impl Name for ContactLaw {
-    fn from_name(s: &str) -> Result<Self, String> {
-        s.parse()
-    }
-}
-
-/// A named scene.
-#[derive(Debug, Clone, Copy, PartialEq)]
-enum SceneName {
-    Small,
-    Paper,
-}
-
-impl SceneName {
-    fn label(self) -> &'static str {
-        match self {
-            SceneName::Small => "small",
-            SceneName::Paper => "paper",
-        }
-    }
-
-    fn scene(self) -> Scene {
-        match self {
-            SceneName::Small => Scene::small(),
-            SceneName::Paper => Scene::paper(),
-        }
-    }
-}
-
-impl Name for SceneName {
-    fn from_name(s: &str) -> Result<Self, String> {
-        match s {
-            "small" => Ok(SceneName::Small),
-            "paper" => Ok(SceneName::Paper),
-            other => Err(format!(
-                "unknown scene '{other}' (expected \"small\" or \"paper\")"
-            )),
-        }
-    }
-}
-
-/// A member of the closed set `T`, by its name.
-struct Named<T>(T);
-
-impl<'de, T: Name> Deserialize<'de> for Named<T> {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        leaf(d, |v| match v {
-            Value::String(s) => T::from_name(s).map(Named),
-            _ => Err(format!("expected a string, found {}", kind(v))),
-        })
-    }
-}
-
-/// An object keyed by free names (coefficients, model options, alternatives),
-/// in name order (which orders the sweep's axes, and so its jobs).
-type Keyed<T> = BTreeMap<String, Field<T>>;
-
-/// The whole spec.
-#[derive(Default, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-struct SpecRaw {
-    name: Field<Text>,
-    description: Field<Text>,
-    scene: Field<SceneRaw>,
-    travel_mm: Field<Number>,
-    /// Keyed by [`Coefficients::KEYS`]: the engine names its coefficients.
-    coefficients: Field<Keyed<Number>>,
-    /// Keyed by [`ModelVariants::KEYS`], each an option name the engine reads.
-    model: Field<Keyed<Text>>,
-    numerics: Field<NumericsSection>,
-    sweep: Field<SweepRaw>,
-}
-
-/// `scene`: a named scene, or an object (a cell, or a named scene changed).
-enum SceneRaw {
-    Named(SceneName),
-    Object(Box<Field<SceneFields>>),
-}
-
-impl<'de> Deserialize<'de> for SceneRaw {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        match Value::deserialize(d)? {
-            Value::String(s) => SceneName::from_name(&s).map(SceneRaw::Named).map_err(|_| {
-                serde::de::Error::custom(format!(
-                    "unknown scene '{s}' (expected \"small\", \"paper\" or an object with box_side_mm)"
-                ))
-            }),
-            other => Ok(SceneRaw::Object(Box::new(Field::read(other)))),
-        }
-    }
-}
-
-/// `scene` as an object.
-#[derive(Default, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-struct SceneFields {
-    base: Field<Named<SceneName>>,
-    box_side_mm: Field<Number>,
-    packing_fraction: Field<Number>,
-    intruder_start_mm: Field<Number>,
-    intruder_end_mm: Field<Number>,
-    roi_half_width_mm: Field<Number>,
-}
-
-/// `numerics`: an object; the word "auto" alone gets its own fix.
-struct NumericsSection(Field<NumericsRaw>);
-
-impl<'de> Deserialize<'de> for NumericsSection {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        match Value::deserialize(d)? {
-            Value::String(s) if s == "auto" => Err(serde::de::Error::custom(
-                "\"auto\" needs a tolerance on <F>: {\"auto\": {\"tolerance\": 0.02}} (a relative error)",
-            )),
-            other => Ok(NumericsSection(Field::read(other))),
-        }
-    }
-}
-
-/// `numerics`, at the top level or in an alternative (which takes the
-/// engine's settings only, not those of [`RUNNER_KEYS`]).
-#[derive(Default, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-struct NumericsRaw {
-    dt: Field<Number>,
-    law: Field<Named<ContactLaw>>,
-    sample_interval_mm: Field<Number>,
-    skin_mm: Field<Number>,
-    sleep_spin: Field<Number>,
-    wake_force: Field<Number>,
-    stiffness_scale: Field<Number>,
-    inertia_scale: Field<Number>,
-    full_travel: Field<Flag>,
-    checkpoint_seconds: Field<Number>,
-    checkpoint_steps: Field<Steps>,
-    auto: Field<AutoRaw>,
-}
-
-/// The keys of [`NumericsRaw`] that set the runner, not the engine.
-const RUNNER_KEYS: [&str; 3] = ["checkpoint_seconds", "checkpoint_steps", "auto"];
-
-impl NumericsRaw {
-    /// Whether any of the engine's settings is given.
-    fn sets_the_engine(&self) -> bool {
-        [
-            self.dt.given,
-            self.law.given,
-            self.sample_interval_mm.given,
-            self.skin_mm.given,
-            self.sleep_spin.given,
-            self.wake_force.given,
-            self.stiffness_scale.given,
-            self.inertia_scale.given,
-            self.full_travel.given,
-        ]
-        .contains(&true)
-    }
-}
-
-/// `numerics.auto`.
-#[derive(Default, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-struct AutoRaw {
-    tolerance: Field<Number>,
-}
-
-/// `sweep`.
-#[derive(Default, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-struct SweepRaw {
-    velocities_mm_s: Field<Vec<Number>>,
-    seeds: Field<Vec<Whole>>,
-    /// Keyed by [`Coefficients::KEYS`].
-    one_at_a_time: Field<Keyed<Vec<Number>>>,
-    /// Keyed by [`Coefficients::KEYS`].
-    grid: Field<Keyed<Vec<Number>>>,
-    dt: Field<Vec<Number>>,
-    laws: Field<Vec<Named<ContactLaw>>>,
-    /// Keyed by [`ModelVariants::KEYS`].
-    variants: Field<Keyed<Vec<Text>>>,
-    alternatives: Field<Keyed<AlternativeRaw>>,
-}
-
-/// One of `sweep.alternatives`.
-#[derive(Default, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-struct AlternativeRaw {
-    numerics: Field<NumericsRaw>,
-    scene: Field<SceneRaw>,
-}
+mod raw;
 
 // ---------------------------------------------------------------------------
 // The validation pass: the raw spec to a `CampaignSpec`, every problem with
@@ -564,17 +169,6 @@ fn at(path: &str, inside: &str) -> String {
 
 fn join(path: &str, key: &str) -> String {
     at(path, &format!(".{key}"))
-}
-
-fn kind(v: &Value) -> &'static str {
-    match v {
-        Value::Null => "null",
-        Value::Bool(_) => "a boolean",
-        Value::Number(_) => "a number",
-        Value::String(_) => "a string",
-        Value::Array(_) => "a list",
-        Value::Object(_) => "an object",
-    }
 }
 
 impl Check {
@@ -842,59 +436,48 @@ fn alternatives(
         let Some(alt) = c.get(alt, &p) else {
             continue;
         };
-        let mut numerics = *base;
         let np = join(&p, "numerics");
-        let changes = c.get(&alt.numerics, &np);
-        // A runner key here is a mistake, not "changes nothing".
-        let mut runner = [false; 3];
-        if let Some(n) = changes {
-            runner = [
-                n.checkpoint_seconds.given,
-                n.checkpoint_steps.given,
-                n.auto.given,
-            ];
+        let unchanged = NumericsRaw::default();
+        let n = c.get(&alt.numerics, &np).unwrap_or(&unchanged);
+        let given = &alt.numerics.keys;
+        for key in given.iter().filter(|k| RUNNER_KEYS.contains(&k.as_str())) {
             let engine_keys: Vec<&str> = struct_fields::<NumericsRaw>()
                 .expect("a struct")
                 .iter()
                 .copied()
                 .filter(|k| !RUNNER_KEYS.contains(k))
                 .collect();
-            for (key, given) in RUNNER_KEYS.iter().zip(runner) {
-                if given {
-                    c.problem(
-                        &join(&np, key),
-                        format!(
-                            "unknown field (expected one of: {}; an alternative changes the engine's numerics only)",
-                            engine_keys.join(", ")
-                        ),
-                    );
-                }
-            }
-            numerics_overrides(c, n, &np, &mut numerics);
+            c.problem(
+                &join(&np, key),
+                format!(
+                    "unknown field (expected one of: {}; an alternative changes the engine's numerics only)",
+                    engine_keys.join(", ")
+                ),
+            );
         }
+        let mut numerics = *base;
+        numerics_overrides(c, n, &np, &mut numerics);
         let scene = alt
             .scene
             .given
             .then(|| scene(c, &alt.scene, &join(&p, "scene")))
             .flatten();
-        let n = changes;
-        let given = |f: fn(&NumericsRaw) -> bool| n.is_some_and(f);
         let kind = if alt.scene.given {
             AlternativeKind::Cell
-        } else if given(|n| n.stiffness_scale.given) {
+        } else if n.stiffness_scale.given {
             AlternativeKind::Stiffness
-        } else if given(|n| n.inertia_scale.given) {
+        } else if n.inertia_scale.given {
             AlternativeKind::Inertia
-        } else if given(|n| n.sleep_spin.given || n.wake_force.given) {
+        } else if n.sleep_spin.given || n.wake_force.given {
             AlternativeKind::Sleep
-        } else if given(|n| n.law.given) {
+        } else if n.law.given {
             AlternativeKind::Law
-        } else if given(|n| n.dt.given) {
+        } else if n.dt.given {
             AlternativeKind::TimeStep
         } else {
             AlternativeKind::Other
         };
-        if !given(NumericsRaw::sets_the_engine) && !runner.contains(&true) && !alt.scene.given {
+        if given.is_empty() && !alt.scene.given {
             c.problem(&p, "changes nothing: give numerics settings or a scene");
             continue;
         }
