@@ -39,8 +39,8 @@ use crate::engine::contact_law::ContactLaw;
 use crate::engine::scene::{coefficient_value_problem, Coefficients, Numerics, Scene, SimConfig};
 use crate::engine::variants::ModelVariants;
 use raw::{
-    struct_fields, AlternativeRaw, Field, Keyed, Number, NumericsRaw, NumericsSection, SceneRaw,
-    SpecRaw, Text, RUNNER_KEYS,
+    AlternativeRaw, Field, Keyed, Number, NumericsRaw, NumericsSection, SceneRaw, SpecRaw, Text,
+    RUNNER_KEYS,
 };
 use serde::Serialize;
 use serde_json::Value;
@@ -176,8 +176,22 @@ impl Check {
         self.problems.push(format!("{path}: {message}"));
     }
 
-    /// The value of `f` at `path`, its shape problems reported.
+    /// The value of `f` at `path`, its shape problems and unknown keys reported.
     fn get<'a, T>(&mut self, f: &'a Field<T>, path: &str) -> Option<&'a T> {
+        self.get_only(f, path, f.known)
+    }
+
+    /// As [`Check::get`], for an object that takes only the keys `allowed`
+    /// of its struct's: the others are reported as unknown too.
+    fn get_only<'a, T>(&mut self, f: &'a Field<T>, path: &str, allowed: &[&str]) -> Option<&'a T> {
+        for key in f.keys.iter().chain(&f.unknown) {
+            if !allowed.contains(&key.as_str()) {
+                self.problem(
+                    &join(path, key),
+                    format!("unknown field (expected one of: {})", allowed.join(", ")),
+                );
+            }
+        }
         for (inside, message) in &f.problems {
             self.problem(&at(path, inside), message);
         }
@@ -228,21 +242,16 @@ impl Check {
         if !f.given {
             return None;
         }
+        // A list without a value is wrong at its root: not a list.
         let Some(items) = &f.value else {
-            // A list fails at its root only when it is not a list, else at
-            // its first element of the wrong shape.
-            match f.problems.first() {
-                Some((inside, message)) if !inside.is_empty() => {
-                    self.problem(&at(path, inside), message)
-                }
-                _ => self.problem(
-                    path,
-                    format!("expected a list of {what}, found {}", f.found),
-                ),
-            }
+            let message = format!("expected a list of {what}, found {}", f.found);
+            self.problem(path, message);
             return None;
         };
-        if items.is_empty() {
+        // Every element of the wrong shape is reported, and the range of
+        // every other checked.
+        self.get(f, path);
+        if items.is_empty() && f.dropped.is_empty() {
             self.problem(
                 path,
                 format!("the list is empty: give at least one of {what}"),
@@ -250,8 +259,9 @@ impl Check {
             return None;
         }
         let mut out = Vec::new();
-        let mut ok = true;
-        for (k, x) in items.iter().enumerate() {
+        let mut ok = f.dropped.is_empty();
+        let indices = (0..).filter(|k| !f.dropped.contains(k));
+        for (k, x) in indices.zip(items) {
             let p = format!("{path}[{k}]");
             match item(self, x, &p) {
                 Some(t) if out.contains(&t) => {
@@ -438,23 +448,14 @@ fn alternatives(
         };
         let np = join(&p, "numerics");
         let unchanged = NumericsRaw::default();
-        let n = c.get(&alt.numerics, &np).unwrap_or(&unchanged);
+        // An alternative changes the engine's numerics, not the runner's.
+        let engine_keys: Vec<&str> = (alt.numerics.known.iter().copied())
+            .filter(|k| !RUNNER_KEYS.contains(k))
+            .collect();
+        let n = c
+            .get_only(&alt.numerics, &np, &engine_keys)
+            .unwrap_or(&unchanged);
         let given = &alt.numerics.keys;
-        for key in given.iter().filter(|k| RUNNER_KEYS.contains(&k.as_str())) {
-            let engine_keys: Vec<&str> = struct_fields::<NumericsRaw>()
-                .expect("a struct")
-                .iter()
-                .copied()
-                .filter(|k| !RUNNER_KEYS.contains(k))
-                .collect();
-            c.problem(
-                &join(&np, key),
-                format!(
-                    "unknown field (expected one of: {}; an alternative changes the engine's numerics only)",
-                    engine_keys.join(", ")
-                ),
-            );
-        }
         let mut numerics = *base;
         numerics_overrides(c, n, &np, &mut numerics);
         let scene = alt
@@ -477,7 +478,7 @@ fn alternatives(
         } else {
             AlternativeKind::Other
         };
-        if given.is_empty() && !alt.scene.given {
+        if given.is_empty() && alt.numerics.unknown.is_empty() && !alt.scene.given {
             c.problem(&p, "changes nothing: give numerics settings or a scene");
             continue;
         }
@@ -922,6 +923,31 @@ mod tests {
         ] {
             assert!(all.contains(needle), "missing «{needle}» in:\n{all}");
         }
+    }
+
+    #[test]
+    fn every_element_of_a_list_is_checked_for_its_shape_or_its_range() {
+        let e = parse(
+            r#"{"name": "a", "scene": "small",
+                "sweep": {"velocities_mm_s": [1, "a", -2, "b", 1], "seeds": [1],
+                          "alternatives": {"c": {"numerics": {"dt": 1e-5, "colour": 1, "auto": {}}}}}}"#,
+            "a.json",
+        )
+        .unwrap_err();
+        let all = e.problems.join("\n");
+        let engine_keys = "(expected one of: dt, law, sample_interval_mm, skin_mm, sleep_spin, \
+                           wake_force, stiffness_scale, inertia_scale, full_travel";
+        for needle in [
+            "sweep.velocities_mm_s[1]: expected a number, found a string".to_string(),
+            "sweep.velocities_mm_s[2]: -2 must be positive (mm/s)".to_string(),
+            "sweep.velocities_mm_s[3]: expected a number, found a string".to_string(),
+            "sweep.velocities_mm_s[4]: 1.0 appears twice".to_string(),
+            format!("sweep.alternatives.c.numerics.colour: unknown field {engine_keys}"),
+            format!("sweep.alternatives.c.numerics.auto: unknown field {engine_keys}"),
+        ] {
+            assert!(all.contains(&needle), "missing «{needle}» in:\n{all}");
+        }
+        assert_eq!(e.problems.len(), 6, "{all}");
     }
 
     #[test]

@@ -18,34 +18,38 @@ use std::collections::BTreeMap;
 // `full_run: Field<Flag>` here and
 // `if let Some(b) = c.get(&raw.full_run, &at("full_run")) { ... }` there.
 
-/// One key of the raw spec as read: absent, or given with its value when the
-/// value has the right shape, and what is wrong with it otherwise.
+/// One key of the raw spec as read: absent, or given with the parts of its
+/// value that have the right shape, and what is wrong with the others.
 ///
 /// serde stops at the first error of a document; a spec's author wants every
 /// problem at once. So a field keeps its problems for the validation pass to
 /// report under the field's path:
 /// - an object read into a raw struct first loses the keys the struct does
-///   not declare, each kept as an unknown field with the struct's own field
+///   not declare, kept in `unknown` and reported with the struct's own field
 ///   names as the fix. (`deny_unknown_fields` alone would stop the whole
 ///   section at the first unknown key, hiding the problems of the others;
 ///   it stays on the raw structs, which are closed, for any other reader.)
 /// - a shape error of the value keeps its path inside the value, from
 ///   `serde_path_to_error` (e.g. `[2]` for the third element of a list).
-///   Inside one value serde stops at the first error: of a list with two
-///   elements of the wrong shape, the first is reported (their ranges are
-///   checked once the shapes are right).
+///   Of a list, every element of the wrong shape is dropped and reported,
+///   and the others are kept, so that their ranges are checked too.
 pub(super) struct Field<T> {
     /// Whether the key was given.
     pub(super) given: bool,
     /// The kind of JSON value given ("a list", "a string", ...).
     pub(super) found: &'static str,
-    /// The value, when its shape is right.
+    /// The value, or what of it has the right shape (the elements of a list
+    /// but `dropped`); None when its shape is wrong at its root.
     pub(super) value: Option<T>,
-    /// Shape problems: (path inside the value, e.g. "" or ".key" or "[2]", message).
+    /// Shape problems: (path inside the value, e.g. "" or "[2]", message).
     pub(super) problems: Vec<(String, String)>,
-    /// The keys given, when the value is an object read into a raw struct
-    /// (unknown keys left out).
+    /// The indices in the spec of the elements left out of a list's value.
+    pub(super) dropped: Vec<usize>,
+    /// The keys of an object read into a raw struct: those it declares and
+    /// were given, those it does not declare, and all it declares.
     pub(super) keys: Vec<String>,
+    pub(super) unknown: Vec<String>,
+    pub(super) known: &'static [&'static str],
 }
 
 impl<T> Default for Field<T> {
@@ -55,7 +59,10 @@ impl<T> Default for Field<T> {
             found: "nothing",
             value: None,
             problems: Vec::new(),
+            dropped: Vec::new(),
             keys: Vec::new(),
+            unknown: Vec::new(),
+            known: &[],
         }
     }
 }
@@ -73,32 +80,48 @@ impl<T: DeserializeOwned> Field<T> {
                 field.problems.push((String::new(), message));
                 return field;
             };
-            map.retain(|key, _| {
-                let ok = known.contains(&key.as_str());
-                if !ok {
-                    field.problems.push((
-                        format!(".{key}"),
-                        format!("unknown field (expected one of: {})", known.join(", ")),
-                    ));
-                }
-                ok
-            });
-            field.keys = map.keys().cloned().collect();
+            field.known = known;
+            let (keys, unknown) = map
+                .keys()
+                .cloned()
+                .partition(|k| known.contains(&k.as_str()));
+            (field.keys, field.unknown) = (keys, unknown);
+            map.retain(|key, _| known.contains(&key.as_str()));
         }
-        match serde_path_to_error::deserialize::<_, T>(doc) {
-            Ok(v) => field.value = Some(v),
-            Err(e) => {
-                let inside: String = e
-                    .path()
-                    .iter()
-                    .map(|s| match s {
-                        Segment::Seq { index } => format!("[{index}]"),
-                        Segment::Map { key } => format!(".{key}"),
-                        Segment::Enum { variant } => format!(".{variant}"),
-                        Segment::Unknown => ".?".to_string(),
-                    })
-                    .collect();
-                field.problems.push((inside, e.into_inner().to_string()));
+        // serde stops at the first error inside a value. Of a list, the
+        // element at fault is dropped and the rest read again: the elements
+        // before it were read, so its index in the spec is its index now
+        // plus the number dropped.
+        loop {
+            match serde_path_to_error::deserialize::<_, T>(&doc) {
+                Ok(v) => {
+                    field.value = Some(v);
+                    break;
+                }
+                Err(e) => {
+                    let mut element = None;
+                    let mut inside = String::new();
+                    for (k, segment) in e.path().iter().enumerate() {
+                        inside += &match segment {
+                            Segment::Seq { index } if k == 0 => {
+                                element = Some(*index);
+                                format!("[{}]", index + field.dropped.len())
+                            }
+                            Segment::Seq { index } => format!("[{index}]"),
+                            Segment::Map { key } => format!(".{key}"),
+                            Segment::Enum { variant } => format!(".{variant}"),
+                            Segment::Unknown => ".?".to_string(),
+                        };
+                    }
+                    field.problems.push((inside, e.into_inner().to_string()));
+                    match (element, &mut doc) {
+                        (Some(k), Value::Array(items)) => {
+                            items.remove(k);
+                            field.dropped.push(k + field.dropped.len());
+                        }
+                        _ => break,
+                    }
+                }
             }
         }
         field
@@ -114,7 +137,7 @@ impl<'de, T: DeserializeOwned> Deserialize<'de> for Field<T> {
 /// The field names of `T` if it is a struct deriving `Deserialize` (its
 /// keys in a spec), else None: serde hands them to `deserialize_struct`,
 /// which this deserializer only records.
-pub(super) fn struct_fields<T: DeserializeOwned>() -> Option<&'static [&'static str]> {
+fn struct_fields<T: DeserializeOwned>() -> Option<&'static [&'static str]> {
     struct Probe<'a>(&'a mut Option<&'static [&'static str]>);
     impl<'de> Deserializer<'de> for Probe<'_> {
         type Error = serde::de::value::Error;
@@ -425,24 +448,31 @@ mod tests {
 
     #[test]
     fn a_field_keeps_its_value_or_its_problems_with_their_path_inside() {
-        let seeds = Field::<Vec<Whole>>::read(json!([1, 1.5, "a"]));
-        assert!(seeds.given && seeds.value.is_none());
+        let seeds = Field::<Vec<Whole>>::read(json!([1, 1.5, 2, "a", 3]));
+        let problem = |at: &str, m: &str| (at.to_string(), m.to_string());
         assert_eq!(
             seeds.problems,
-            [(
-                "[1]".to_string(),
-                "expected a whole number >= 0, found 1.5".to_string()
-            )]
+            [
+                problem("[1]", "expected a whole number >= 0, found 1.5"),
+                problem("[3]", "expected a whole number >= 0, found \"a\""),
+            ]
         );
+        assert_eq!(seeds.dropped, [1, 3]);
+        let kept: Vec<u64> = seeds.value.unwrap().iter().map(|s| s.0).collect();
+        assert_eq!(
+            kept,
+            [1, 2, 3],
+            "the others are kept for their range checks"
+        );
+        let seeds = Field::<Vec<Whole>>::read(json!({"1": 1}));
+        assert!(seeds.value.is_none());
+        assert_eq!(seeds.problems.len(), 1);
+        assert_eq!(seeds.problems[0].0, "", "not a list: wrong at its root");
         let auto = Field::<AutoRaw>::read(json!({"tolerance": "tight", "colour": 1}));
         assert_eq!(auto.keys, ["tolerance"]);
-        assert_eq!(
-            auto.problems,
-            [(
-                ".colour".to_string(),
-                "unknown field (expected one of: tolerance)".to_string()
-            )]
-        );
+        assert_eq!(auto.unknown, ["colour"]);
+        assert_eq!(auto.known, ["tolerance"]);
+        assert!(auto.problems.is_empty(), "the object has the right shape");
         let tolerance = &auto.value.as_ref().expect("a struct of fields").tolerance;
         assert!(tolerance.given && tolerance.value.is_none());
         assert_eq!(
