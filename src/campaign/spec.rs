@@ -455,7 +455,6 @@ fn alternatives(
         let n = c
             .get_only(&alt.numerics, &np, &engine_keys)
             .unwrap_or(&unchanged);
-        let given = &alt.numerics.keys;
         let mut numerics = *base;
         numerics_overrides(c, n, &np, &mut numerics);
         let scene = alt
@@ -478,7 +477,8 @@ fn alternatives(
         } else {
             AlternativeKind::Other
         };
-        if given.is_empty() && alt.numerics.unknown.is_empty() && !alt.scene.given {
+        let keys = alt.numerics.keys.len() + alt.numerics.unknown.len();
+        if keys == 0 && !alt.scene.given {
             c.problem(&p, "changes nothing: give numerics settings or a scene");
             continue;
         }
