@@ -119,6 +119,9 @@ pub struct ActiveSet {
     /// a sleep check, so nothing of it carries over to the next step).
     #[serde(skip)]
     pub quiet: Vec<bool>,
+    /// Set when grains woke since `pair_list` was last sorted.
+    #[serde(skip)]
+    pairs_unsorted: bool,
     /// Set when the work lists must be rebuilt from `awake`.
     #[serde(skip, default = "stale")]
     dirty: bool,
@@ -228,6 +231,7 @@ impl ActiveSet {
         }
         self.pair_list.sort_unstable();
         self.summed_list.sort_unstable();
+        self.pairs_unsorted = false;
         self.dirty = false;
     }
 
@@ -261,6 +265,17 @@ impl ActiveSet {
         self.awake[b] = true;
         self.quiet[b] = false;
         self.list_awake(b, adjacency, contacts);
+        self.pairs_unsorted = true;
+    }
+
+    /// Sort the pairs of grains woken since the last refresh into
+    /// `pair_list`, so that it is in list order again. Each wake appended a
+    /// sorted run, and the stable sort merges runs in linear time.
+    pub fn sort_pair_list(&mut self) {
+        if self.pairs_unsorted {
+            self.pair_list.sort();
+            self.pairs_unsorted = false;
+        }
     }
 
     /// Put to sleep every awake grain that the last step left exactly as it

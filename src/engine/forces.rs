@@ -341,6 +341,124 @@ pub(crate) fn evaluate_all_in_order(
     ((drag, lift), best)
 }
 
+/// The contacts of the awake grains evaluated and summed in one pass on one
+/// thread: the pairs of `pair_list`, then the wall contacts of `wall_list`,
+/// then every intruder contact, each record added to the awake grains it
+/// belongs to as it is made. An awake grain's contacts are all listed, and
+/// `pair_list` is sorted, so each awake grain adds its records in the order
+/// of the contact lists: the additions of [`sum_grain`], so the same bits.
+/// The awake grains' forces are overwritten; a sleeping grain's are not
+/// touched (it sums its records afterwards, see `World::sum_sleeping`).
+/// Every record, δ_t and moved flag is kept, as [`evaluate_pairs`] keeps
+/// them. Returns (drag, lift) [N] and the largest overlap as
+/// [`largest_overlap`] finds it.
+pub(crate) fn evaluate_awake_in_order(
+    g: &mut Particles,
+    contacts: &mut ContactList,
+    tables: &ContactTables,
+    intruder: &Intruder,
+    (awake, awake_list): (&[bool], &[u32]),
+    (pair_list, wall_list): (&[u32], &[u32]),
+    (half, dt): (f64, f64),
+) -> ((f64, f64), (f64, usize)) {
+    debug_assert!(pair_list.windows(2).all(|w| w[0] < w[1]));
+    let mut best = (0.0, 0usize);
+    let mut note = |x: f64, i: usize| {
+        if x.is_nan() || x > best.0 {
+            best = (x, i);
+        }
+    };
+    let n = g.len();
+    let awake = &awake[..n];
+    for &b in awake_list {
+        let b = b as usize;
+        g.fx[b] = 0.0;
+        g.fy[b] = 0.0;
+        g.torque[b] = 0.0;
+    }
+    {
+        let Particles {
+            x,
+            y,
+            vx,
+            vy,
+            omega,
+            radius,
+            species,
+            fx,
+            fy,
+            torque,
+            ..
+        } = &mut *g;
+        let view = GrainView {
+            x: &x[..n],
+            y: &y[..n],
+            vx: &vx[..n],
+            vy: &vy[..n],
+            omega: &omega[..n],
+            radius: &radius[..n],
+            species: &species[..n],
+        };
+        let (fx, fy, torque) = (&mut fx[..n], &mut fy[..n], &mut torque[..n]);
+        for &p in pair_list {
+            let p = p as usize;
+            let (i, j) = contacts.pairs[p];
+            let (i, j) = (i as usize, j as usize);
+            let before = contacts.pair_history[p];
+            let mut h = before;
+            let r = pair_record(&view, tables, i, j, &mut h, dt);
+            contacts.pair_history[p] = h;
+            contacts.pair_moved[p] = h.to_bits() != before.to_bits();
+            contacts.pair_records[p] = r;
+            note(r.x, i);
+            if r.x == 0.0 {
+                // Apart: the record is all zeros, and adding zeros changes nothing.
+                continue;
+            }
+            if awake[i] {
+                fx[i] += r.fx;
+                fy[i] += r.fy;
+                torque[i] -= r.arm_i;
+            }
+            if awake[j] {
+                fx[j] -= r.fx;
+                fy[j] -= r.fy;
+                torque[j] -= r.arm_j;
+            }
+        }
+        for &k in wall_list {
+            let k = k as usize;
+            let (i, w) = (contacts.walls[k].0 as usize, contacts.walls[k].1 as usize);
+            let before = contacts.wall_history[k];
+            let mut h = before;
+            let r = wall_record(&view, tables, half, i, w, &mut h, dt);
+            contacts.wall_history[k] = h;
+            contacts.wall_moved[k] = h.to_bits() != before.to_bits();
+            contacts.wall_records[k] = r;
+            note(r.x, i);
+            if r.x == 0.0 {
+                continue;
+            }
+            fx[i] += r.fx;
+            fy[i] += r.fy;
+            torque[i] -= r.arm_i;
+        }
+    }
+    let (drag, lift) = evaluate_intruder(g, contacts, tables, intruder, dt);
+    for (k, &i) in contacts.intruder.iter().enumerate() {
+        let (i, r) = (i as usize, &contacts.intruder_records[k]);
+        note(r.x, i);
+        // No grain near the intruder sleeps; were one to, it would sum its
+        // records with the sleeping grains, as before.
+        if awake[i] {
+            g.fx[i] += r.fx;
+            g.fy[i] += r.fy;
+            g.torque[i] -= r.arm_i;
+        }
+    }
+    ((drag, lift), best)
+}
+
 /// The force sums of grain `b` from the current records, added in the
 /// order of the contact lists.
 #[inline(always)]

@@ -340,6 +340,73 @@ pub(crate) fn kick_arrays<const TRACK: bool>(
     }
 }
 
+/// Half kick of length `h` [s] of the grains of `list` (each once), in list
+/// order on this thread: [`kick_arrays`] for a list of grains. With
+/// `TRACK`, notes in `quiet` which grains the step left exactly as they were.
+#[inline(always)]
+pub(crate) fn kick_listed<const TRACK: bool>(
+    a: KickArrays,
+    list: &[u32],
+    (basal, spin_basal, h, spin, first_half): KickArgs,
+) {
+    let n = a.vx.len();
+    let (vx, vy, omega) = (&mut a.vx[..n], &mut a.vy[..n], &mut a.omega[..n]);
+    let (fx, fy, torque) = (&a.fx[..n], &a.fy[..n], &a.torque[..n]);
+    let (mass, inertia, species) = (&a.mass[..n], &a.inertia[..n], &a.species[..n]);
+    let held = &mut a.held[..n];
+    let quiet = &mut a.quiet[..n];
+    for &i in list {
+        let i = i as usize;
+        let k = kick_grain(
+            &basal[species[i] as usize],
+            spin_basal[species[i] as usize].as_ref(),
+            (vx[i], vy[i], omega[i]),
+            (fx[i], fy[i], torque[i]),
+            (mass[i], inertia[i]),
+            h,
+            spin,
+        );
+        vx[i] = k.vx;
+        vy[i] = k.vy;
+        omega[i] = k.omega;
+        held[i] = k.held;
+        if TRACK {
+            quiet[i] = k.same && (first_half || quiet[i]);
+        }
+    }
+}
+
+/// Drift the grains of `list` by Δt [s] on this thread; with `TRACK`, a
+/// grain that moved is not quiet. Returns the lowest grain outside the cell
+/// of half side `half` [m] (or whose position is not a number), if any.
+pub(crate) fn drift_listed<const TRACK: bool>(
+    g: &mut Particles,
+    quiet: &mut [bool],
+    list: &[u32],
+    dt: f64,
+    half: f64,
+) -> Option<usize> {
+    let n = g.len();
+    let (x, y, vx, vy) = (&mut g.x[..n], &mut g.y[..n], &g.vx[..n], &g.vy[..n]);
+    let quiet = &mut quiet[..n];
+    let mut bad = usize::MAX;
+    for &i in list {
+        let i = i as usize;
+        let (x0, y0) = (x[i], y[i]);
+        let (x1, y1) = (x0 + vx[i] * dt, y0 + vy[i] * dt);
+        x[i] = x1;
+        y[i] = y1;
+        if TRACK && (x1.to_bits() != x0.to_bits() || y1.to_bits() != y0.to_bits()) {
+            quiet[i] = false;
+        }
+        // Written so that NaN fails the test too.
+        if !(x1.abs() < half && y1.abs() < half) {
+            bad = bad.min(i);
+        }
+    }
+    (bad != usize::MAX).then_some(bad)
+}
+
 /// A grain's state after a half kick.
 pub(crate) struct KickedGrain {
     pub(crate) vx: f64,

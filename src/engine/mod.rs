@@ -36,8 +36,8 @@ use contact_law::FIT_X_MAX;
 use contacts::{Adjacency, ContactList, GrainForce};
 pub use error::EngineError;
 use integrator::{
-    critical_step, drift_every_grain, kick_every_grain, kick_grain, CriticalStep, Instability,
-    InstabilityKind,
+    critical_step, drift_every_grain, drift_listed, kick_every_grain, kick_grain, kick_listed,
+    CriticalStep, Instability, InstabilityKind, KickArrays,
 };
 use neighbors::{BuildReference, Candidates, NeighborGrid};
 use observe::{NetworkStats, Observations, RunFacts, Sample, Stage};
@@ -969,6 +969,29 @@ impl World {
             }
             return;
         }
+        if self.threads.count() == 1 {
+            // Only a sleep check reads which grains are quiet (see above).
+            let arrays = KickArrays {
+                vx: &mut g.vx,
+                vy: &mut g.vy,
+                omega: &mut g.omega,
+                fx: &g.fx,
+                fy: &g.fy,
+                torque: &g.torque,
+                mass: &g.mass,
+                inertia: &g.inertia,
+                species: &g.species,
+                held: &mut self.state.held,
+                quiet: &mut self.state.active.quiet,
+            };
+            let args = (&basal, &spin_basal, h, spin, first_half);
+            if self.workspace.sleep_check {
+                kick_listed::<true>(arrays, list, args);
+            } else {
+                kick_listed::<false>(arrays, list, args);
+            }
+            return;
+        }
         let (fx, fy, torque) = (&g.fx, &g.fy, &g.torque);
         let (mass, inertia, species) = (&g.mass, &g.inertia, &g.species);
         let vx = Slots::new(&mut g.vx);
@@ -1026,11 +1049,19 @@ impl World {
             }
             return bad;
         }
+        let list = &self.state.active.awake_list;
+        if self.threads.count() == 1 {
+            let quiet = &mut self.state.active.quiet;
+            return if self.workspace.sleep_check {
+                drift_listed::<true>(g, quiet, list, dt, half)
+            } else {
+                drift_listed::<false>(g, quiet, list, dt, half)
+            };
+        }
         let (vx, vy) = (&g.vx, &g.vy);
         let x = Slots::new(&mut g.x);
         let y = Slots::new(&mut g.y);
         let quiet = Slots::new(&mut self.state.active.quiet);
-        let list = &self.state.active.awake_list;
         let bad = AtomicUsize::new(usize::MAX);
         self.threads.for_each_grain(list, |i| {
             // Safety: the awake list holds each grain once.
@@ -1081,6 +1112,8 @@ impl World {
             .refresh(&self.workspace.adjacency, &self.state.contacts);
         let ((drag, lift), (max_x, max_x_grain)) = if self.plain_path() {
             self.evaluate_everything_in_order()
+        } else if self.threads.count() == 1 {
+            self.evaluate_awake_contacts_in_order()
         } else {
             let forces = self.evaluate_awake_contacts();
             let overlap = forces::largest_overlap(
@@ -1150,6 +1183,109 @@ impl World {
             }
         }
         out
+    }
+
+    /// On one thread: the contacts of awake grains evaluated and summed by
+    /// the awake grains in one pass (see [`forces::evaluate_awake_in_order`]),
+    /// then the sleeping grains that touch an awake one sum theirs. The same
+    /// bits as [`World::evaluate_awake_contacts`], with less memory traffic.
+    fn evaluate_awake_contacts_in_order(&mut self) -> ((f64, f64), (f64, usize)) {
+        // Whether an awake grain's force changed is only read at a sleep
+        // check, right after this step.
+        let before_sleep_check = self.workspace.sleep_check;
+        let n = self.state.grains.len();
+        if before_sleep_check {
+            let g = &self.state.grains;
+            let [old_fx, old_fy, old_torque] = &mut self.workspace.previous_force;
+            for old in [&mut *old_fx, &mut *old_fy, &mut *old_torque] {
+                old.resize(n, 0.0);
+            }
+            for &b in &self.state.active.awake_list {
+                let b = b as usize;
+                old_fx[b] = g.fx[b];
+                old_fy[b] = g.fy[b];
+                old_torque[b] = g.torque[b];
+            }
+        }
+        self.state.active.sort_pair_list();
+        let active = &self.state.active;
+        let out = forces::evaluate_awake_in_order(
+            &mut self.state.grains,
+            &mut self.state.contacts,
+            &self.settings.tables,
+            &self.state.intruder,
+            (&active.awake, &active.awake_list),
+            (&active.pair_list, &active.wall_list),
+            (self.settings.half, self.settings.config.numerics.dt),
+        );
+        if before_sleep_check {
+            let thresholds = self.settings.config.numerics.sleep;
+            let g = &self.state.grains;
+            let [old_fx, old_fy, old_torque] = &self.workspace.previous_force;
+            let active = &mut self.state.active;
+            for &b in &active.awake_list {
+                let b = b as usize;
+                let old = GrainForce {
+                    fx: old_fx[b],
+                    fy: old_fy[b],
+                    torque: old_torque[b],
+                };
+                let new = GrainForce {
+                    fx: g.fx[b],
+                    fy: g.fy[b],
+                    torque: g.torque[b],
+                };
+                if thresholds.force_changed(&old, &new, g.radius[b]) {
+                    active.quiet[b] = false;
+                }
+            }
+        }
+        self.sum_sleeping();
+        out
+    }
+
+    /// Each sleeping grain that touches an awake one sums its contact
+    /// records; one whose sum changed wakes now.
+    fn sum_sleeping(&mut self) {
+        let thresholds = self.settings.config.numerics.sleep;
+        let g = &mut self.state.grains;
+        let (contacts, adjacency) = (&self.state.contacts, &self.workspace.adjacency);
+        let active = &self.state.active;
+        for &b in &active.summed_list {
+            let b = b as usize;
+            if active.awake[b] {
+                continue;
+            }
+            let new = forces::sum_grain(contacts, adjacency, b);
+            let old = GrainForce {
+                fx: g.fx[b],
+                fy: g.fy[b],
+                torque: g.torque[b],
+            };
+            if thresholds.force_changed(&old, &new, g.radius[b]) {
+                self.workspace.woken[b] = true;
+                g.fx[b] = new.fx;
+                g.fy[b] = new.fy;
+                g.torque[b] = new.torque;
+            }
+        }
+        self.wake_the_woken();
+    }
+
+    /// Wake the sleeping grains whose force changed this step (marked in
+    /// `woken`), in the order of the summed list.
+    fn wake_the_woken(&mut self) {
+        let summed = self.state.active.summed_list.len();
+        for k in 0..summed {
+            let b = self.state.active.summed_list[k] as usize;
+            if self.workspace.woken[b] {
+                self.workspace.woken[b] = false;
+                self.state
+                    .active
+                    .wake(b, &self.workspace.adjacency, &self.state.contacts);
+                self.counters.wakes += 1;
+            }
+        }
     }
 
     /// The contacts of awake grains evaluated (on the job's threads), then
@@ -1224,17 +1360,7 @@ impl World {
                 }
             }
         });
-        let summed = self.state.active.summed_list.len();
-        for k in 0..summed {
-            let b = self.state.active.summed_list[k] as usize;
-            if self.workspace.woken[b] {
-                self.workspace.woken[b] = false;
-                self.state
-                    .active
-                    .wake(b, &self.workspace.adjacency, &self.state.contacts);
-                self.counters.wakes += 1;
-            }
-        }
+        self.wake_the_woken();
     }
 
     /// An upper bound of the elastic energy stored in the contacts [J]
