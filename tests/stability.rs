@@ -153,6 +153,33 @@ fn the_chatter_guard_catches_the_bounded_instability() {
     }
 }
 
+/// The chatter guard looks again only at the contacts of awake grains
+/// within a window: it trips at the same step with the same counts as when
+/// every grain is integrated, with grains asleep meanwhile.
+#[test]
+fn the_chatter_guard_sees_the_same_with_grains_asleep() {
+    let cache = tempfile::tempdir().unwrap();
+    let run = |active: bool| {
+        let mut w = small_world(4e-5, cache.path());
+        w.set_network_guard(false);
+        w.set_active_set(active);
+        // Sleep whenever possible, however many stay awake.
+        w.set_crowding_limits(1.0, 1.0);
+        let out = w.advance(20_000);
+        let integrated = w.integrated_grain_steps();
+        let all = w.step_index() * w.grains().len() as u64;
+        match out {
+            Err(EngineError::Unstable(info)) => (format!("{info:?}"), integrated < all),
+            other => panic!("expected chatter, got {other:?}"),
+        }
+    };
+    let (all, _) = run(false);
+    let (active, slept) = run(true);
+    assert!(slept, "some grains slept");
+    assert!(all.contains("Chatter"), "{all}");
+    assert_eq!(active, all);
+}
+
 /// The study's step and a moderate one run clean, and no contact chatters.
 #[test]
 fn stable_steps_do_not_trip_the_guards() {

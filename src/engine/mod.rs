@@ -886,14 +886,19 @@ impl World {
             };
             return Err(self.instability(kind, Some(e.grain)));
         }
+        // Only the contacts of awake grains can have changed since the last
+        // step (on the plain path every grain is awake).
+        let active = &self.state.active;
+        let changing =
+            (!self.plain_path()).then_some((&active.pair_list[..], &active.wall_list[..]));
         let w = &mut self.state.stability;
         let Some(count) = w.chatter.observe(
             self.state.step,
             &self.state.grains,
             &self.state.contacts,
             &self.settings.tables,
-            self.settings.half,
-            &self.state.intruder,
+            (self.settings.half, &self.state.intruder),
+            changing,
         ) else {
             return Ok(());
         };

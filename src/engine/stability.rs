@@ -94,74 +94,116 @@ fn touching<'a>(
     half: f64,
     intruder: &'a Intruder,
 ) -> impl Iterator<Item = (Touch, &'a PairParams)> + 'a {
-    let pairs = contacts
-        .pairs
-        .iter()
-        .enumerate()
-        .filter_map(move |(p, &(i, j))| {
-            let (i, j) = (i as usize, j as usize);
-            let (dx, dy) = (g.x[i] - g.x[j], g.y[i] - g.y[j]);
-            let d = (dx * dx + dy * dy).sqrt();
-            let overlap = g.radius[i] + g.radius[j] - d;
-            (overlap > 0.0 && d > 0.0).then(|| {
-                (
-                    Touch {
-                        i,
-                        j: Some(j),
-                        n: (dx / d, dy / d),
-                        overlap,
-                        reference_overlap: 0.02 * g.radius[i].min(g.radius[j]),
-                        history: (ListKind::Pair, p),
-                    },
-                    &tables.grain_grain[g.species[i] as usize][g.species[j] as usize],
-                )
-            })
-        });
-    let walls = contacts
-        .walls
-        .iter()
-        .enumerate()
-        .filter_map(move |(k, &(i, w))| {
-            let i = i as usize;
-            let overlap = g.radius[i] - wall_distance(w as usize, half, g.x[i], g.y[i]);
-            (overlap > 0.0).then(|| {
-                (
-                    Touch {
-                        i,
-                        j: None,
-                        n: WALL_NORMALS[w as usize],
-                        overlap,
-                        reference_overlap: 0.02 * g.radius[i],
-                        history: (ListKind::Wall, k),
-                    },
-                    &tables.grain_wall[g.species[i] as usize],
-                )
-            })
-        });
-    let intruders = contacts
-        .intruder
-        .iter()
-        .enumerate()
-        .filter_map(move |(k, &i)| {
-            let i = i as usize;
-            let (dx, dy) = (g.x[i] - intruder.x, g.y[i] - intruder.y);
-            let d = (dx * dx + dy * dy).sqrt();
-            let overlap = g.radius[i] + intruder.radius - d;
-            (overlap > 0.0 && d > 0.0).then(|| {
-                (
-                    Touch {
-                        i,
-                        j: None,
-                        n: (dx / d, dy / d),
-                        overlap,
-                        reference_overlap: 0.02 * g.radius[i],
-                        history: (ListKind::Intruder, k),
-                    },
-                    &tables.grain_intruder[g.species[i] as usize],
-                )
-            })
-        });
+    let pairs = (0..contacts.pairs.len()).filter_map(move |p| pair_touch(g, contacts, tables, p));
+    let walls =
+        (0..contacts.walls.len()).filter_map(move |k| wall_touch(g, contacts, tables, half, k));
+    let intruders = (0..contacts.intruder.len())
+        .filter_map(move |k| intruder_touch(g, contacts, tables, intruder, k));
     pairs.chain(walls).chain(intruders)
+}
+
+/// The touching contacts among the grain pairs `pairs` and the wall
+/// contacts `walls` (indices into the contact lists), and every touching
+/// intruder contact.
+fn touching_among<'a>(
+    g: &'a Particles,
+    contacts: &'a ContactList,
+    tables: &'a ContactTables,
+    (half, intruder): (f64, &'a Intruder),
+    (pairs, walls): (&'a [u32], &'a [u32]),
+) -> impl Iterator<Item = (Touch, &'a PairParams)> + 'a {
+    let pairs = pairs
+        .iter()
+        .filter_map(move |&p| pair_touch(g, contacts, tables, p as usize));
+    let walls = walls
+        .iter()
+        .filter_map(move |&k| wall_touch(g, contacts, tables, half, k as usize));
+    let intruders = (0..contacts.intruder.len())
+        .filter_map(move |k| intruder_touch(g, contacts, tables, intruder, k));
+    pairs.chain(walls).chain(intruders)
+}
+
+/// Grain pair `p` of the contact list, if it touches.
+#[inline(always)]
+fn pair_touch<'a>(
+    g: &Particles,
+    contacts: &ContactList,
+    tables: &'a ContactTables,
+    p: usize,
+) -> Option<(Touch, &'a PairParams)> {
+    let (i, j) = contacts.pairs[p];
+    let (i, j) = (i as usize, j as usize);
+    let (dx, dy) = (g.x[i] - g.x[j], g.y[i] - g.y[j]);
+    let d = (dx * dx + dy * dy).sqrt();
+    let overlap = g.radius[i] + g.radius[j] - d;
+    (overlap > 0.0 && d > 0.0).then(|| {
+        (
+            Touch {
+                i,
+                j: Some(j),
+                n: (dx / d, dy / d),
+                overlap,
+                reference_overlap: 0.02 * g.radius[i].min(g.radius[j]),
+                history: (ListKind::Pair, p),
+            },
+            &tables.grain_grain[g.species[i] as usize][g.species[j] as usize],
+        )
+    })
+}
+
+/// Wall contact `k` of the contact list, if it touches.
+#[inline(always)]
+fn wall_touch<'a>(
+    g: &Particles,
+    contacts: &ContactList,
+    tables: &'a ContactTables,
+    half: f64,
+    k: usize,
+) -> Option<(Touch, &'a PairParams)> {
+    let (i, w) = contacts.walls[k];
+    let i = i as usize;
+    let overlap = g.radius[i] - wall_distance(w as usize, half, g.x[i], g.y[i]);
+    (overlap > 0.0).then(|| {
+        (
+            Touch {
+                i,
+                j: None,
+                n: WALL_NORMALS[w as usize],
+                overlap,
+                reference_overlap: 0.02 * g.radius[i],
+                history: (ListKind::Wall, k),
+            },
+            &tables.grain_wall[g.species[i] as usize],
+        )
+    })
+}
+
+/// Intruder contact `k` of the contact list, if it touches.
+#[inline(always)]
+fn intruder_touch<'a>(
+    g: &Particles,
+    contacts: &ContactList,
+    tables: &'a ContactTables,
+    intruder: &Intruder,
+    k: usize,
+) -> Option<(Touch, &'a PairParams)> {
+    let i = contacts.intruder[k] as usize;
+    let (dx, dy) = (g.x[i] - intruder.x, g.y[i] - intruder.y);
+    let d = (dx * dx + dy * dy).sqrt();
+    let overlap = g.radius[i] + intruder.radius - d;
+    (overlap > 0.0 && d > 0.0).then(|| {
+        (
+            Touch {
+                i,
+                j: None,
+                n: (dx / d, dy / d),
+                overlap,
+                reference_overlap: 0.02 * g.radius[i],
+                history: (ListKind::Intruder, k),
+            },
+            &tables.grain_intruder[g.species[i] as usize],
+        )
+    })
 }
 
 /// Tangent stiffness d(κ(δ) δ)/dδ [N/m] of the normal law at overlap δ > 0,
@@ -435,6 +477,11 @@ pub struct ChatterGuard {
     absent: Vec<bool>,
     /// Steps of the window seen so far (0: no window open).
     seen: u8,
+    /// Whether each contact was touching above the floor at the window's
+    /// last step (not kept in snapshots: a restored window looks at
+    /// every contact again).
+    #[serde(skip)]
+    present: Vec<bool>,
 }
 
 impl ChatterGuard {
@@ -444,15 +491,19 @@ impl ChatterGuard {
     }
 
     /// Follow the window at step `step` (after its force evaluation);
-    /// returns the count when a window closes.
+    /// returns the count when a window closes. `changing`, if given, holds
+    /// every grain pair and wall contact that can have changed since the
+    /// last step (those of the awake grains): the others kept their
+    /// overlap and δ_t, so after the window's first step only these are
+    /// looked at again, with the same outcome as looking at all.
     pub(crate) fn observe(
         &mut self,
         step: u64,
         g: &Particles,
         contacts: &ContactList,
         tables: &ContactTables,
-        half: f64,
-        intruder: &Intruder,
+        (half, intruder): (f64, &Intruder),
+        changing: Option<(&[u32], &[u32])>,
     ) -> Option<ChatterCount> {
         if self.seen == 0 && !step.is_multiple_of(CHATTER_CHECK_STEPS) {
             return None;
@@ -471,8 +522,30 @@ impl ChatterGuard {
             contacts.pairs.len(),
             contacts.pairs.len() + contacts.walls.len(),
         );
-        let mut present = vec![false; total];
-        for (c, p) in touching(g, contacts, tables, half, intruder) {
+        // A restored window has no presence yet: look at everything once.
+        let everything = first || self.present.len() != total;
+        let changing = changing.filter(|_| !everything);
+        let present = &mut self.present;
+        match changing {
+            None => {
+                present.clear();
+                present.resize(total, false);
+            }
+            Some((pairs, walls)) => {
+                for &p in pairs {
+                    present[p as usize] = false;
+                }
+                for &k in walls {
+                    present[offsets.0 + k as usize] = false;
+                }
+                present[offsets.1..].fill(false);
+            }
+        }
+        let touches: Box<dyn Iterator<Item = (Touch, &PairParams)>> = match changing {
+            None => Box::new(touching(g, contacts, tables, half, intruder)),
+            Some(lists) => Box::new(touching_among(g, contacts, tables, (half, intruder), lists)),
+        };
+        for (c, p) in touches {
             if p.friction <= 0.0 || p.tangential_ratio <= 0.0 {
                 continue;
             }
