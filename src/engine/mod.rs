@@ -403,6 +403,15 @@ impl World {
         !self.settings.lists_always && self.state.active.awake_list.len() == self.state.grains.len()
     }
 
+    /// Whether the awake grains' lists run in one pass on this thread: on
+    /// one thread, or when too few grains are awake to be worth splitting
+    /// (the result is the same bits either way).
+    fn lists_on_this_thread(&self) -> bool {
+        !self
+            .threads
+            .worth_splitting(self.state.active.awake_list.len())
+    }
+
     /// Threads a step runs on.
     pub fn thread_count(&self) -> usize {
         self.threads.count()
@@ -958,6 +967,7 @@ impl World {
         let basal = self.settings.basal;
         let spin_basal = self.settings.spin_basal;
         let plain = self.plain_path();
+        let on_this_thread = self.lists_on_this_thread();
         let g = &mut self.state.grains;
         let list = &self.state.active.awake_list;
         if plain {
@@ -974,7 +984,7 @@ impl World {
             }
             return;
         }
-        if self.threads.count() == 1 {
+        if on_this_thread {
             // Only a sleep check reads which grains are quiet (see above).
             let arrays = KickArrays {
                 vx: &mut g.vx,
@@ -1030,6 +1040,7 @@ impl World {
     fn drift(&mut self, dt: f64) -> Option<usize> {
         let half = self.settings.half;
         let plain = self.plain_path();
+        let on_this_thread = self.lists_on_this_thread();
         let g = &mut self.state.grains;
         if plain {
             // Every grain: a plain loop on this thread (see `kick`); whether grains are
@@ -1055,7 +1066,7 @@ impl World {
             return bad;
         }
         let list = &self.state.active.awake_list;
-        if self.threads.count() == 1 {
+        if on_this_thread {
             let quiet = &mut self.state.active.quiet;
             return if self.workspace.sleep_check {
                 drift_listed::<true>(g, quiet, list, dt, half)
@@ -1117,7 +1128,7 @@ impl World {
             .refresh(&self.workspace.adjacency, &self.state.contacts);
         let ((drag, lift), (max_x, max_x_grain)) = if self.plain_path() {
             self.evaluate_everything_in_order()
-        } else if self.threads.count() == 1 {
+        } else if self.lists_on_this_thread() {
             self.evaluate_awake_contacts_in_order()
         } else {
             let forces = self.evaluate_awake_contacts();
