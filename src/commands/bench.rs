@@ -198,6 +198,24 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
         );
     }
     println!("(medians of {} repeats)", args.repeats);
+    let paper = |name: &str, threads: usize| {
+        figures
+            .iter()
+            .find(|f| f.scene == name && f.threads == threads)
+            .map(|f| f.particle_steps_per_second)
+    };
+    if let (Some(one), Some(two)) = (paper("paper-moving", 1), paper("paper-moving", 2)) {
+        println!(
+            "  paper-moving on 2 threads / on 1 thread: {:.2}x",
+            two / one
+        );
+    }
+    if let (Some(plain), Some(lists)) = (paper("paper-moving", 1), paper("paper-lists", 1)) {
+        println!(
+            "  cost per integrated grain, awake grains' lists / plain loops: {:.2}x",
+            plain / lists
+        );
+    }
     if let Some(p) = &peer {
         let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3e}"));
         println!(
