@@ -87,14 +87,18 @@ fn owner_id() -> &'static str {
     })
 }
 
-/// The name of this machine, as lease owners record it.
+/// The name of this machine, as lease owners record it (the kernel's, as
+/// `hostname` prints it).
 pub fn host_name() -> String {
-    std::fs::read_to_string("/etc/hostname")
-        .ok()
-        .map(|s| s.trim().to_string())
-        .filter(|s| !s.is_empty())
-        .or_else(|| std::env::var("HOSTNAME").ok())
-        .unwrap_or_else(|| "localhost".into())
+    let name = gethostname::gethostname()
+        .to_string_lossy()
+        .trim()
+        .to_string();
+    if name.is_empty() {
+        "localhost".into()
+    } else {
+        name
+    }
 }
 
 /// Whether a lease owner is a process of this machine that no longer runs.
