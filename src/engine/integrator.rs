@@ -4,6 +4,7 @@
 use super::basal::{half_kick, BasalFriction};
 use super::contact_law::{ContactLaw, PairParams};
 use super::particles::Particles;
+use super::variants::StaticFriction;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
@@ -309,8 +310,39 @@ pub(crate) fn kick_every_grain<const TRACK: bool>(
 /// Half kick of length `h` [s] of a run of grains, in a loop whose slices
 /// all have one length (so that indexing needs no checks); with `TRACK`,
 /// notes in `quiet` which grains the step left exactly as they were.
+///
+/// The same results, bit for bit, as [`kick_grain`] on each grain, from a
+/// loop without branches (see [`kick_lanes`]); the static rule and whether
+/// the plate brakes spin are chosen here, once, instead of per grain.
 #[inline(always)]
 pub(crate) fn kick_arrays<const TRACK: bool>(
+    a: KickArrays,
+    (basal, spin_basal, h, spin, first_half): KickArgs,
+) {
+    let rule = basal[0].rule;
+    // The model gives both species one static rule, and plate torque to
+    // both or neither; any other mix takes the grain-by-grain kick.
+    let rotation = match spin_basal {
+        [None, None] => Some(None),
+        [Some(s0), Some(s1)] if s0.rule == rule && s1.rule == rule => Some(Some([*s0, *s1])),
+        _ => None,
+    };
+    let Some(rotation) = rotation.filter(|_| basal[1].rule == rule) else {
+        return kick_arrays_scalar::<TRACK>(a, (basal, spin_basal, h, spin, first_half));
+    };
+    let lanes = KickLanes {
+        translation: [PlateLane::new(&basal[0], h), PlateLane::new(&basal[1], h)],
+        rotation: rotation.map(|[s0, s1]| [PlateLane::new(&s0, h), PlateLane::new(&s1, h)]),
+        h,
+        spin,
+        first_half,
+    };
+    kernels::kick::<TRACK>(a, &lanes, rule == StaticFriction::Reset);
+}
+
+/// [`kick_arrays`] grain by grain through [`kick_grain`] (the reference the
+/// branch-free kernel is tested against).
+pub(crate) fn kick_arrays_scalar<const TRACK: bool>(
     a: KickArrays,
     (basal, spin_basal, h, spin, first_half): KickArgs,
 ) {
@@ -336,6 +368,278 @@ pub(crate) fn kick_arrays<const TRACK: bool>(
         held[i] = k.held;
         if TRACK {
             quiet[i] = k.same && (first_half || quiet[i]);
+        }
+    }
+}
+
+/// The constants of [`half_kick`] for one grain species and one half step,
+/// computed once per kick by the same operations `half_kick` does per call
+/// (so the same bits).
+#[derive(Debug, Clone, Copy)]
+struct PlateLane {
+    /// v′² [m²/s²].
+    v2: f64,
+    /// μ_d g h [m/s].
+    slow_by: f64,
+    /// μ_s g [m/s²].
+    static_decel: f64,
+    /// (μ_s g)² [m²/s⁴].
+    static2: f64,
+}
+
+impl PlateLane {
+    fn new(b: &BasalFriction, h: f64) -> PlateLane {
+        PlateLane {
+            v2: b.v_threshold * b.v_threshold,
+            slow_by: b.dynamic_decel * h,
+            static_decel: b.static_decel,
+            static2: b.static_decel * b.static_decel,
+        }
+    }
+
+    /// Whether `other` has the same constants, bit for bit.
+    fn same_bits(&self, other: &PlateLane) -> bool {
+        let bits = |c: &PlateLane| [c.v2, c.slow_by, c.static_decel, c.static2].map(f64::to_bits);
+        bits(self) == bits(other)
+    }
+
+    /// The constants of species `s` (0 or 1) of `pair`, chosen by a select
+    /// rather than an index so that the loop stays free of branches and gathers.
+    #[inline(always)]
+    fn of(pair: &[PlateLane; 2], s: u8) -> PlateLane {
+        let second = s != 0;
+        let pick = |a: f64, b: f64| if second { b } else { a };
+        PlateLane {
+            v2: pick(pair[0].v2, pair[1].v2),
+            slow_by: pick(pair[0].slow_by, pair[1].slow_by),
+            static_decel: pick(pair[0].static_decel, pair[1].static_decel),
+            static2: pick(pair[0].static2, pair[1].static2),
+        }
+    }
+}
+
+/// What the branch-free kick needs besides the grains' arrays.
+struct KickLanes {
+    /// Plate friction on translation, per species.
+    translation: [PlateLane; 2],
+    /// Plate friction on spin (`plate_torque = on`), per species.
+    rotation: Option<[PlateLane; 2]>,
+    /// Half step [s].
+    h: f64,
+    /// Sleep threshold on spin [rad/s].
+    spin: f64,
+    /// Whether this is the first half kick of a step.
+    first_half: bool,
+}
+
+/// [`half_kick`] with the `hold` rule, without branches: both regimes are
+/// computed and the one `half_kick` would take is selected. Each result is
+/// made by the same operations in the same order as in `half_kick`, so it
+/// has the same bits; the unselected one may be inf or NaN (e.g. 0/0 at
+/// rest) and is dropped. Returns (vx, vy, held).
+#[inline(always)]
+fn hold_lane(c: &PlateLane, vx: f64, vy: f64, ax: f64, ay: f64, h: f64) -> (f64, f64, bool) {
+    let speed2 = vx * vx + vy * vy;
+    let sliding = speed2 > c.v2;
+    let speed = speed2.sqrt();
+    let slowed = speed - c.slow_by;
+    let scale = slowed / speed;
+    let keeps_sliding = sliding & (slowed > 0.0);
+    // The static regime starts from (vx, vy), or from rest when the
+    // friction stopped a sliding grain.
+    let (bx, by) = if sliding { (0.0, 0.0) } else { (vx, vy) };
+    let a2 = ax * ax + ay * ay;
+    let holds = a2 <= c.static2;
+    let keep = 1.0 - c.static_decel / a2.sqrt();
+    let (sx, sy) = if holds {
+        (0.0, 0.0)
+    } else {
+        (bx + ax * keep * h, by + ay * keep * h)
+    };
+    if keeps_sliding {
+        (vx * scale + ax * h, vy * scale + ay * h, false)
+    } else {
+        (sx, sy, holds)
+    }
+}
+
+/// [`half_kick`] with the `reset` rule, without branches (as [`hold_lane`]).
+#[inline(always)]
+fn reset_lane(c: &PlateLane, vx: f64, vy: f64, ax: f64, ay: f64, h: f64) -> (f64, f64, bool) {
+    let speed2 = vx * vx + vy * vy;
+    let sliding = speed2 > c.v2;
+    let speed = speed2.sqrt();
+    let slowed = (speed - c.slow_by).max(0.0);
+    let scale = slowed / speed;
+    let (ux, uy) = if sliding {
+        (vx * scale + ax * h, vy * scale + ay * h)
+    } else {
+        (vx + ax * h, vy + ay * h)
+    };
+    let rests = ux * ux + uy * uy <= c.v2;
+    if rests {
+        (0.0, 0.0, true)
+    } else {
+        (ux, uy, false)
+    }
+}
+
+/// One grain of the branch-free kick: [`kick_grain`] with the rule `RESET`
+/// and plate torque `SPIN` fixed, and with `UNIFORM` one plate on
+/// translation for both species. Returns (vx, vy, ω, held, same).
+#[inline(always)]
+fn kick_lane<const RESET: bool, const SPIN: bool, const UNIFORM: bool>(
+    k: &KickLanes,
+    s: u8,
+    (vx, vy, omega): (f64, f64, f64),
+    (fx, fy, torque): (f64, f64, f64),
+    (mass, inertia): (f64, f64),
+) -> (f64, f64, f64, bool, bool) {
+    let h = k.h;
+    let lane = |c: &PlateLane, vx: f64, vy: f64, ax: f64, ay: f64| {
+        if RESET {
+            reset_lane(c, vx, vy, ax, ay, h)
+        } else {
+            hold_lane(c, vx, vy, ax, ay, h)
+        }
+    };
+    let inv_m = 1.0 / mass;
+    let plate = if UNIFORM {
+        k.translation[0]
+    } else {
+        PlateLane::of(&k.translation, s)
+    };
+    let (vx1, vy1, held) = lane(&plate, vx, vy, fx * inv_m, fy * inv_m);
+    let omega1 = match (SPIN, &k.rotation) {
+        // Plate torque: the translation rule in one dimension (vy = 0).
+        (true, Some(rotation)) => {
+            lane(
+                &PlateLane::of(rotation, s),
+                omega,
+                0.0,
+                torque / inertia,
+                0.0,
+            )
+            .0
+        }
+        _ => omega + torque / inertia * h,
+    };
+    // `&` and `|` rather than `&&` and `||`: no branch, the same truth.
+    let same = (vx1.to_bits() == vx.to_bits())
+        & (vy1.to_bits() == vy.to_bits())
+        & ((omega1.to_bits() == omega.to_bits())
+            | ((k.spin > 0.0) & held & (omega1.abs() <= k.spin)));
+    (vx1, vy1, omega1, held, same)
+}
+
+/// The branch-free kick loops, one per (rule, plate torque, whether both
+/// species feel the same plate on translation), each compiled for the
+/// baseline CPU and, where the CPU has them, for AVX2 and AVX-512. IEEE add,
+/// multiply, divide and square root round the same at any vector width, and
+/// Rust never fuses a multiply and an add, so every version gives the same
+/// bits.
+mod kernels {
+    use super::{kick_lane, KickArrays, KickLanes};
+
+    /// Half kick of the grains of `a` (see [`super::kick_arrays`]).
+    pub(super) fn kick<const TRACK: bool>(a: KickArrays, k: &KickLanes, reset: bool) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // Safety: the CPU has the features the version is built for.
+                return unsafe { kick_avx512::<TRACK>(a, k, reset) };
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // Safety: as above.
+                return unsafe { kick_avx2::<TRACK>(a, k, reset) };
+            }
+        }
+        kick_any::<TRACK>(a, k, reset)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw")]
+    unsafe fn kick_avx512<const TRACK: bool>(a: KickArrays, k: &KickLanes, reset: bool) {
+        kick_any::<TRACK>(a, k, reset)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn kick_avx2<const TRACK: bool>(a: KickArrays, k: &KickLanes, reset: bool) {
+        kick_any::<TRACK>(a, k, reset)
+    }
+
+    /// The versions of [`kick`] this CPU can run, by name (for tests:
+    /// [`kick`] runs only the widest).
+    #[cfg(test)]
+    pub(super) fn kick_version<const TRACK: bool>(
+        version: &str,
+        a: KickArrays,
+        k: &KickLanes,
+        reset: bool,
+    ) -> bool {
+        match version {
+            "baseline" => kick_any::<TRACK>(a, k, reset),
+            #[cfg(target_arch = "x86_64")]
+            "avx2" if std::arch::is_x86_feature_detected!("avx2") => {
+                // Safety: the CPU has AVX2.
+                unsafe { kick_avx2::<TRACK>(a, k, reset) }
+            }
+            #[cfg(target_arch = "x86_64")]
+            "avx512" if std::arch::is_x86_feature_detected!("avx512f") => {
+                // Safety: the CPU has AVX-512.
+                unsafe { kick_avx512::<TRACK>(a, k, reset) }
+            }
+            _ => return false,
+        }
+        true
+    }
+
+    /// The loop for the rule and plate torque of `k`, chosen once. With one
+    /// plate for both species on translation (as the model has it) the
+    /// loop does not select constants by species, which lets the compiler
+    /// vectorise it for AVX2 too.
+    #[inline(always)]
+    fn kick_any<const TRACK: bool>(a: KickArrays, k: &KickLanes, reset: bool) {
+        let uniform = k.translation[0].same_bits(&k.translation[1]);
+        match (reset, k.rotation.is_some(), uniform) {
+            (false, false, false) => kick_loop::<TRACK, false, false, false>(a, k),
+            (false, false, true) => kick_loop::<TRACK, false, false, true>(a, k),
+            (false, true, false) => kick_loop::<TRACK, false, true, false>(a, k),
+            (false, true, true) => kick_loop::<TRACK, false, true, true>(a, k),
+            (true, false, false) => kick_loop::<TRACK, true, false, false>(a, k),
+            (true, false, true) => kick_loop::<TRACK, true, false, true>(a, k),
+            (true, true, false) => kick_loop::<TRACK, true, true, false>(a, k),
+            (true, true, true) => kick_loop::<TRACK, true, true, true>(a, k),
+        }
+    }
+
+    #[inline(always)]
+    fn kick_loop<const TRACK: bool, const RESET: bool, const SPIN: bool, const UNIFORM: bool>(
+        a: KickArrays,
+        k: &KickLanes,
+    ) {
+        let n = a.vx.len();
+        let (vx, vy, omega) = (&mut a.vx[..n], &mut a.vy[..n], &mut a.omega[..n]);
+        let (fx, fy, torque) = (&a.fx[..n], &a.fy[..n], &a.torque[..n]);
+        let (mass, inertia, species) = (&a.mass[..n], &a.inertia[..n], &a.species[..n]);
+        let held = &mut a.held[..n];
+        let quiet = &mut a.quiet[..n];
+        for i in 0..n {
+            let (vx1, vy1, omega1, held1, same) = kick_lane::<RESET, SPIN, UNIFORM>(
+                k,
+                species[i],
+                (vx[i], vy[i], omega[i]),
+                (fx[i], fy[i], torque[i]),
+                (mass[i], inertia[i]),
+            );
+            vx[i] = vx1;
+            vy[i] = vy1;
+            omega[i] = omega1;
+            held[i] = held1;
+            if TRACK {
+                quiet[i] = same & (k.first_half | quiet[i]);
+            }
         }
     }
 }
@@ -427,5 +731,186 @@ mod tests {
         // Without plate torque any torque spins the grain.
         let free = kick(None, 0.5 * bound);
         assert_eq!(free.omega, 0.5 * bound / inertia * h);
+    }
+
+    /// The grains of the branch-free kick test: every combination of
+    /// velocities, forces and spins around the edges of the regimes (at
+    /// rest, at and next to v′, a sliding grain that friction stops exactly,
+    /// a force at and next to μ_s m g), both species, and a length that is
+    /// no multiple of any vector width.
+    struct Grid {
+        vx: Vec<f64>,
+        vy: Vec<f64>,
+        omega: Vec<f64>,
+        fx: Vec<f64>,
+        fy: Vec<f64>,
+        torque: Vec<f64>,
+        mass: Vec<f64>,
+        inertia: Vec<f64>,
+        species: Vec<u8>,
+        quiet: Vec<bool>,
+    }
+
+    fn around(x: f64) -> [f64; 5] {
+        [x.next_down(), x, x.next_up(), -x, 0.5 * x]
+    }
+
+    fn grid(b: &BasalFriction, spin_b: &BasalFriction, h: f64) -> Grid {
+        let mut speeds = vec![0.0, -0.0, 1e-3, -2e-2, 0.3, 1e-12];
+        speeds.extend(around(b.v_threshold));
+        // Speeds that friction brings exactly or nearly to rest in one half kick.
+        speeds.extend(around(b.dynamic_decel * h));
+        let mut accels = vec![0.0, -0.0, 1e3, -40.0, 1e-9];
+        accels.extend(around(b.static_decel));
+        let mut spins = vec![0.0, 3.0, -1e-13];
+        spins.extend(around(spin_b.v_threshold));
+        spins.extend(around(spin_b.dynamic_decel * h));
+        let mut alphas = vec![0.0, -5e4, 1e-6];
+        alphas.extend(around(spin_b.static_decel));
+        let mut g = Grid {
+            vx: vec![],
+            vy: vec![],
+            omega: vec![],
+            fx: vec![],
+            fy: vec![],
+            torque: vec![],
+            mass: vec![],
+            inertia: vec![],
+            species: vec![],
+            quiet: vec![],
+        };
+        let mut k = 0usize;
+        for &vx in &speeds {
+            for &vy in &[0.0, 2e-4, -0.05] {
+                for &ax in &accels {
+                    for &ay in &[0.0, -3.0] {
+                        // Spins and torques cycle through their lists so that
+                        // each meets every translation state at some grain.
+                        let omega = spins[k % spins.len()];
+                        let alpha = alphas[(k / spins.len()) % alphas.len()];
+                        // Mass 1 kg keeps a = F exactly at the edges; mass 3
+                        // kg tests the division.
+                        let mass = if k.is_multiple_of(3) { 3.0 } else { 1.0 };
+                        let inertia = if k.is_multiple_of(2) { 1.0 } else { 0.7 };
+                        g.vx.push(vx);
+                        g.vy.push(vy);
+                        g.omega.push(omega);
+                        g.fx.push(ax * mass);
+                        g.fy.push(ay * mass);
+                        g.torque.push(alpha * inertia);
+                        g.mass.push(mass);
+                        g.inertia.push(inertia);
+                        g.species.push((k % 5 % 2) as u8);
+                        g.quiet.push(!k.is_multiple_of(7));
+                        k += 1;
+                    }
+                }
+            }
+        }
+        // Grains whose force is NaN take the static regime and stay NaN.
+        for v in [&mut g.vx, &mut g.fx, &mut g.fy, &mut g.torque] {
+            v.push(f64::NAN);
+        }
+        for v in [&mut g.vy, &mut g.omega] {
+            v.push(0.0);
+        }
+        g.mass.push(1.0);
+        g.inertia.push(1.0);
+        g.species.push(1);
+        g.quiet.push(true);
+        g
+    }
+
+    type KickOut = (Vec<u64>, Vec<u64>, Vec<u64>, Vec<bool>, Vec<bool>);
+
+    /// Kick the grid with `kick` and return the bits of what it wrote.
+    fn kicked(g: &Grid, kick: impl FnOnce(KickArrays)) -> KickOut {
+        let (mut vx, mut vy, mut omega) = (g.vx.clone(), g.vy.clone(), g.omega.clone());
+        let mut held = vec![false; g.vx.len()];
+        let mut quiet = g.quiet.clone();
+        kick(KickArrays {
+            vx: &mut vx,
+            vy: &mut vy,
+            omega: &mut omega,
+            fx: &g.fx,
+            fy: &g.fy,
+            torque: &g.torque,
+            mass: &g.mass,
+            inertia: &g.inertia,
+            species: &g.species,
+            held: &mut held,
+            quiet: &mut quiet,
+        });
+        let bits = |v: Vec<f64>| v.into_iter().map(f64::to_bits).collect();
+        (bits(vx), bits(vy), bits(omega), held, quiet)
+    }
+
+    #[test]
+    fn branch_free_kick_gives_the_bits_of_the_grain_by_grain_kick() {
+        let h = 1.6e-6;
+        let hold = BasalFriction {
+            dynamic_decel: 0.4 * 9.81,
+            static_decel: 0.7 * 9.81,
+            v_threshold: 5e-4,
+            rule: variants::StaticFriction::Hold,
+        };
+        let spin_of = |r: f64, rule| BasalFriction {
+            dynamic_decel: 4.0 / 3.0 * 0.4 * 9.81 / r,
+            static_decel: 4.0 / 3.0 * 0.7 * 9.81 / r,
+            v_threshold: 5e-4 / r,
+            rule,
+        };
+        let mut cases = 0;
+        for rule in [
+            variants::StaticFriction::Hold,
+            variants::StaticFriction::Reset,
+        ] {
+            let b = BasalFriction { rule, ..hold };
+            // The second species on another plate exercises the per-grain select.
+            let other = BasalFriction {
+                dynamic_decel: 0.3 * 9.81,
+                static_decel: 0.5 * 9.81,
+                v_threshold: 2e-4,
+                rule,
+            };
+            let spin = [spin_of(2e-3, rule), spin_of(3e-3, rule)];
+            for translation in [[b, b], [b, other]] {
+                for rotation in [[None, None], spin.map(Some)] {
+                    let g = grid(&b, &spin[0], h);
+                    for (sleep_spin, first_half) in [(0.0, true), (1e-3, false)] {
+                        let args = (&translation, &rotation, h, sleep_spin, first_half);
+                        let reference = kicked(&g, |a| kick_arrays_scalar::<true>(a, args));
+                        let dispatched = kicked(&g, |a| kick_arrays::<true>(a, args));
+                        assert!(
+                            reference == dispatched,
+                            "rule {rule:?}, {translation:?}, {rotation:?}"
+                        );
+                        let untracked = kicked(&g, |a| kick_arrays::<false>(a, args));
+                        let reference_untracked =
+                            kicked(&g, |a| kick_arrays_scalar::<false>(a, args));
+                        assert!(untracked == reference_untracked);
+                        // The baseline version, whatever this CPU runs.
+                        let lanes = KickLanes {
+                            translation: translation.map(|t| PlateLane::new(&t, h)),
+                            rotation: rotation[0]
+                                .map(|_| rotation.map(|s| PlateLane::new(&s.unwrap(), h))),
+                            h,
+                            spin: sleep_spin,
+                            first_half,
+                        };
+                        let reset = rule == variants::StaticFriction::Reset;
+                        for version in ["baseline", "avx2", "avx512"] {
+                            let mut ran = false;
+                            let out = kicked(&g, |a| {
+                                ran = kernels::kick_version::<true>(version, a, &lanes, reset)
+                            });
+                            assert!(!ran || reference == out, "{version}, rule {rule:?}");
+                        }
+                        cases += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(cases, 16);
     }
 }
