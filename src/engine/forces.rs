@@ -11,6 +11,7 @@ use super::neighbors::{wall_distance, WALL_NORMALS};
 use super::parallel::{Slots, Threads};
 use super::particles::{Intruder, Particles};
 use super::tables::ContactTables;
+pub(crate) use screen::touching_pairs;
 
 /// The grain state a contact reads, as slices of one length (the grain
 /// count), so that one check of a grain index covers every array.
@@ -291,17 +292,10 @@ pub(crate) fn evaluate_all_in_order(
         let (fx, fy, torque) = (&mut fx[..n], &mut fy[..n], &mut torque[..n]);
         let pairs = &contacts.pairs;
         let history = &mut contacts.pair_history[..pairs.len()];
-        for (p, (&(i, j), h)) in pairs.iter().zip(history.iter_mut()).enumerate() {
-            let (i, j) = (i as usize, j as usize);
-            let before = *h;
-            let r = pair_record(&view, tables, i, j, h, dt);
-            if keep_records {
-                contacts.pair_moved[p] = h.to_bits() != before.to_bits();
-                contacts.pair_records[p] = r;
-            }
+        let mut add = |r: &ContactRecord, i: usize, j: usize| {
             if r.x == 0.0 {
                 // Apart: the record is all zeros, and adding zeros changes nothing.
-                continue;
+                return;
             }
             note(r.x, i);
             fx[i] += r.fx;
@@ -310,6 +304,36 @@ pub(crate) fn evaluate_all_in_order(
             fx[j] -= r.fx;
             fy[j] -= r.fy;
             torque[j] -= r.arm_j;
+        };
+        if keep_records {
+            for (p, (&(i, j), h)) in pairs.iter().zip(history.iter_mut()).enumerate() {
+                let (i, j) = (i as usize, j as usize);
+                let before = *h;
+                let r = pair_record(&view, tables, i, j, h, dt);
+                contacts.pair_moved[p] = h.to_bits() != before.to_bits();
+                contacts.pair_records[p] = r;
+                add(&r, i, j);
+            }
+        } else {
+            // Most candidate pairs are apart, and which are is no pattern a
+            // branch predictor learns: a pass without branches over a chunk
+            // finds the touching pairs (and zeroes the δ_t of the others, as
+            // `pair_record` does), then only those are evaluated and summed,
+            // still in list order. Apart pairs add nothing, so the sums are
+            // the same additions in the same order.
+            let mut touching = [0u16; SCREEN_CHUNK];
+            for (pairs, history) in pairs
+                .chunks(SCREEN_CHUNK)
+                .zip(history.chunks_mut(SCREEN_CHUNK))
+            {
+                let count = screen::touching_pairs(&view, pairs, history, &mut touching);
+                for &k in &touching[..count] {
+                    let k = k as usize;
+                    let (i, j) = (pairs[k].0 as usize, pairs[k].1 as usize);
+                    let r = pair_record(&view, tables, i, j, &mut history[k], dt);
+                    add(&r, i, j);
+                }
+            }
         }
     }
     for k in 0..contacts.walls.len() {
@@ -339,6 +363,111 @@ pub(crate) fn evaluate_all_in_order(
         g.torque[i] -= r.arm_i;
     }
     ((drag, lift), best)
+}
+
+/// Pairs per chunk of the screening pass of [`evaluate_all_in_order`].
+pub(crate) const SCREEN_CHUNK: usize = 512;
+
+/// Which candidate pairs touch, in a loop without branches that the
+/// compiler vectorises (with gathers on AVX-512), chosen at run time for the
+/// CPU. The test is `pair_record`'s own (the same operations, so the same
+/// bits and the same answer, NaN included).
+mod screen {
+    use super::GrainView;
+
+    /// Fill `touching` with the indices into `pairs` (at most
+    /// [`super::SCREEN_CHUNK`]) of the pairs that touch, in order, and set
+    /// the δ_t of the others to 0; returns how many touch.
+    pub(crate) fn touching_pairs(
+        g: &GrainView,
+        pairs: &[(u32, u32)],
+        history: &mut [f64],
+        touching: &mut [u16; super::SCREEN_CHUNK],
+    ) -> usize {
+        let mut apart = [false; super::SCREEN_CHUNK];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                // Safety: the CPU has the features the version is built for.
+                unsafe { apart_avx512(g, pairs, history, &mut apart) };
+                return compact(&apart[..pairs.len()], touching);
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // Safety: as above.
+                unsafe { apart_avx2(g, pairs, history, &mut apart) };
+                return compact(&apart[..pairs.len()], touching);
+            }
+        }
+        apart_pairs(g, pairs, history, &mut apart);
+        compact(&apart[..pairs.len()], touching)
+    }
+
+    /// The indices of the pairs not apart, without a branch per pair.
+    #[inline(always)]
+    fn compact(apart: &[bool], touching: &mut [u16; super::SCREEN_CHUNK]) -> usize {
+        let mut count = 0;
+        for (k, &a) in apart.iter().enumerate() {
+            touching[count] = k as u16;
+            count += usize::from(!a);
+        }
+        count
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw")]
+    unsafe fn apart_avx512(
+        g: &GrainView,
+        pairs: &[(u32, u32)],
+        history: &mut [f64],
+        apart: &mut [bool; super::SCREEN_CHUNK],
+    ) {
+        apart_pairs(g, pairs, history, apart)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn apart_avx2(
+        g: &GrainView,
+        pairs: &[(u32, u32)],
+        history: &mut [f64],
+        apart: &mut [bool; super::SCREEN_CHUNK],
+    ) {
+        apart_pairs(g, pairs, history, apart)
+    }
+
+    #[inline(always)]
+    fn apart_pairs(
+        g: &GrainView,
+        pairs: &[(u32, u32)],
+        history: &mut [f64],
+        apart: &mut [bool; super::SCREEN_CHUNK],
+    ) {
+        let n = g.x.len();
+        if n == 0 {
+            assert!(pairs.is_empty(), "grain pairs without grains");
+            return;
+        }
+        let m = pairs.len().min(super::SCREEN_CHUNK);
+        let (pairs, history, apart) = (&pairs[..m], &mut history[..m], &mut apart[..m]);
+        let (x, y, radius) = (&g.x[..n], &g.y[..n], &g.radius[..n]);
+        let mut in_range = true;
+        for k in 0..m {
+            let (i, j) = (pairs[k].0 as usize, pairs[k].1 as usize);
+            in_range &= (i < n) & (j < n);
+            // Clamped so that the loads need no check (and no branch); a
+            // pair out of range fails the assert below.
+            let (i, j) = (i.min(n - 1), j.min(n - 1));
+            let dx = x[i] - x[j];
+            let dy = y[i] - y[j];
+            let reach = radius[i] + radius[j];
+            let d2 = dx * dx + dy * dy;
+            let a = d2 >= reach * reach;
+            apart[k] = a;
+            let h = history[k];
+            history[k] = if a { 0.0 } else { h };
+        }
+        assert!(in_range, "a grain pair out of {n} grains");
+    }
 }
 
 /// The force sums of grain `b` from the current records, added in the
@@ -496,4 +625,124 @@ pub(crate) fn elastic_energy_bound(
         }
     }
     e
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::packing::Rng;
+    use crate::engine::scene::{Scene, SimConfig};
+    use crate::engine::tables::contact_tables;
+
+    /// Grains on a jittered lattice of about one diameter, some touching and
+    /// most candidate pairs apart, with δ_t of every pair non-zero, walls
+    /// and an intruder in reach; one grain's position is not a number.
+    fn crowd() -> (Particles, ContactList, ContactTables, Intruder, f64) {
+        let config = SimConfig::new(Scene::small(), 1e-3, 1);
+        let (tables, _) = contact_tables(&config);
+        let s = &config.scene;
+        let radii = [s.small_diameter / 2.0, s.large_diameter / 2.0];
+        let spacing = 1.02 * s.large_diameter;
+        let side = 40;
+        let half = 0.5 * side as f64 * spacing;
+        let mut rng = Rng::new(3);
+        let (mut x, mut y, mut species) = (vec![], vec![], vec![]);
+        for k in 0..side * side {
+            let jitter = |r: &mut Rng| 0.15 * spacing * (r.uniform() - 0.5);
+            x.push(-half + (0.5 + (k % side) as f64) * spacing + jitter(&mut rng));
+            y.push(-half + (0.5 + (k / side) as f64) * spacing + jitter(&mut rng));
+            species.push((rng.uniform() < 0.5) as u8);
+        }
+        x[777] = f64::NAN;
+        let mut g = Particles::at_rest(
+            &x,
+            &y,
+            &species,
+            radii,
+            s.grain_thickness,
+            s.grain_material.density,
+        );
+        for i in 0..g.len() {
+            g.vx[i] = 1e-2 * (rng.uniform() - 0.5);
+            g.vy[i] = 1e-2 * (rng.uniform() - 0.5);
+            g.omega[i] = 3.0 * (rng.uniform() - 0.5);
+        }
+        let mut c = ContactList::default();
+        for i in 0..g.len() {
+            for j in i + 1..g.len() {
+                let (dx, dy) = (x[i] - x[j], y[i] - y[j]);
+                if (dx * dx + dy * dy).sqrt() < 2.5 * spacing || i == 777 && j < 790 {
+                    c.pairs.push((i as u32, j as u32));
+                }
+            }
+            for w in 0..4u8 {
+                if wall_distance(w as usize, half, x[i], y[i]) < spacing {
+                    c.walls.push((i as u32, w));
+                }
+            }
+        }
+        let intruder = Intruder {
+            x: 0.0,
+            y: 0.0,
+            start_x: 0.0,
+            v0: 2.7e-3,
+            radius: 3.0 * spacing,
+            mass: 1.0,
+        };
+        for i in 0..g.len() {
+            if (x[i] * x[i] + y[i] * y[i]).sqrt() < 5.0 * spacing {
+                c.intruder.push(i as u32);
+            }
+        }
+        let history = |n: usize, rng: &mut Rng| -> Vec<f64> {
+            (0..n).map(|_| 1e-6 * (rng.uniform() - 0.5)).collect()
+        };
+        c.pair_history = history(c.pairs.len(), &mut rng);
+        c.wall_history = history(c.walls.len(), &mut rng);
+        c.intruder_history = history(c.intruder.len(), &mut rng);
+        c.pair_records = vec![ContactRecord::default(); c.pairs.len()];
+        c.pair_moved = vec![false; c.pairs.len()];
+        c.wall_records = vec![ContactRecord::default(); c.walls.len()];
+        c.wall_moved = vec![false; c.walls.len()];
+        c.intruder_records = vec![ContactRecord::default(); c.intruder.len()];
+        (g, c, tables, intruder, half)
+    }
+
+    #[test]
+    fn screening_the_pairs_gives_the_bits_of_evaluating_each() {
+        let (g0, c0, tables, intruder, half) = crowd();
+        assert!(
+            c0.pairs.len() > 4 * SCREEN_CHUNK,
+            "{} pairs",
+            c0.pairs.len()
+        );
+        let dt = 3.2e-6;
+        // With records kept, every pair is evaluated as it comes (the
+        // grain-by-grain reference); without, the pairs are screened.
+        let run = |keep_records: bool| {
+            let (mut g, mut c) = (g0.clone(), c0.clone());
+            let out =
+                evaluate_all_in_order(&mut g, &mut c, &tables, &intruder, (half, dt), keep_records);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let touching = c.pair_records.iter().filter(|r| r.x > 0.0).count();
+            (
+                (bits(&g.fx), bits(&g.fy), bits(&g.torque)),
+                bits(&c.pair_history),
+                bits(&c.wall_history),
+                format!("{out:?}"),
+                touching,
+            )
+        };
+        let (reference, screened) = (run(true), run(false));
+        // A real mix: some pairs touch, most are apart.
+        let touching = reference.4;
+        assert!(
+            touching > 100 && touching < c0.pairs.len() / 2,
+            "{touching} touching"
+        );
+        assert!(reference.0 == screened.0, "force sums");
+        assert!(reference.1 == screened.1, "pair histories");
+        assert!(reference.2 == screened.2, "wall histories");
+        assert_eq!(reference.3, screened.3);
+    }
 }

@@ -13,7 +13,9 @@
 
 use super::basal::BasalFriction;
 use super::contacts::{Adjacency, ContactRecord};
-use super::forces::{pair_record, sum_records, wall_record, GrainView};
+use super::forces::{
+    pair_record, sum_records, touching_pairs, wall_record, GrainView, SCREEN_CHUNK,
+};
 use super::integrator::{drift_arrays, kick_arrays, KickArrays};
 use super::tables::ContactTables;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -248,9 +250,24 @@ unsafe fn run_stage(job: &Job, part: usize, parts: usize) -> PartOutput {
             let history = from_raw_parts_mut(job.pair_history.add(a), b - a);
             let records = from_raw_parts_mut(job.pair_records.add(a), b - a);
             let mut best = (0.0, 0usize);
-            for ((&(i, j), h), r) in pairs.iter().zip(history).zip(records) {
-                *r = pair_record(&view, tables, i as usize, j as usize, h, dt);
-                note(&mut best, r.x, i as usize);
+            // As on one thread: a pass without branches finds the touching
+            // pairs (and zeroes the others' δ_t), only those are evaluated;
+            // an apart pair's record is all zeros, as `pair_record` makes
+            // it, and noting an overlap of 0 changes nothing.
+            let mut touching = [0u16; SCREEN_CHUNK];
+            for ((pairs, history), records) in pairs
+                .chunks(SCREEN_CHUNK)
+                .zip(history.chunks_mut(SCREEN_CHUNK))
+                .zip(records.chunks_mut(SCREEN_CHUNK))
+            {
+                let count = touching_pairs(&view, pairs, history, &mut touching);
+                records.fill(ContactRecord::default());
+                for &k in &touching[..count] {
+                    let k = k as usize;
+                    let (i, j) = (pairs[k].0 as usize, pairs[k].1 as usize);
+                    records[k] = pair_record(&view, tables, i, j, &mut history[k], dt);
+                    note(&mut best, records[k].x, i);
+                }
             }
             out.pairs_best = best;
             let (a, b) = range(job.wall_count, part, parts);
