@@ -432,104 +432,181 @@ struct KickLanes {
     first_half: bool,
 }
 
-/// [`half_kick`] with the `hold` rule, without branches: both regimes are
-/// computed and the one `half_kick` would take is selected. Each result is
-/// made by the same operations in the same order as in `half_kick`, so it
-/// has the same bits; the unselected one may be inf or NaN (e.g. 0/0 at
-/// rest) and is dropped. Returns (vx, vy, held).
-#[inline(always)]
-fn hold_lane(c: &PlateLane, vx: f64, vy: f64, ax: f64, ay: f64, h: f64) -> (f64, f64, bool) {
-    let speed2 = vx * vx + vy * vy;
-    let sliding = speed2 > c.v2;
-    let speed = speed2.sqrt();
-    let slowed = speed - c.slow_by;
-    let scale = slowed / speed;
-    let keeps_sliding = sliding & (slowed > 0.0);
-    // The static regime starts from (vx, vy), or from rest when the
-    // friction stopped a sliding grain.
-    let (bx, by) = if sliding { (0.0, 0.0) } else { (vx, vy) };
-    let a2 = ax * ax + ay * ay;
-    let holds = a2 <= c.static2;
-    let keep = 1.0 - c.static_decel / a2.sqrt();
-    let (sx, sy) = if holds {
-        (0.0, 0.0)
-    } else {
-        (bx + ax * keep * h, by + ay * keep * h)
-    };
-    if keeps_sliding {
-        (vx * scale + ax * h, vy * scale + ay * h, false)
-    } else {
-        (sx, sy, holds)
-    }
-}
+/// Grains per block of the branch-free kick: the work of a friction regime
+/// is skipped for a block none of whose grains takes it.
+const BLOCK: usize = 64;
 
-/// [`half_kick`] with the `reset` rule, without branches (as [`hold_lane`]).
+/// [`half_kick`] for a block of grains (at most [`BLOCK`]) without a branch
+/// per grain: both regimes are computed and the one `half_kick` would take
+/// is selected. Each result is made by the same operations in the same
+/// order as in `half_kick`, so it has the same bits; the unselected one may
+/// be inf or NaN (e.g. 0/0 at rest) and is dropped. A regime no grain of the
+/// block takes is not computed at all (its results would not be selected).
+/// `plate(l)` gives grain l's constants. Writes the new velocity to (ux, uy)
+/// and whether the plate holds the grain to `held`.
 #[inline(always)]
-fn reset_lane(c: &PlateLane, vx: f64, vy: f64, ax: f64, ay: f64, h: f64) -> (f64, f64, bool) {
-    let speed2 = vx * vx + vy * vy;
-    let sliding = speed2 > c.v2;
-    let speed = speed2.sqrt();
-    let slowed = (speed - c.slow_by).max(0.0);
-    let scale = slowed / speed;
-    let (ux, uy) = if sliding {
-        (vx * scale + ax * h, vy * scale + ay * h)
-    } else {
-        (vx + ax * h, vy + ay * h)
-    };
-    let rests = ux * ux + uy * uy <= c.v2;
-    if rests {
-        (0.0, 0.0, true)
-    } else {
-        (ux, uy, false)
+#[allow(clippy::too_many_arguments)]
+fn plate_block<const RESET: bool>(
+    plate: impl Fn(usize) -> PlateLane,
+    (vx, vy): (&[f64], &[f64]),
+    (ax, ay): (&[f64], &[f64]),
+    h: f64,
+    (ux, uy): (&mut [f64; BLOCK], &mut [f64; BLOCK]),
+    held: &mut [bool; BLOCK],
+) {
+    let m = vx.len().min(BLOCK);
+    let (vx, vy, ax, ay) = (&vx[..m], &vy[..m], &ax[..m], &ay[..m]);
+    let mut speed2 = [0.0; BLOCK];
+    let mut sliding = [false; BLOCK];
+    let mut any_sliding = false;
+    for l in 0..m {
+        speed2[l] = vx[l] * vx[l] + vy[l] * vy[l];
+        sliding[l] = speed2[l] > plate(l).v2;
+        any_sliding |= sliding[l];
     }
-}
-
-/// One grain of the branch-free kick: [`kick_grain`] with the rule `RESET`
-/// and plate torque `SPIN` fixed, and with `UNIFORM` one plate on
-/// translation for both species. Returns (vx, vy, ω, held, same).
-#[inline(always)]
-fn kick_lane<const RESET: bool, const SPIN: bool, const UNIFORM: bool>(
-    k: &KickLanes,
-    s: u8,
-    (vx, vy, omega): (f64, f64, f64),
-    (fx, fy, torque): (f64, f64, f64),
-    (mass, inertia): (f64, f64),
-) -> (f64, f64, f64, bool, bool) {
-    let h = k.h;
-    let lane = |c: &PlateLane, vx: f64, vy: f64, ax: f64, ay: f64| {
-        if RESET {
-            reset_lane(c, vx, vy, ax, ay, h)
+    if RESET {
+        // The velocity is updated first (sliding: μ_d g against u, never
+        // reversing it; else the contact force alone), then a grain at or
+        // below v′ rests.
+        for l in 0..m {
+            ux[l] = vx[l] + ax[l] * h;
+            uy[l] = vy[l] + ay[l] * h;
+        }
+        if any_sliding {
+            for l in 0..m {
+                let speed = speed2[l].sqrt();
+                let slowed = (speed - plate(l).slow_by).max(0.0);
+                let scale = slowed / speed;
+                let s = sliding[l];
+                ux[l] = if s { vx[l] * scale + ax[l] * h } else { ux[l] };
+                uy[l] = if s { vy[l] * scale + ay[l] * h } else { uy[l] };
+            }
+        }
+        for l in 0..m {
+            let rests = ux[l] * ux[l] + uy[l] * uy[l] <= plate(l).v2;
+            ux[l] = if rests { 0.0 } else { ux[l] };
+            uy[l] = if rests { 0.0 } else { uy[l] };
+            held[l] = rests;
+        }
+        return;
+    }
+    // The `hold` rule. Sliding: friction against u first, and the contact
+    // force after, unless friction brought the grain to rest.
+    let mut keeps_sliding = [false; BLOCK];
+    let mut all_keep_sliding = any_sliding;
+    if any_sliding {
+        for l in 0..m {
+            let speed = speed2[l].sqrt();
+            let slowed = speed - plate(l).slow_by;
+            let scale = slowed / speed;
+            keeps_sliding[l] = sliding[l] & (slowed > 0.0);
+            all_keep_sliding &= keeps_sliding[l];
+            ux[l] = vx[l] * scale + ax[l] * h;
+            uy[l] = vy[l] * scale + ay[l] * h;
+        }
+    }
+    if all_keep_sliding {
+        held[..m].fill(false);
+        return;
+    }
+    // The static regime, from (vx, vy), or from rest when the friction
+    // stopped a sliding grain: held if |F_c| ≤ μ_s m g.
+    for l in 0..m {
+        let c = plate(l);
+        let (bx, by) = if sliding[l] {
+            (0.0, 0.0)
         } else {
-            hold_lane(c, vx, vy, ax, ay, h)
+            (vx[l], vy[l])
+        };
+        let a2 = ax[l] * ax[l] + ay[l] * ay[l];
+        let holds = a2 <= c.static2;
+        let keep = 1.0 - c.static_decel / a2.sqrt();
+        let (sx, sy) = if holds {
+            (0.0, 0.0)
+        } else {
+            (bx + ax[l] * keep * h, by + ay[l] * keep * h)
+        };
+        let k = keeps_sliding[l];
+        ux[l] = if k { ux[l] } else { sx };
+        uy[l] = if k { uy[l] } else { sy };
+        held[l] = !k & holds;
+    }
+}
+
+/// A block of grains of the branch-free kick: [`kick_grain`] on each, with
+/// the rule `RESET` and plate torque `SPIN` fixed, and with `UNIFORM` one
+/// plate on translation for both species.
+#[inline(always)]
+fn kick_block<const TRACK: bool, const RESET: bool, const SPIN: bool, const UNIFORM: bool>(
+    k: &KickLanes,
+    a: KickArrays,
+) {
+    let h = k.h;
+    let m = a.vx.len().min(BLOCK);
+    let (vx, vy, omega) = (&mut a.vx[..m], &mut a.vy[..m], &mut a.omega[..m]);
+    let (fx, fy, torque) = (&a.fx[..m], &a.fy[..m], &a.torque[..m]);
+    let (mass, inertia, species) = (&a.mass[..m], &a.inertia[..m], &a.species[..m]);
+    let (held, quiet) = (&mut a.held[..m], &mut a.quiet[..m]);
+    let (mut ax, mut ay, mut alpha) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
+    for l in 0..m {
+        let inv_m = 1.0 / mass[l];
+        ax[l] = fx[l] * inv_m;
+        ay[l] = fy[l] * inv_m;
+        alpha[l] = torque[l] / inertia[l];
+    }
+    // The species' constants by a select rather than an index, so that
+    // the loops stay free of branches and gathers.
+    let translation = |l: usize| {
+        if UNIFORM {
+            k.translation[0]
+        } else {
+            PlateLane::of(&k.translation, species[l])
         }
     };
-    let inv_m = 1.0 / mass;
-    let plate = if UNIFORM {
-        k.translation[0]
-    } else {
-        PlateLane::of(&k.translation, s)
-    };
-    let (vx1, vy1, held) = lane(&plate, vx, vy, fx * inv_m, fy * inv_m);
-    let omega1 = match (SPIN, &k.rotation) {
+    let (mut ux, mut uy, mut held1) = ([0.0; BLOCK], [0.0; BLOCK], [false; BLOCK]);
+    plate_block::<RESET>(
+        translation,
+        (vx, vy),
+        (&ax[..m], &ay[..m]),
+        h,
+        (&mut ux, &mut uy),
+        &mut held1,
+    );
+    let mut omega1 = [0.0; BLOCK];
+    match (SPIN, &k.rotation) {
         // Plate torque: the translation rule in one dimension (vy = 0).
         (true, Some(rotation)) => {
-            lane(
-                &PlateLane::of(rotation, s),
-                omega,
-                0.0,
-                torque / inertia,
-                0.0,
-            )
-            .0
+            let zero = [0.0; BLOCK];
+            let (mut spin_vy, mut spin_held) = ([0.0; BLOCK], [false; BLOCK]);
+            plate_block::<RESET>(
+                |l| PlateLane::of(rotation, species[l]),
+                (omega, &zero[..m]),
+                (&alpha[..m], &zero[..m]),
+                h,
+                (&mut omega1, &mut spin_vy),
+                &mut spin_held,
+            );
         }
-        _ => omega + torque / inertia * h,
-    };
-    // `&` and `|` rather than `&&` and `||`: no branch, the same truth.
-    let same = (vx1.to_bits() == vx.to_bits())
-        & (vy1.to_bits() == vy.to_bits())
-        & ((omega1.to_bits() == omega.to_bits())
-            | ((k.spin > 0.0) & held & (omega1.abs() <= k.spin)));
-    (vx1, vy1, omega1, held, same)
+        _ => {
+            for l in 0..m {
+                omega1[l] = omega[l] + alpha[l] * h;
+            }
+        }
+    }
+    for l in 0..m {
+        if TRACK {
+            // `&` and `|` rather than `&&` and `||`: no branch, the same truth.
+            let same = (ux[l].to_bits() == vx[l].to_bits())
+                & (uy[l].to_bits() == vy[l].to_bits())
+                & ((omega1[l].to_bits() == omega[l].to_bits())
+                    | ((k.spin > 0.0) & held1[l] & (omega1[l].abs() <= k.spin)));
+            quiet[l] = same & (k.first_half | quiet[l]);
+        }
+        vx[l] = ux[l];
+        vy[l] = uy[l];
+        omega[l] = omega1[l];
+        held[l] = held1[l];
+    }
 }
 
 /// The branch-free kick loops, one per (rule, plate torque, whether both
@@ -539,7 +616,7 @@ fn kick_lane<const RESET: bool, const SPIN: bool, const UNIFORM: bool>(
 /// Rust never fuses a multiply and an add, so every version gives the same
 /// bits.
 mod kernels {
-    use super::{kick_lane, KickArrays, KickLanes};
+    use super::{kick_block, KickArrays, KickLanes, BLOCK};
 
     /// Half kick of the grains of `a` (see [`super::kick_arrays`]).
     pub(super) fn kick<const TRACK: bool>(a: KickArrays, k: &KickLanes, reset: bool) {
@@ -620,26 +697,25 @@ mod kernels {
         k: &KickLanes,
     ) {
         let n = a.vx.len();
-        let (vx, vy, omega) = (&mut a.vx[..n], &mut a.vy[..n], &mut a.omega[..n]);
-        let (fx, fy, torque) = (&a.fx[..n], &a.fy[..n], &a.torque[..n]);
-        let (mass, inertia, species) = (&a.mass[..n], &a.inertia[..n], &a.species[..n]);
-        let held = &mut a.held[..n];
-        let quiet = &mut a.quiet[..n];
-        for i in 0..n {
-            let (vx1, vy1, omega1, held1, same) = kick_lane::<RESET, SPIN, UNIFORM>(
-                k,
-                species[i],
-                (vx[i], vy[i], omega[i]),
-                (fx[i], fy[i], torque[i]),
-                (mass[i], inertia[i]),
-            );
-            vx[i] = vx1;
-            vy[i] = vy1;
-            omega[i] = omega1;
-            held[i] = held1;
-            if TRACK {
-                quiet[i] = same & (k.first_half | quiet[i]);
-            }
+        let mut start = 0;
+        while start < n {
+            let end = (start + BLOCK).min(n);
+            let r = start..end;
+            let block = KickArrays {
+                vx: &mut a.vx[r.clone()],
+                vy: &mut a.vy[r.clone()],
+                omega: &mut a.omega[r.clone()],
+                fx: &a.fx[r.clone()],
+                fy: &a.fy[r.clone()],
+                torque: &a.torque[r.clone()],
+                mass: &a.mass[r.clone()],
+                inertia: &a.inertia[r.clone()],
+                species: &a.species[r.clone()],
+                held: &mut a.held[r.clone()],
+                quiet: &mut a.quiet[r],
+            };
+            kick_block::<TRACK, RESET, SPIN, UNIFORM>(k, block);
+            start = end;
         }
     }
 }
@@ -821,6 +897,27 @@ mod tests {
         g
     }
 
+    /// `g` with its grains sorted by speed, so that whole blocks of the
+    /// kick are at rest, or all slide, or mix only at their edges.
+    fn sorted_by_speed(g: &Grid) -> Grid {
+        let mut order: Vec<usize> = (0..g.vx.len()).collect();
+        let speed = |i: usize| g.vx[i].hypot(g.vy[i]);
+        order.sort_by(|&i, &j| speed(i).total_cmp(&speed(j)));
+        let pick = |v: &[f64]| order.iter().map(|&i| v[i]).collect::<Vec<_>>();
+        Grid {
+            vx: pick(&g.vx),
+            vy: pick(&g.vy),
+            omega: pick(&g.omega),
+            fx: pick(&g.fx),
+            fy: pick(&g.fy),
+            torque: pick(&g.torque),
+            mass: pick(&g.mass),
+            inertia: pick(&g.inertia),
+            species: order.iter().map(|&i| g.species[i]).collect(),
+            quiet: order.iter().map(|&i| g.quiet[i]).collect(),
+        }
+    }
+
     type KickOut = (Vec<u64>, Vec<u64>, Vec<u64>, Vec<bool>, Vec<bool>);
 
     /// Kick the grid with `kick` and return the bits of what it wrote.
@@ -876,18 +973,21 @@ mod tests {
             let spin = [spin_of(2e-3, rule), spin_of(3e-3, rule)];
             for translation in [[b, b], [b, other]] {
                 for rotation in [[None, None], spin.map(Some)] {
-                    let g = grid(&b, &spin[0], h);
-                    for (sleep_spin, first_half) in [(0.0, true), (1e-3, false)] {
+                    let mixed = grid(&b, &spin[0], h);
+                    let sorted = sorted_by_speed(&mixed);
+                    for (g, (sleep_spin, first_half)) in
+                        [(&mixed, (0.0, true)), (&sorted, (1e-3, false))]
+                    {
                         let args = (&translation, &rotation, h, sleep_spin, first_half);
-                        let reference = kicked(&g, |a| kick_arrays_scalar::<true>(a, args));
-                        let dispatched = kicked(&g, |a| kick_arrays::<true>(a, args));
+                        let reference = kicked(g, |a| kick_arrays_scalar::<true>(a, args));
+                        let dispatched = kicked(g, |a| kick_arrays::<true>(a, args));
                         assert!(
                             reference == dispatched,
                             "rule {rule:?}, {translation:?}, {rotation:?}"
                         );
-                        let untracked = kicked(&g, |a| kick_arrays::<false>(a, args));
+                        let untracked = kicked(g, |a| kick_arrays::<false>(a, args));
                         let reference_untracked =
-                            kicked(&g, |a| kick_arrays_scalar::<false>(a, args));
+                            kicked(g, |a| kick_arrays_scalar::<false>(a, args));
                         assert!(untracked == reference_untracked);
                         // The baseline version, whatever this CPU runs.
                         let lanes = KickLanes {
@@ -901,7 +1001,7 @@ mod tests {
                         let reset = rule == variants::StaticFriction::Reset;
                         for version in ["baseline", "avx2", "avx512"] {
                             let mut ran = false;
-                            let out = kicked(&g, |a| {
+                            let out = kicked(g, |a| {
                                 ran = kernels::kick_version::<true>(version, a, &lanes, reset)
                             });
                             assert!(!ran || reference == out, "{version}, rule {rule:?}");
