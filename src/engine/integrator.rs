@@ -312,7 +312,7 @@ pub(crate) fn kick_every_grain<const TRACK: bool>(
 /// notes in `quiet` which grains the step left exactly as they were.
 ///
 /// The same results, bit for bit, as [`kick_grain`] on each grain, from a
-/// loop without branches (see [`kick_lanes`]); the static rule and whether
+/// loop without branches (see [`plate_block`]); the static rule and whether
 /// the plate brakes spin are chosen here, once, instead of per grain.
 #[inline(always)]
 pub(crate) fn kick_arrays<const TRACK: bool>(
