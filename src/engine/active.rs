@@ -20,16 +20,17 @@ use serde::{Deserialize, Serialize};
 /// awake work from being rebuilt at every step.
 pub const SLEEP_CHECK_STEPS: u64 = 50;
 
-/// Integrating every grain in plain loops costs about 0.4 of what the awake
-/// grains' lists cost per grain (callgrind on `grainsweep bench --only
-/// plain` and `--only lists`, the paper scene with every grain moving: 312
-/// and 765 instructions per particle-step): with more than this fraction of
-/// the grains awake, everyone is woken, and grains fall asleep again only
-/// when at most [`SLEEP_BELOW`] of them would stay awake. Both are exact.
-pub const WAKE_ALL_ABOVE: f64 = 0.4;
+/// Integrating every grain in plain loops costs about half of what the
+/// awake grains' lists cost per grain (`grainsweep bench --only plain` and
+/// `--only lists`, the paper scene with every grain moving: 5.3e7 and
+/// 2.7e7 particle-steps/s in one run; 211 and 431 instructions per
+/// particle-step by callgrind): with more than this fraction of the grains
+/// awake, everyone is woken, and grains fall asleep again only when at most
+/// [`SLEEP_BELOW`] of them would stay awake. Both are exact.
+pub const WAKE_ALL_ABOVE: f64 = 0.5;
 
 /// See [`WAKE_ALL_ABOVE`].
-pub const SLEEP_BELOW: f64 = 0.3;
+pub const SLEEP_BELOW: f64 = 0.4;
 
 /// When a grain may sleep and when a sleeping one wakes. Zero (the
 /// default) means exact: no approximation at all.
