@@ -225,12 +225,6 @@ impl Shared<'_> {
         self.observer.say(message);
     }
 
-    /// Jobs of the campaign not finished yet (running ones included).
-    fn unfinished(&self) -> u64 {
-        self.total
-            .saturating_sub(self.finished.load(Ordering::SeqCst))
-    }
-
     /// The packing of (scene, seed), from the store or built once per process.
     fn packing(&self, config: &SimConfig, reader: &Store) -> Result<Packing, String> {
         let key = packing::scene_key(&config.scene);
@@ -541,21 +535,17 @@ fn acquire(
             }
         }
     }
-    let mut world = match world {
+    let world = match world {
         Some(w) => w,
         None => match World::new(config, &packing) {
             Ok(w) => w,
             Err(e) => return Ok(Err(e.to_string())),
         },
     };
-    // With fewer jobs left than workers, a job takes the idle cores; the
-    // result does not depend on its thread count.
-    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-    let left = shared.unfinished().max(1) as usize;
-    let threads = (cores / shared.options.workers.min(left).max(1)).max(1);
-    if let Err(e) = world.set_threads(threads) {
-        shared.say(&format!("job {id}: running on one thread ({e})"));
-    }
+    // A job runs on one thread, also when cores are idle: split over two
+    // threads a step has never been measured faster than on one (`grainsweep
+    // bench`, row paper-moving on 2 threads), and on a machine shared with
+    // other work its barriers wait for a core, up to a hundred times slower.
     Ok(Ok((world, earlier_seconds)))
 }
 
