@@ -3,6 +3,7 @@
 # figures of README.md here). Each runs one job on one core, checkpointed:
 # an interrupted run resumes where it stopped when the command is run again.
 set -e
+command -v sqlite3 >/dev/null || { echo "needs the sqlite3 command-line tool (e.g. apt-get install sqlite3) for the CSV rows" >&2; exit 1; }
 cd "$(dirname "$0")/../.."
 cargo build --release
 ./target/release/grainsweep run campaigns/slow-20mm.json --db reports/throughput/slow-20mm.sqlite

@@ -495,7 +495,7 @@ fn run_job(shared: &Shared, reader: &Store, lease: Lease) -> Result<(), StoreErr
     Ok(())
 }
 
-/// The world of a claimed job, ready to step on the threads it gets, and
+/// The world of a claimed job, ready to step (on one thread), and
 /// the wall time of its earlier attempts [s] (the snapshot holds only the
 /// simulation's exact state); Err with why if it cannot be built (the job
 /// fails). Damaged checkpoints are reported and removed in favour of older

@@ -387,7 +387,7 @@ mod screen {
         let mut apart = [false; super::SCREEN_CHUNK];
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx512f") {
+            if crate::engine::cpu::has_avx512() {
                 // Safety: the CPU has the features the version is built for.
                 unsafe { apart_avx512(g, pairs, history, &mut apart) };
                 return compact(&apart[..pairs.len()], touching);
@@ -613,9 +613,16 @@ pub(crate) fn sum_records(
     b: usize,
 ) -> GrainForce {
     let (mut fx, mut fy, mut torque) = (0.0, 0.0, 0.0);
+    // A grain pair or wall contact whose overlap is zero adds nothing, as in
+    // the one-pass sums ([`evaluate_all_in_order`]): apart, its record is
+    // all zeros; touching with an overlap that rounds to zero, its force is
+    // left out on every path alike.
     for &entry in adjacency.pairs_of(b) {
         let (p, second) = pair_entry(entry);
         let r = &pair_records[p];
+        if r.x == 0.0 {
+            continue;
+        }
         if second {
             fx -= r.fx;
             fy -= r.fy;
@@ -628,6 +635,9 @@ pub(crate) fn sum_records(
     }
     for &k in adjacency.walls_of(b) {
         let r = &wall_records[k as usize];
+        if r.x == 0.0 {
+            continue;
+        }
         fx += r.fx;
         fy += r.fy;
         torque -= r.arm_i;

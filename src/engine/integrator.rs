@@ -622,7 +622,7 @@ mod kernels {
     pub(super) fn kick<const TRACK: bool>(a: KickArrays, k: &KickLanes, reset: bool) {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx512f") {
+            if crate::engine::cpu::has_avx512() {
                 // Safety: the CPU has the features the version is built for.
                 return unsafe { kick_avx512::<TRACK>(a, k, reset) };
             }
@@ -663,7 +663,7 @@ mod kernels {
                 unsafe { kick_avx2::<TRACK>(a, k, reset) }
             }
             #[cfg(target_arch = "x86_64")]
-            "avx512" if std::arch::is_x86_feature_detected!("avx512f") => {
+            "avx512" if crate::engine::cpu::has_avx512() => {
                 // Safety: the CPU has AVX-512.
                 unsafe { kick_avx512::<TRACK>(a, k, reset) }
             }

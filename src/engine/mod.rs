@@ -14,6 +14,7 @@ pub mod basal;
 pub mod codec;
 pub mod contact_law;
 pub mod contacts;
+pub mod cpu;
 pub mod error;
 pub mod forces;
 pub mod integrator;
