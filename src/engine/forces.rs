@@ -27,6 +27,39 @@ pub(crate) struct GrainView<'a> {
 }
 
 impl<'a> GrainView<'a> {
+    /// The view of `g` beside its force sums (fx, fy, torque), all of the
+    /// grain count's length, for a pass that reads the one and adds to the other.
+    #[inline(always)]
+    #[allow(clippy::type_complexity)]
+    fn with_forces(
+        g: &'a mut Particles,
+    ) -> (GrainView<'a>, (&'a mut [f64], &'a mut [f64], &'a mut [f64])) {
+        let n = g.len();
+        let Particles {
+            x,
+            y,
+            vx,
+            vy,
+            omega,
+            radius,
+            species,
+            fx,
+            fy,
+            torque,
+            ..
+        } = g;
+        let view = GrainView {
+            x: &x[..n],
+            y: &y[..n],
+            vx: &vx[..n],
+            vy: &vy[..n],
+            omega: &omega[..n],
+            radius: &radius[..n],
+            species: &species[..n],
+        };
+        (view, (&mut fx[..n], &mut fy[..n], &mut torque[..n]))
+    }
+
     #[inline(always)]
     fn of(g: &'a Particles) -> GrainView<'a> {
         let n = g.len();
@@ -266,30 +299,7 @@ pub(crate) fn evaluate_all_in_order(
     g.fy.fill(0.0);
     g.torque.fill(0.0);
     {
-        let n = g.len();
-        let Particles {
-            x,
-            y,
-            vx,
-            vy,
-            omega,
-            radius,
-            species,
-            fx,
-            fy,
-            torque,
-            ..
-        } = &mut *g;
-        let view = GrainView {
-            x: &x[..n],
-            y: &y[..n],
-            vx: &vx[..n],
-            vy: &vy[..n],
-            omega: &omega[..n],
-            radius: &radius[..n],
-            species: &species[..n],
-        };
-        let (fx, fy, torque) = (&mut fx[..n], &mut fy[..n], &mut torque[..n]);
+        let (view, (fx, fy, torque)) = GrainView::with_forces(g);
         let pairs = &contacts.pairs;
         let history = &mut contacts.pair_history[..pairs.len()];
         let mut add = |r: &ContactRecord, i: usize, j: usize| {
@@ -506,29 +516,7 @@ pub(crate) fn evaluate_awake_in_order(
         g.torque[b] = 0.0;
     }
     {
-        let Particles {
-            x,
-            y,
-            vx,
-            vy,
-            omega,
-            radius,
-            species,
-            fx,
-            fy,
-            torque,
-            ..
-        } = &mut *g;
-        let view = GrainView {
-            x: &x[..n],
-            y: &y[..n],
-            vx: &vx[..n],
-            vy: &vy[..n],
-            omega: &omega[..n],
-            radius: &radius[..n],
-            species: &species[..n],
-        };
-        let (fx, fy, torque) = (&mut fx[..n], &mut fy[..n], &mut torque[..n]);
+        let (view, (fx, fy, torque)) = GrainView::with_forces(g);
         for &p in pair_list {
             let p = p as usize;
             let (i, j) = contacts.pairs[p];

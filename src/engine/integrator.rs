@@ -271,6 +271,30 @@ pub(crate) struct KickArrays<'a> {
     pub(crate) quiet: &'a mut [bool],
 }
 
+impl<'a> KickArrays<'a> {
+    /// The arrays of every grain of `g`, with the held and quiet flags.
+    #[inline(always)]
+    pub(crate) fn of(
+        g: &'a mut Particles,
+        held: &'a mut [bool],
+        quiet: &'a mut [bool],
+    ) -> KickArrays<'a> {
+        KickArrays {
+            vx: &mut g.vx,
+            vy: &mut g.vy,
+            omega: &mut g.omega,
+            fx: &g.fx,
+            fy: &g.fy,
+            torque: &g.torque,
+            mass: &g.mass,
+            inertia: &g.inertia,
+            species: &g.species,
+            held,
+            quiet,
+        }
+    }
+}
+
 /// What a half kick of a run of grains needs besides their arrays: the
 /// plate's friction on translation and (with `plate_torque = on`) on spin
 /// of each species, the half step h [s], the sleep threshold on spin
@@ -291,19 +315,7 @@ pub(crate) fn kick_every_grain<const TRACK: bool>(
     quiet: &mut [bool],
     args: KickArgs,
 ) {
-    let arrays = KickArrays {
-        vx: &mut g.vx,
-        vy: &mut g.vy,
-        omega: &mut g.omega,
-        fx: &g.fx,
-        fy: &g.fy,
-        torque: &g.torque,
-        mass: &g.mass,
-        inertia: &g.inertia,
-        species: &g.species,
-        held,
-        quiet,
-    };
+    let arrays = KickArrays::of(g, held, quiet);
     kick_arrays::<TRACK>(arrays, args);
 }
 

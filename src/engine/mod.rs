@@ -987,19 +987,7 @@ impl World {
         }
         if on_this_thread {
             // Only a sleep check reads which grains are quiet (see above).
-            let arrays = KickArrays {
-                vx: &mut g.vx,
-                vy: &mut g.vy,
-                omega: &mut g.omega,
-                fx: &g.fx,
-                fy: &g.fy,
-                torque: &g.torque,
-                mass: &g.mass,
-                inertia: &g.inertia,
-                species: &g.species,
-                held: &mut self.state.held,
-                quiet: &mut self.state.active.quiet,
-            };
+            let arrays = KickArrays::of(g, &mut self.state.held, &mut self.state.active.quiet);
             let args = (&basal, &spin_basal, h, spin, first_half);
             if self.workspace.sleep_check {
                 kick_listed::<true>(arrays, list, args);
