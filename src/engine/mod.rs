@@ -31,7 +31,7 @@ pub mod state;
 pub mod tables;
 pub mod variants;
 
-use active::{ActiveSet, Crowding, SLEEP_CHECK_STEPS};
+use active::{ActiveSet, Crowding, SleepThresholds, SLEEP_CHECK_STEPS};
 use basal::{half_kick, BasalFriction};
 use contact_law::FIT_X_MAX;
 use contacts::{Adjacency, ContactList, GrainForce};
@@ -1170,23 +1170,13 @@ impl World {
             (self.settings.half, self.settings.config.numerics.dt),
             true,
         );
-        let thresholds = self.settings.config.numerics.sleep;
-        let [old_fx, old_fy, old_torque] = &self.workspace.previous_force;
-        for i in 0..g.len() {
-            let old = &GrainForce {
-                fx: old_fx[i],
-                fy: old_fy[i],
-                torque: old_torque[i],
-            };
-            let new = GrainForce {
-                fx: g.fx[i],
-                fy: g.fy[i],
-                torque: g.torque[i],
-            };
-            if thresholds.force_changed(old, &new, g.radius[i]) {
-                self.state.active.quiet[i] = false;
-            }
-        }
+        unquiet_changed_forces(
+            &self.settings.config.numerics.sleep,
+            &self.workspace.previous_force,
+            g,
+            &mut self.state.active.quiet,
+            0..g.len(),
+        );
         out
     }
 
@@ -1225,25 +1215,14 @@ impl World {
         );
         if before_sleep_check {
             let thresholds = self.settings.config.numerics.sleep;
-            let g = &self.state.grains;
-            let [old_fx, old_fy, old_torque] = &self.workspace.previous_force;
             let active = &mut self.state.active;
-            for &b in &active.awake_list {
-                let b = b as usize;
-                let old = GrainForce {
-                    fx: old_fx[b],
-                    fy: old_fy[b],
-                    torque: old_torque[b],
-                };
-                let new = GrainForce {
-                    fx: g.fx[b],
-                    fy: g.fy[b],
-                    torque: g.torque[b],
-                };
-                if thresholds.force_changed(&old, &new, g.radius[b]) {
-                    active.quiet[b] = false;
-                }
-            }
+            unquiet_changed_forces(
+                &thresholds,
+                &self.workspace.previous_force,
+                &self.state.grains,
+                &mut active.quiet,
+                active.awake_list.iter().map(|&b| b as usize),
+            );
         }
         self.sum_sleeping();
         out
@@ -1555,5 +1534,32 @@ impl World {
             stage_seconds: self.timings(),
         };
         Summary::new(&self.state.observations, &run)
+    }
+}
+
+/// Grains of `grains` whose force changed from `previous` (fx, fy, torque)
+/// by the sleep thresholds are not quiet.
+fn unquiet_changed_forces(
+    thresholds: &SleepThresholds,
+    previous: &[Vec<f64>; 3],
+    g: &Particles,
+    quiet: &mut [bool],
+    grains: impl Iterator<Item = usize>,
+) {
+    let [old_fx, old_fy, old_torque] = previous;
+    for i in grains {
+        let old = GrainForce {
+            fx: old_fx[i],
+            fy: old_fy[i],
+            torque: old_torque[i],
+        };
+        let new = GrainForce {
+            fx: g.fx[i],
+            fy: g.fy[i],
+            torque: g.torque[i],
+        };
+        if thresholds.force_changed(&old, &new, g.radius[i]) {
+            quiet[i] = false;
+        }
     }
 }
