@@ -434,6 +434,11 @@ mod screen {
         apart_pairs(g, pairs, history, apart)
     }
 
+    /// [`apart_pairs`] four pairs at a time, written out: compiled from the
+    /// plain loop, the zeroing of δ_t becomes a masked store, which is
+    /// microcoded and slow on some CPUs (AMD Zen); here it is a full store
+    /// of δ_t with the apart lanes cleared (+0.0, as the loop writes). The
+    /// same operations on each pair (no FMA), so the same bits.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn apart_avx2(
@@ -442,7 +447,81 @@ mod screen {
         history: &mut [f64],
         apart: &mut [bool; super::SCREEN_CHUNK],
     ) {
-        apart_pairs(g, pairs, history, apart)
+        use std::arch::x86_64::{
+            _mm256_add_pd, _mm256_andnot_pd, _mm256_cmp_pd, _mm256_loadu_pd, _mm256_movemask_pd,
+            _mm256_mul_pd, _mm256_set_pd, _mm256_storeu_pd, _mm256_sub_pd, _CMP_GE_OQ,
+        };
+        let n = g.x.len();
+        let m = pairs.len().min(super::SCREEN_CHUNK);
+        let whole = m - m % 4;
+        if n == 0 || whole == 0 {
+            return apart_pairs(g, pairs, history, apart);
+        }
+        let (x, y, radius) = (&g.x[..n], &g.y[..n], &g.radius[..n]);
+        let (quads, history_quads) = (&pairs[..whole], &mut history[..whole]);
+        let mut in_range = true;
+        for (k, (four, h)) in quads
+            .chunks_exact(4)
+            .zip(history_quads.chunks_exact_mut(4))
+            .enumerate()
+        {
+            let mut i = [0usize; 4];
+            let mut j = [0usize; 4];
+            for l in 0..4 {
+                let (a, b) = (four[l].0 as usize, four[l].1 as usize);
+                in_range &= (a < n) & (b < n);
+                // Clamped as in `apart_pairs`.
+                (i[l], j[l]) = (a.min(n - 1), b.min(n - 1));
+            }
+            let lanes =
+                |v: &[f64], at: [usize; 4]| _mm256_set_pd(v[at[3]], v[at[2]], v[at[1]], v[at[0]]);
+            let dx = _mm256_sub_pd(lanes(x, i), lanes(x, j));
+            let dy = _mm256_sub_pd(lanes(y, i), lanes(y, j));
+            let reach = _mm256_add_pd(lanes(radius, i), lanes(radius, j));
+            let d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+            // Ordered: a NaN distance is not apart, as `d2 >= reach * reach`.
+            let is_apart = _mm256_cmp_pd::<_CMP_GE_OQ>(d2, _mm256_mul_pd(reach, reach));
+            // Safety: `h` holds four f64.
+            unsafe {
+                let before = _mm256_loadu_pd(h.as_ptr());
+                _mm256_storeu_pd(h.as_mut_ptr(), _mm256_andnot_pd(is_apart, before));
+            }
+            let bits = _mm256_movemask_pd(is_apart);
+            for l in 0..4 {
+                apart[4 * k + l] = bits & (1 << l) != 0;
+            }
+        }
+        assert!(in_range, "a grain pair out of {n} grains");
+        let mut rest = [false; super::SCREEN_CHUNK];
+        apart_pairs(g, &pairs[whole..m], &mut history[whole..m], &mut rest);
+        apart[whole..m].copy_from_slice(&rest[..m - whole]);
+    }
+
+    /// The versions of the screen this CPU can run, by name (for tests:
+    /// [`touching_pairs`] runs only the widest); false if it cannot.
+    #[cfg(test)]
+    pub(super) fn apart_version(
+        version: &str,
+        g: &GrainView,
+        pairs: &[(u32, u32)],
+        history: &mut [f64],
+        apart: &mut [bool; super::SCREEN_CHUNK],
+    ) -> bool {
+        match version {
+            "baseline" => apart_pairs(g, pairs, history, apart),
+            #[cfg(target_arch = "x86_64")]
+            "avx2" if std::arch::is_x86_feature_detected!("avx2") => {
+                // Safety: the CPU has AVX2.
+                unsafe { apart_avx2(g, pairs, history, apart) }
+            }
+            #[cfg(target_arch = "x86_64")]
+            "avx512" if crate::engine::cpu::has_avx512() => {
+                // Safety: the CPU has AVX-512.
+                unsafe { apart_avx512(g, pairs, history, apart) }
+            }
+            _ => return false,
+        }
+        true
     }
 
     #[inline(always)]
@@ -822,6 +901,52 @@ mod tests {
         c.wall_moved = vec![false; c.walls.len()];
         c.intruder_records = vec![ContactRecord::default(); c.intruder.len()];
         (g, c, tables, intruder, half)
+    }
+
+    #[test]
+    fn every_version_of_the_screen_gives_the_same_bits() {
+        let (g, c0, ..) = crowd();
+        let view = GrainView::of(&g);
+        // Every δ_t non-zero (and one −0.0), so that zeroing shows; chunk
+        // lengths that are and are not multiples of four.
+        let history: Vec<f64> = (0..c0.pairs.len())
+            .map(|k| {
+                if k == 5 {
+                    -0.0
+                } else {
+                    1e-7 * (k as f64 + 1.0)
+                }
+            })
+            .collect();
+        // Windows that start just before the first pair of the NaN grain.
+        let nan_pair = c0.pairs.iter().position(|&(i, j)| i == 777 || j == 777);
+        let start = nan_pair.expect("the NaN grain has pairs").saturating_sub(2);
+        assert!(start + SCREEN_CHUNK <= c0.pairs.len());
+        let run = |version: &str, len: usize| {
+            let window = start..start + len;
+            let (pairs, mut h) = (&c0.pairs[window.clone()], history[window].to_vec());
+            let mut apart = [false; SCREEN_CHUNK];
+            let ran = screen::apart_version(version, &view, pairs, &mut h, &mut apart);
+            let bits: Vec<u64> = h.iter().map(|x| x.to_bits()).collect();
+            ran.then_some((apart, bits))
+        };
+        let mut compared = 0;
+        for len in [SCREEN_CHUNK, SCREEN_CHUNK - 1, 7, 3, 0] {
+            let reference = run("baseline", len).expect("the baseline runs everywhere");
+            let apart = reference.0[..len].iter().filter(|&&a| a).count();
+            if len == SCREEN_CHUNK {
+                assert!(apart > 0 && apart < len, "{apart} of {len} apart");
+            }
+            for version in ["avx2", "avx512"] {
+                if let Some(out) = run(version, len) {
+                    assert!(out == reference, "{version}, {len} pairs");
+                    compared += 1;
+                }
+            }
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            assert!(compared >= 5, "{compared} comparisons");
+        }
     }
 
     #[test]
