@@ -1,7 +1,7 @@
 //! Throughput measurements of the engine (`grainsweep bench`). Timing lives
 //! here and in reports, never in tests.
 
-use crate::engine::active::SleepThresholds;
+use crate::engine::active::{AwakeCensus, SleepThresholds};
 use crate::engine::contact_law::ContactLaw;
 use crate::engine::packing::{self, Rng};
 use crate::engine::{EngineError, Scene, SimConfig, StageTimings, World};
@@ -124,6 +124,8 @@ pub struct TravelSegment {
     pub particle_steps_per_second: f64,
     /// Integrated grains × steps / wall time [1/s].
     pub integrated_particle_steps_per_second: f64,
+    /// Who is awake at the end of the stretch.
+    pub awake_at_end: AwakeCensus,
 }
 
 /// The active set against integrating every grain, on the same start.
@@ -199,6 +201,7 @@ fn run_segments(
             awake_fraction: integrated / (n * steps as f64),
             particle_steps_per_second: n * steps as f64 / wall,
             integrated_particle_steps_per_second: integrated / wall,
+            awake_at_end: w.awake_census(),
         });
     }
     Ok(segments)

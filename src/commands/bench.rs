@@ -150,7 +150,8 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
             if a.identical { "yes" } else { "NO" }
         );
         println!(
-            "  {:>15} {:>8} {:>9} {:>14} {:>20}",
+            "  {:>15} {:>8} {:>9} {:>14} {:>20}   awake at the end: sliding / held spinning \
+             (median rim speed) / held still, from behind to ahead of the intruder (5-95 %)",
             "travel mm", "awake %", "wall s", "p-steps/s", "integrated p-steps/s"
         );
         print_segments(&a.segments);
@@ -278,14 +279,21 @@ fn lammps_installed() -> bool {
 /// One line per stretch of travel of an active-set run.
 fn print_segments(segments: &[bench::TravelSegment]) {
     for s in segments {
+        let c = &s.awake_at_end;
         println!(
-            "  {:>6.2} - {:<6.2} {:>8.2} {:>9.2} {:>14.3e} {:>20.3e}",
+            "  {:>6.2} - {:<6.2} {:>8.2} {:>9.2} {:>14.3e} {:>20.3e}   {} / {} ({:.1e} m/s) / {}, {:+.0} to {:+.0} mm",
             s.travel.0 * 1e3,
             s.travel.1 * 1e3,
             100.0 * s.awake_fraction,
             s.wall_seconds,
             s.particle_steps_per_second,
-            s.integrated_particle_steps_per_second
+            s.integrated_particle_steps_per_second,
+            c.sliding,
+            c.held_spinning,
+            c.held_rim_speed_median,
+            c.held_still,
+            c.reach.0 * 1e3,
+            c.reach.1 * 1e3
         );
     }
 }

@@ -87,6 +87,63 @@ impl SleepThresholds {
     }
 }
 
+/// Who the awake grains are, at one step: what the plate does with them
+/// and where they lie along the travel. It tells a run whose awake set
+/// grows because grains keep sliding from one where held grains keep
+/// spinning (the plate brakes no spin unless `plate_torque` is on).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct AwakeCensus {
+    /// Awake grains the plate let slide at the last kick.
+    pub sliding: usize,
+    /// Awake grains the plate held at rest, spinning (ω ≠ 0).
+    pub held_spinning: usize,
+    /// Awake grains held at rest and not spinning.
+    pub held_still: usize,
+    /// Median rim speed |ω| r of the held spinning grains [m/s] (0 if none).
+    pub held_rim_speed_median: f64,
+    /// The 5th and 95th percentiles of x − x_intruder over the awake
+    /// grains [m] (0 if none): how far behind and ahead of the intruder the
+    /// awake region reaches.
+    pub reach: (f64, f64),
+}
+
+impl AwakeCensus {
+    /// The census of the grains flagged `awake`, from their spin `omega`
+    /// [rad/s], radius [m], x [m], whether the plate `held` them, and the
+    /// intruder's x [m].
+    pub fn of(
+        awake: &[bool],
+        (omega, radius, x, held): (&[f64], &[f64], &[f64], &[bool]),
+        intruder_x: f64,
+    ) -> AwakeCensus {
+        let mut census = AwakeCensus::default();
+        let mut rim = Vec::new();
+        let mut offsets = Vec::new();
+        for b in (0..awake.len()).filter(|&b| awake[b]) {
+            offsets.push(x[b] - intruder_x);
+            if !held[b] {
+                census.sliding += 1;
+            } else if omega[b] != 0.0 {
+                census.held_spinning += 1;
+                rim.push(omega[b].abs() * radius[b]);
+            } else {
+                census.held_still += 1;
+            }
+        }
+        // Nearest rank: an entry of the list, no interpolation.
+        let quantile = |v: &mut Vec<f64>, q: f64| {
+            if v.is_empty() {
+                return 0.0;
+            }
+            v.sort_by(f64::total_cmp);
+            v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]
+        };
+        census.held_rim_speed_median = quantile(&mut rim, 0.5);
+        census.reach = (quantile(&mut offsets, 0.05), quantile(&mut offsets, 0.95));
+        census
+    }
+}
+
 /// Which grains are integrated, and the work lists that follow from that.
 /// Who is awake and the grain-steps integrated are part of the run's exact
 /// state; the work lists are rebuilt from them (after a restore too: they
@@ -321,5 +378,29 @@ impl ActiveSet {
             self.dirty = true;
         }
         sleepers
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::AwakeCensus;
+
+    #[test]
+    fn the_census_counts_only_awake_grains_by_what_the_plate_does() {
+        // Grains: 0 asleep (held, spinning: not counted), 1 sliding,
+        // 2 and 3 held and spinning, 4 held still.
+        let awake = [false, true, true, true, true];
+        let omega = [5.0, 1.0, -2.0, 4.0, 0.0];
+        let radius = [2e-3, 2e-3, 2e-3, 2.5e-3, 2e-3];
+        let x = [0.5, 0.10, 0.00, 0.03, 0.25];
+        let held = [true, false, true, true, true];
+        let c = AwakeCensus::of(&awake, (&omega, &radius, &x, &held), 0.05);
+        assert_eq!((c.sliding, c.held_spinning, c.held_still), (1, 2, 1));
+        // Rim speeds 4e-3 and 1e-2 m/s: the nearest-rank median is the lower.
+        assert_eq!(c.held_rim_speed_median, 4e-3);
+        // Offsets −0.05, −0.02, 0.05, 0.20 m: nearest ranks 1 and 4.
+        assert_eq!(c.reach, (0.0 - 0.05, 0.25 - 0.05));
+        let none = AwakeCensus::of(&[false; 5], (&omega, &radius, &x, &held), 0.05);
+        assert_eq!(none, AwakeCensus::default());
     }
 }

@@ -31,7 +31,7 @@ pub mod state;
 pub mod tables;
 pub mod variants;
 
-use active::{ActiveSet, Crowding, SleepThresholds, SLEEP_CHECK_STEPS};
+use active::{ActiveSet, AwakeCensus, Crowding, SleepThresholds, SLEEP_CHECK_STEPS};
 use basal::{half_kick, BasalFriction};
 use contact_law::FIT_X_MAX;
 use contacts::{Adjacency, ContactList, GrainForce};
@@ -421,6 +421,16 @@ impl World {
     /// Number of grains integrated at the last step.
     pub fn awake_count(&self) -> usize {
         self.state.active.awake_count()
+    }
+
+    /// Who the awake grains are (see [`AwakeCensus`]).
+    pub fn awake_census(&self) -> AwakeCensus {
+        let g = &self.state.grains;
+        AwakeCensus::of(
+            &self.state.active.awake,
+            (&g.omega, &g.radius, &g.x, &self.state.held),
+            self.state.intruder.x,
+        )
     }
 
     /// Give grain `i` the velocity (vx, vy) [m/s] by hand, e.g. to start an
