@@ -707,9 +707,9 @@ impl World {
             wall_history: c.wall_history.as_mut_ptr(),
             wall_records: c.wall_records.as_mut_ptr(),
             wall_count: c.walls.len(),
+            intruder: c.intruder.as_ptr(),
             intruder_records: c.intruder_records.as_ptr(),
             intruder_count: c.intruder_records.len(),
-            adjacency: &self.workspace.adjacency,
             tables: &self.settings.tables,
             basal: self.settings.basal,
             spin_basal: self.settings.spin_basal,
@@ -772,7 +772,7 @@ impl World {
             &self.state.intruder,
             dt,
         );
-        let outs = crew.run(self.split_job(SplitStage::Contacts { dt }));
+        let outs = crew.run(self.split_job(SplitStage::ContactsInOrder { dt }));
         let mut best = (0.0, 0usize);
         for o in &outs {
             split::note(&mut best, o.pairs_best.0, o.pairs_best.1);
@@ -784,7 +784,6 @@ impl World {
         for (k, &i) in c.intruder.iter().enumerate() {
             split::note(&mut best, c.intruder_records[k].x, i as usize);
         }
-        crew.run(self.split_job(SplitStage::Sum));
         self.take_force_report(ForceReport {
             drag,
             lift,

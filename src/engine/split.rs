@@ -1,24 +1,22 @@
 //! One job on several threads when every grain is awake: persistent
 //! workers that live for one call of `World::advance`, and a step cut into
-//! four stages (kick and drift, contact evaluation, force sums, kick), each
-//! split into ranges of grains or of contacts, with one barrier between
-//! stages. No pool is woken per stage.
+//! three stages (kick and drift, contacts and force sums, kick), each split
+//! into ranges of grains, with one barrier between stages. No pool is
+//! woken per stage.
 //!
-//! The result is bitwise that of one thread: each contact is evaluated into
-//! its own record by one worker, and each grain sums its records in the
-//! order of the contact lists (grain pairs, walls, the intruder), the same
-//! additions as the one-thread pass of [`super::forces`]. Reductions (the
+//! The result is bitwise that of one thread: each grain adds its contacts
+//! in the order of the contact lists (grain pairs, walls, the intruder),
+//! the same additions as the one-thread pass of [`super::forces`] (see
+//! [`forces_in_order`] for how the parts keep that order). Reductions (the
 //! largest displacement, the largest overlap, the lowest escaped grain) are
 //! combined range by range in list order, which gives what one pass gives.
 
 use super::basal::BasalFriction;
-use super::contacts::{Adjacency, ContactRecord};
-use super::forces::{
-    pair_record, sum_records, touching_pairs, wall_record, GrainView, SCREEN_CHUNK,
-};
+use super::contacts::ContactRecord;
+use super::forces::{pair_record, touching_pairs, wall_record, GrainView, SCREEN_CHUNK};
 use super::integrator::{drift_arrays, kick_arrays, KickArrays};
 use super::tables::ContactTables;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 /// A barrier for a fixed number of threads that spins briefly and then
@@ -65,10 +63,9 @@ impl SpinBarrier {
 pub(super) enum SplitStage {
     /// First half kick of length h [s], drift by dt [s], displacement since the build.
     Predict { h: f64, dt: f64 },
-    /// Records of the grain pairs and wall contacts, time step dt [s].
-    Contacts { dt: f64 },
-    /// Force sums of the grains.
-    Sum,
+    /// The contacts' records and the grains' force sums, in list order
+    /// (see [`forces_in_order`]), time step dt [s].
+    ContactsInOrder { dt: f64 },
     /// Second half kick of length h [s].
     Kick { h: f64 },
 }
@@ -104,9 +101,9 @@ pub(super) struct Job {
     pub(super) wall_history: *mut f64,
     pub(super) wall_records: *mut ContactRecord,
     pub(super) wall_count: usize,
+    pub(super) intruder: *const u32,
     pub(super) intruder_records: *const ContactRecord,
     pub(super) intruder_count: usize,
-    pub(super) adjacency: *const Adjacency,
     pub(super) tables: *const ContactTables,
     pub(super) basal: [BasalFriction; 2],
     pub(super) spin_basal: [Option<BasalFriction>; 2],
@@ -135,6 +132,9 @@ pub(super) struct PartOutput {
 pub(super) struct Crew {
     pub(super) parts: usize,
     barrier: SpinBarrier,
+    /// Per part, whether it has added its grain pairs' records this stage
+    /// (see [`forces_in_order`]).
+    pairs_summed: Vec<AtomicBool>,
     job: Mutex<Option<Job>>,
     outputs: Vec<Mutex<PartOutput>>,
 }
@@ -158,6 +158,7 @@ impl Crew {
         Crew {
             parts,
             barrier: SpinBarrier::new(parts),
+            pairs_summed: (0..parts).map(|_| AtomicBool::new(false)).collect(),
             job: Mutex::new(None),
             outputs: (0..parts)
                 .map(|_| Mutex::new(PartOutput::default()))
@@ -173,7 +174,7 @@ impl Crew {
                 return;
             };
             // Safety: see `Job`; the leader waits at the barrier below.
-            let out = unsafe { run_stage(&job, part, self.parts) };
+            let out = unsafe { run_stage(&job, part, self.parts, &self.pairs_summed) };
             *self.outputs[part].lock().expect("output slot") = out;
             self.barrier.wait();
         }
@@ -182,9 +183,13 @@ impl Crew {
     /// Run `job` on every part, the leader doing part 0; the outputs in part order.
     pub(super) fn run(&self, job: Job) -> Vec<PartOutput> {
         *self.job.lock().expect("job slot") = Some(job);
+        for flag in &self.pairs_summed {
+            flag.store(false, Ordering::Relaxed);
+        }
+        // The barrier publishes the cleared flags with the job.
         self.barrier.wait();
         // Safety: see `Job`.
-        let out = unsafe { run_stage(&job, 0, self.parts) };
+        let out = unsafe { run_stage(&job, 0, self.parts, &self.pairs_summed) };
         *self.outputs[0].lock().expect("output slot") = out;
         self.barrier.wait();
         self.outputs
@@ -205,7 +210,12 @@ impl Crew {
 /// # Safety
 /// The pointers of `job` are valid for their counts, no thread outside the
 /// crew touches them during the stage, and the parts are those of one crew.
-unsafe fn run_stage(job: &Job, part: usize, parts: usize) -> PartOutput {
+unsafe fn run_stage(
+    job: &Job,
+    part: usize,
+    parts: usize,
+    pairs_summed: &[AtomicBool],
+) -> PartOutput {
     use std::slice::{from_raw_parts, from_raw_parts_mut};
     let mut out = PartOutput::default();
     let n = job.n;
@@ -234,78 +244,181 @@ unsafe fn run_stage(job: &Job, part: usize, parts: usize) -> PartOutput {
             }
             out.max_move2 = max2;
         }
-        SplitStage::Contacts { dt } => {
-            let view = GrainView {
-                x: from_raw_parts(job.x, n),
-                y: from_raw_parts(job.y, n),
-                vx: from_raw_parts(job.vx, n),
-                vy: from_raw_parts(job.vy, n),
-                omega: from_raw_parts(job.omega, n),
-                radius: from_raw_parts(job.radius, n),
-                species: from_raw_parts(job.species, n),
-            };
-            let tables = &*job.tables;
-            let (a, b) = range(job.pair_count, part, parts);
-            let pairs = from_raw_parts(job.pairs.add(a), b - a);
-            let history = from_raw_parts_mut(job.pair_history.add(a), b - a);
-            let records = from_raw_parts_mut(job.pair_records.add(a), b - a);
-            let mut best = (0.0, 0usize);
-            // As on one thread: a pass without branches finds the touching
-            // pairs (and zeroes the others' δ_t), only those are evaluated;
-            // an apart pair's record is all zeros, as `pair_record` makes
-            // it, and noting an overlap of 0 changes nothing.
-            let mut touching = [0u16; SCREEN_CHUNK];
-            for ((pairs, history), records) in pairs
-                .chunks(SCREEN_CHUNK)
-                .zip(history.chunks_mut(SCREEN_CHUNK))
-                .zip(records.chunks_mut(SCREEN_CHUNK))
-            {
-                let count = touching_pairs(&view, pairs, history, &mut touching);
-                records.fill(ContactRecord::default());
-                for &k in &touching[..count] {
-                    let k = k as usize;
-                    let (i, j) = (pairs[k].0 as usize, pairs[k].1 as usize);
-                    records[k] = pair_record(&view, tables, i, j, &mut history[k], dt);
-                    note(&mut best, records[k].x, i);
-                }
-            }
-            out.pairs_best = best;
-            let (a, b) = range(job.wall_count, part, parts);
-            let walls = from_raw_parts(job.walls.add(a), b - a);
-            let history = from_raw_parts_mut(job.wall_history.add(a), b - a);
-            let records = from_raw_parts_mut(job.wall_records.add(a), b - a);
-            let mut best = (0.0, 0usize);
-            for ((&(i, w), h), r) in walls.iter().zip(history).zip(records) {
-                *r = wall_record(&view, tables, job.half, i as usize, w as usize, h, dt);
-                note(&mut best, r.x, i as usize);
-            }
-            out.walls_best = best;
-        }
-        SplitStage::Sum => {
-            let records = (
-                from_raw_parts(job.pair_records as *const ContactRecord, job.pair_count),
-                from_raw_parts(job.wall_records as *const ContactRecord, job.wall_count),
-                from_raw_parts(job.intruder_records, job.intruder_count),
-            );
-            let adjacency = &*job.adjacency;
-            let (a, b) = range(n, part, parts);
-            let m = b - a;
-            let fx = from_raw_parts_mut(job.fx.add(a), m);
-            let fy = from_raw_parts_mut(job.fy.add(a), m);
-            let torque = from_raw_parts_mut(job.torque.add(a), m);
-            for k in 0..m {
-                let f = sum_records(records, adjacency, a + k);
-                fx[k] = f.fx;
-                fy[k] = f.fy;
-                torque[k] = f.torque;
-            }
-        }
         SplitStage::Kick { h } => {
             let (a, b) = range(n, part, parts);
             kick_range(job, a, b, h, false);
         }
+        SplitStage::ContactsInOrder { dt } => {
+            out = forces_in_order(job, part, parts, pairs_summed, dt);
+        }
     }
     out
+}
+
+/// Share of the grain pairs given to the first part of [`forces_in_order`],
+/// against 1 for each other part: the first sums as it evaluates, while
+/// the others evaluate and only then, in turn, sum. Any share gives the
+/// same bits; this one balances the parts on the paper scene.
+const FIRST_PART_SHARE: f64 = 0.9;
+
+/// The grain at which part `part` of `parts` starts (the first of
+/// `0..n`), cutting the pair list, sorted by its first grain, so that
+/// the first part gets [`FIRST_PART_SHARE`] of what each other gets.
+fn first_grain_of(pairs: &[(u32, u32)], n: usize, part: usize, parts: usize) -> usize {
+    if part == 0 {
+        return 0;
+    }
+    if part == parts {
+        return n;
+    }
+    let total = FIRST_PART_SHARE + (parts - 1) as f64;
+    let share = (FIRST_PART_SHARE + (part - 1) as f64) / total;
+    let cut = ((pairs.len() as f64 * share) as usize).min(pairs.len());
+    pairs.get(cut).map_or(n, |p| p.0 as usize)
+}
+
+/// One stage of records and sums whose sums are those of the one-thread
+/// pass, bit for bit. The grains are cut into ranges, and part t takes the
+/// pairs whose first grain is in its range, with the wall and intruder
+/// contacts of its grains. A grain adds its pairs in list order; its
+/// pairs with a lower first grain come from lower parts and come first in
+/// the list. So part 0 evaluates and adds its pairs at once, into forces it
+/// zeroed; part t > 0 evaluates its pairs into records, waits until part
+/// t − 1 has added its pairs, then adds its records in list order. Then
+/// each part adds the wall and intruder contacts of its own grains, which
+/// come after every pair in a grain's order.
+///
+/// # Safety
+/// As [`run_stage`].
+unsafe fn forces_in_order(
+    job: &Job,
+    part: usize,
+    parts: usize,
+    pairs_summed: &[AtomicBool],
+    dt: f64,
+) -> PartOutput {
+    use std::slice::{from_raw_parts, from_raw_parts_mut};
+    let n = job.n;
+    let view = GrainView {
+        x: from_raw_parts(job.x, n),
+        y: from_raw_parts(job.y, n),
+        vx: from_raw_parts(job.vx, n),
+        vy: from_raw_parts(job.vy, n),
+        omega: from_raw_parts(job.omega, n),
+        radius: from_raw_parts(job.radius, n),
+        species: from_raw_parts(job.species, n),
+    };
+    let tables = &*job.tables;
+    let all_pairs = from_raw_parts(job.pairs, job.pair_count);
+    let (first, end) = (
+        first_grain_of(all_pairs, n, part, parts),
+        first_grain_of(all_pairs, n, part + 1, parts),
+    );
+    let cut = |g: usize| all_pairs.partition_point(|p| (p.0 as usize) < g);
+    let (a, b) = (cut(first), cut(end));
+    let pairs = &all_pairs[a..b];
+    let history = from_raw_parts_mut(job.pair_history.add(a), b - a);
+    let mut out = PartOutput::default();
+    let mut best = (0.0, 0usize);
+    let mut touching = [0u16; SCREEN_CHUNK];
+    // Forces as raw pointers: part 0 writes every grain's before part 1
+    // reads any, and part t writes a grain only after part t − 1 is done
+    // with it (the flags), so no two parts touch one element at once.
+    let add = |r: &ContactRecord, i: usize, j: usize| {
+        *job.fx.add(i) += r.fx;
+        *job.fy.add(i) += r.fy;
+        *job.torque.add(i) -= r.arm_i;
+        *job.fx.add(j) -= r.fx;
+        *job.fy.add(j) -= r.fy;
+        *job.torque.add(j) -= r.arm_j;
+    };
+    if part == 0 {
+        from_raw_parts_mut(job.fx, n).fill(0.0);
+        from_raw_parts_mut(job.fy, n).fill(0.0);
+        from_raw_parts_mut(job.torque, n).fill(0.0);
+        // As on one thread: screened, and each touching pair added as it
+        // is evaluated.
+        for (pairs, history) in pairs
+            .chunks(SCREEN_CHUNK)
+            .zip(history.chunks_mut(SCREEN_CHUNK))
+        {
+            let count = touching_pairs(&view, pairs, history, &mut touching);
+            for &k in &touching[..count] {
+                let k = k as usize;
+                let (i, j) = (pairs[k].0 as usize, pairs[k].1 as usize);
+                let r = pair_record(&view, tables, i, j, &mut history[k], dt);
+                note(&mut best, r.x, i);
+                if r.x != 0.0 {
+                    add(&r, i, j);
+                }
+            }
+        }
+    } else {
+        let records = from_raw_parts_mut(job.pair_records.add(a), b - a);
+        for ((pairs, history), records) in pairs
+            .chunks(SCREEN_CHUNK)
+            .zip(history.chunks_mut(SCREEN_CHUNK))
+            .zip(records.chunks_mut(SCREEN_CHUNK))
+        {
+            let count = touching_pairs(&view, pairs, history, &mut touching);
+            records.fill(ContactRecord::default());
+            for &k in &touching[..count] {
+                let k = k as usize;
+                let (i, j) = (pairs[k].0 as usize, pairs[k].1 as usize);
+                records[k] = pair_record(&view, tables, i, j, &mut history[k], dt);
+                note(&mut best, records[k].x, i);
+            }
+        }
+        wait_for(&pairs_summed[part - 1]);
+        for (r, &(i, j)) in records.iter().zip(pairs) {
+            if r.x != 0.0 {
+                add(r, i as usize, j as usize);
+            }
+        }
+    }
+    pairs_summed[part].store(true, Ordering::Release);
+    out.pairs_best = best;
+    // The wall and intruder contacts of this part's grains.
+    let walls = from_raw_parts(job.walls, job.wall_count);
+    let cut = |g: usize| walls.partition_point(|w| (w.0 as usize) < g);
+    let (a, b) = (cut(first), cut(end));
+    let history = from_raw_parts_mut(job.wall_history.add(a), b - a);
+    let records = from_raw_parts_mut(job.wall_records.add(a), b - a);
+    let mut best = (0.0, 0usize);
+    for ((&(i, w), h), r) in walls[a..b].iter().zip(history).zip(records) {
+        let i = i as usize;
+        *r = wall_record(&view, tables, job.half, i, w as usize, h, dt);
+        note(&mut best, r.x, i);
+        if r.x != 0.0 {
+            *job.fx.add(i) += r.fx;
+            *job.fy.add(i) += r.fy;
+            *job.torque.add(i) -= r.arm_i;
+        }
+    }
+    out.walls_best = best;
+    let intruder = from_raw_parts(job.intruder, job.intruder_count);
+    let intruder_records = from_raw_parts(job.intruder_records, job.intruder_count);
+    let cut = |g: usize| intruder.partition_point(|&i| (i as usize) < g);
+    for k in cut(first)..cut(end) {
+        let (i, r) = (intruder[k] as usize, &intruder_records[k]);
+        *job.fx.add(i) += r.fx;
+        *job.fy.add(i) += r.fy;
+        *job.torque.add(i) -= r.arm_i;
+    }
+    out
+}
+
+/// Wait until `flag` is set (by another part of this stage).
+fn wait_for(flag: &AtomicBool) {
+    let mut spins = 0u32;
+    while !flag.load(Ordering::Acquire) {
+        if spins < 1 << 8 {
+            std::hint::spin_loop();
+            spins += 1;
+        } else {
+            std::thread::yield_now();
+        }
+    }
 }
 
 /// Half kick of length `h` [s] of grains `a..b`, without noting who is quiet.
