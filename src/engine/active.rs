@@ -130,16 +130,17 @@ impl AwakeCensus {
                 census.held_still += 1;
             }
         }
-        // Nearest rank: an entry of the list, no interpolation.
-        let quantile = |v: &mut Vec<f64>, q: f64| {
+        // Nearest rank of the sorted list: an entry, no interpolation.
+        let quantile = |v: &[f64], q: f64| {
             if v.is_empty() {
                 return 0.0;
             }
-            v.sort_by(f64::total_cmp);
             v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1]
         };
-        census.held_rim_speed_median = quantile(&mut rim, 0.5);
-        census.reach = (quantile(&mut offsets, 0.05), quantile(&mut offsets, 0.95));
+        rim.sort_by(f64::total_cmp);
+        offsets.sort_by(f64::total_cmp);
+        census.held_rim_speed_median = quantile(&rim, 0.5);
+        census.reach = (quantile(&offsets, 0.05), quantile(&offsets, 0.95));
         census
     }
 }

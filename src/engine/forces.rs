@@ -378,10 +378,11 @@ pub(crate) fn evaluate_all_in_order(
 /// Pairs per chunk of the screening pass of [`evaluate_all_in_order`].
 pub(crate) const SCREEN_CHUNK: usize = 512;
 
-/// Which candidate pairs touch, in a loop without branches that the
-/// compiler vectorises (with gathers on AVX-512), chosen at run time for the
-/// CPU. The test is `pair_record`'s own (the same operations, so the same
-/// bits and the same answer, NaN included).
+/// Which candidate pairs touch, without a branch per pair: a loop that the
+/// compiler vectorises (with gathers on AVX-512), and for AVX2 the same
+/// loop written out with intrinsics; the version is chosen at run time for
+/// the CPU. The test is `pair_record`'s own (the same operations, so the
+/// same bits and the same answer, NaN included).
 mod screen {
     use super::GrainView;
 
@@ -907,11 +908,14 @@ mod tests {
     fn every_version_of_the_screen_gives_the_same_bits() {
         let (g, c0, ..) = crowd();
         let view = GrainView::of(&g);
-        // Every δ_t non-zero (and one −0.0), so that zeroing shows; chunk
-        // lengths that are and are not multiples of four.
+        // Every δ_t non-zero, or −0.0 (every ninth pair, so among apart
+        // pairs, which must get +0.0, and touching ones, which keep it), so
+        // that zeroing shows; chunk lengths that are and are not multiples
+        // of four.
+        let negative_zero = |k: usize| k % 9 == 4;
         let history: Vec<f64> = (0..c0.pairs.len())
             .map(|k| {
-                if k == 5 {
+                if negative_zero(k) {
                     -0.0
                 } else {
                     1e-7 * (k as f64 + 1.0)
@@ -936,6 +940,12 @@ mod tests {
             let apart = reference.0[..len].iter().filter(|&&a| a).count();
             if len == SCREEN_CHUNK {
                 assert!(apart > 0 && apart < len, "{apart} of {len} apart");
+                let zero_apart =
+                    |a: bool| (0..len).any(|k| negative_zero(start + k) && reference.0[k] == a);
+                assert!(
+                    zero_apart(true) && zero_apart(false),
+                    "−0.0 apart and touching"
+                );
             }
             for version in ["avx2", "avx512"] {
                 if let Some(out) = run(version, len) {
@@ -944,6 +954,7 @@ mod tests {
                 }
             }
         }
+        #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             assert!(compared >= 5, "{compared} comparisons");
         }

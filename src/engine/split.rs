@@ -1,8 +1,8 @@
 //! One job on several threads when every grain is awake: persistent
 //! workers that live for one call of `World::advance`, and a step cut into
 //! three stages (kick and drift, contacts and force sums, kick), each split
-//! into ranges of grains, with one barrier between stages. No pool is
-//! woken per stage.
+//! into ranges of grains, with the workers meeting at a barrier before and
+//! after each. No pool is woken per stage.
 //!
 //! The result is bitwise that of one thread: each grain adds its contacts
 //! in the order of the contact lists (grain pairs, walls, the intruder),
@@ -71,8 +71,9 @@ pub(super) enum SplitStage {
 }
 
 /// The state a stage works on, as raw parts: each worker writes only the
-/// elements of its own range (grains, or contacts), and the barriers order
-/// the stages.
+/// elements of its own range (grains, or contacts), except the force sums
+/// of [`forces_in_order`], which a part writes beyond its range only in
+/// the turn the `pairs_summed` flags give it; the barriers order the stages.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Job {
     pub(super) stage: SplitStage,
@@ -112,7 +113,8 @@ pub(super) struct Job {
 }
 
 // Safety: a job's pointers are used only between two barriers, while the
-// leader does not touch the world, each worker on its own elements.
+// leader does not touch the world, each worker on its own elements or (the
+// force sums of `forces_in_order`) in its turn.
 unsafe impl Send for Job {}
 
 /// What one worker found in its range.
