@@ -260,7 +260,9 @@ unsafe fn run_stage(
 /// Share of the grain pairs given to the first part of [`forces_in_order`],
 /// against 1 for each other part: the first sums as it evaluates, while
 /// the others evaluate and only then, in turn, sum. Any share gives the
-/// same bits; this one balances the parts on the paper scene.
+/// same bits. This one is e / (e + u) for a sum u that costs about a tenth
+/// of an evaluation e, as a profile of the one-thread pass on the paper
+/// scene has it; it is not tuned against a two-core timing.
 const FIRST_PART_SHARE: f64 = 0.9;
 
 /// The grain at which part `part` of `parts` starts (the first of
