@@ -46,15 +46,7 @@ impl SpinBarrier {
                 .store(generation.wrapping_add(1), Ordering::Release);
             return;
         }
-        let mut spins = 0u32;
-        while self.generation.load(Ordering::Acquire) == generation {
-            if spins < 1 << 8 {
-                std::hint::spin_loop();
-                spins += 1;
-            } else {
-                std::thread::yield_now();
-            }
-        }
+        spin_until(|| self.generation.load(Ordering::Acquire) != generation);
     }
 }
 
@@ -414,8 +406,14 @@ unsafe fn forces_in_order(
 
 /// Wait until `flag` is set (by another part of this stage).
 fn wait_for(flag: &AtomicBool) {
+    spin_until(|| flag.load(Ordering::Acquire));
+}
+
+/// Spin briefly until `done`, then yield between looks (the waits last
+/// microseconds on free cores, and must give a busy core away).
+fn spin_until(done: impl Fn() -> bool) {
     let mut spins = 0u32;
-    while !flag.load(Ordering::Acquire) {
+    while !done() {
         if spins < 1 << 8 {
             std::hint::spin_loop();
             spins += 1;
