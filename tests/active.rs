@@ -208,3 +208,33 @@ fn production_crowding_limits_are_exact_through_wake_alls_sleeps_and_a_resume() 
     resumed.advance(u64::MAX).unwrap();
     assert!(active.snapshot() == resumed.snapshot());
 }
+
+#[test]
+fn every_grain_moving_the_split_step_gives_the_one_thread_bits() {
+    // Every grain moving, no plate friction: many touching pairs, most of
+    // the list's parts touching grains of other parts, neighbor lists
+    // rebuilt on the way. The split steps of 2 and 3 threads must add each
+    // grain's records as one thread does.
+    let cache = tempfile::tempdir().unwrap();
+    let start = grainsweep::bench::driven_world(
+        grainsweep::engine::contact_law::ContactLaw::Cylinder,
+        cache.path(),
+    )
+    .unwrap();
+    let run = |threads: usize| {
+        let mut w = start.clone();
+        w.set_active_set(false);
+        w.set_threads(threads).unwrap();
+        w.set_thread_split(8);
+        w.advance(3000).unwrap();
+        (w.state().motion_bytes(), w.timings().rebuilds)
+    };
+    let (reference, rebuilds) = run(1);
+    assert!(
+        rebuilds >= 2,
+        "the lists were rebuilt on the way ({rebuilds})"
+    );
+    for threads in [2, 3] {
+        assert!(run(threads).0 == reference, "{threads} threads");
+    }
+}

@@ -701,7 +701,6 @@ impl World {
             reference_y: self.state.reference.y.as_ptr(),
             pairs: c.pairs.as_ptr(),
             pair_history: c.pair_history.as_mut_ptr(),
-            pair_records: c.pair_records.as_mut_ptr(),
             pair_count: c.pairs.len(),
             walls: c.walls.as_ptr(),
             wall_history: c.wall_history.as_mut_ptr(),

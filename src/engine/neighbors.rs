@@ -160,6 +160,33 @@ impl NeighborGrid {
     }
 }
 
+/// The largest squared displacement [m²] of grains at (`x`, `y`) from
+/// (`rx`, `ry`) (slices of one length), NaN displacements ignored as
+/// `f64::max` ignores them. The squares are never −0.0, so the largest is
+/// the same whatever the order it is sought in: here in eight lanes, which
+/// the compiler keeps in vector registers.
+pub fn largest_squared_move((x, y): (&[f64], &[f64]), (rx, ry): (&[f64], &[f64])) -> f64 {
+    const LANES: usize = 8;
+    let n = x.len();
+    let (y, rx, ry) = (&y[..n], &rx[..n], &ry[..n]);
+    let larger = |m: f64, v: f64| if v > m { v } else { m };
+    let mut lanes = [0.0f64; LANES];
+    let whole = n - n % LANES;
+    for start in (0..whole).step_by(LANES) {
+        for (l, lane) in lanes.iter_mut().enumerate() {
+            let i = start + l;
+            let (dx, dy) = (x[i] - rx[i], y[i] - ry[i]);
+            *lane = larger(*lane, dx * dx + dy * dy);
+        }
+    }
+    let mut max2 = lanes.into_iter().fold(0.0, larger);
+    for i in whole..n {
+        let (dx, dy) = (x[i] - rx[i], y[i] - ry[i]);
+        max2 = larger(max2, dx * dx + dy * dy);
+    }
+    max2
+}
+
 impl BuildReference {
     /// Record the state at a build.
     pub fn record(&mut self, x: &[f64], y: &[f64], intruder_x: f64) {
@@ -183,12 +210,10 @@ impl BuildReference {
     /// The largest squared displacement [m²] since the build among grains
     /// `start..end` (the largest of several ranges is that of their union).
     pub fn largest_move2(&self, x: &[f64], y: &[f64], start: usize, end: usize) -> f64 {
-        let mut max2: f64 = 0.0;
-        for i in start..end {
-            let (dx, dy) = (x[i] - self.x[i], y[i] - self.y[i]);
-            max2 = max2.max(dx * dx + dy * dy);
-        }
-        max2
+        largest_squared_move(
+            (&x[start..end], &y[start..end]),
+            (&self.x[start..end], &self.y[start..end]),
+        )
     }
 
     /// Whether the lists must be rebuilt when the grains moved at most

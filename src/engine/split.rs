@@ -15,6 +15,7 @@ use super::basal::BasalFriction;
 use super::contacts::ContactRecord;
 use super::forces::{pair_record, touching_pairs, wall_record, GrainView, SCREEN_CHUNK};
 use super::integrator::{drift_arrays, kick_arrays, KickArrays};
+use super::neighbors::largest_squared_move;
 use super::tables::ContactTables;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
@@ -88,7 +89,6 @@ pub(super) struct Job {
     pub(super) reference_y: *const f64,
     pub(super) pairs: *const (u32, u32),
     pub(super) pair_history: *mut f64,
-    pub(super) pair_records: *mut ContactRecord,
     pub(super) pair_count: usize,
     pub(super) walls: *const (u32, u8),
     pub(super) wall_history: *mut f64,
@@ -122,6 +122,15 @@ pub(super) struct PartOutput {
     pub(super) walls_best: (f64, usize),
 }
 
+/// A touching grain pair's record, kept by a part of [`forces_in_order`]
+/// until its turn to add it.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct HeldRecord {
+    i: u32,
+    j: u32,
+    record: ContactRecord,
+}
+
 /// The workers of one job and what they share.
 pub(super) struct Crew {
     pub(super) parts: usize,
@@ -129,6 +138,9 @@ pub(super) struct Crew {
     /// Per part, whether it has added its grain pairs' records this stage
     /// (see [`forces_in_order`]).
     pairs_summed: Vec<AtomicBool>,
+    /// Per part, the records of its touching pairs, in list order, while it
+    /// waits for its turn to add them (each part locks only its own).
+    held: Vec<Mutex<Vec<HeldRecord>>>,
     job: Mutex<Option<Job>>,
     outputs: Vec<Mutex<PartOutput>>,
 }
@@ -153,6 +165,7 @@ impl Crew {
             parts,
             barrier: SpinBarrier::new(parts),
             pairs_summed: (0..parts).map(|_| AtomicBool::new(false)).collect(),
+            held: (0..parts).map(|_| Mutex::new(Vec::new())).collect(),
             job: Mutex::new(None),
             outputs: (0..parts)
                 .map(|_| Mutex::new(PartOutput::default()))
@@ -168,7 +181,7 @@ impl Crew {
                 return;
             };
             // Safety: see `Job`; the leader waits at the barrier below.
-            let out = unsafe { run_stage(&job, part, self.parts, &self.pairs_summed) };
+            let out = unsafe { run_stage(&job, part, self) };
             *self.outputs[part].lock().expect("output slot") = out;
             self.barrier.wait();
         }
@@ -183,7 +196,7 @@ impl Crew {
         // The barrier publishes the cleared flags with the job.
         self.barrier.wait();
         // Safety: see `Job`.
-        let out = unsafe { run_stage(&job, 0, self.parts, &self.pairs_summed) };
+        let out = unsafe { run_stage(&job, 0, self) };
         *self.outputs[0].lock().expect("output slot") = out;
         self.barrier.wait();
         self.outputs
@@ -204,12 +217,8 @@ impl Crew {
 /// # Safety
 /// The pointers of `job` are valid for their counts, no thread outside the
 /// crew touches them during the stage, and the parts are those of one crew.
-unsafe fn run_stage(
-    job: &Job,
-    part: usize,
-    parts: usize,
-    pairs_summed: &[AtomicBool],
-) -> PartOutput {
+unsafe fn run_stage(job: &Job, part: usize, crew: &Crew) -> PartOutput {
+    let parts = crew.parts;
     use std::slice::{from_raw_parts, from_raw_parts_mut};
     let mut out = PartOutput::default();
     let n = job.n;
@@ -231,35 +240,31 @@ unsafe fn run_stage(
                 from_raw_parts(job.reference_x.add(a), m),
                 from_raw_parts(job.reference_y.add(a), m),
             );
-            let mut max2: f64 = 0.0;
-            for i in 0..m {
-                let (dx, dy) = (x[i] - rx[i], y[i] - ry[i]);
-                max2 = max2.max(dx * dx + dy * dy);
-            }
-            out.max_move2 = max2;
+            out.max_move2 = largest_squared_move((x, y), (rx, ry));
+            // The half kick has read the forces: zero them for the sums of
+            // the contacts stage, each part its own grains.
+            from_raw_parts_mut(job.fx.add(a), m).fill(0.0);
+            from_raw_parts_mut(job.fy.add(a), m).fill(0.0);
+            from_raw_parts_mut(job.torque.add(a), m).fill(0.0);
         }
         SplitStage::Kick { h } => {
             let (a, b) = range(n, part, parts);
             kick_range(job, a, b, h, false);
         }
         SplitStage::ContactsInOrder { dt } => {
-            out = forces_in_order(job, part, parts, pairs_summed, dt);
+            let mut held = crew.held[part].lock().expect("held records");
+            out = forces_in_order(job, part, parts, &crew.pairs_summed, &mut held, dt);
         }
     }
     out
 }
 
-/// Share of the grain pairs given to the first part of [`forces_in_order`],
-/// against 1 for each other part: the first sums as it evaluates, while
-/// the others evaluate and only then, in turn, sum. Any share gives the
-/// same bits. This one is e / (e + u) for a sum u that costs about a tenth
-/// of an evaluation e, as a profile of the one-thread pass on the paper
-/// scene has it; it is not tuned against a two-core timing.
-const FIRST_PART_SHARE: f64 = 0.9;
-
 /// The grain at which part `part` of `parts` starts (the first of
-/// `0..n`), cutting the pair list, sorted by its first grain, so that
-/// the first part gets [`FIRST_PART_SHARE`] of what each other gets.
+/// `0..n`), cutting the pair list, sorted by its first grain, into equal
+/// shares: each part evaluates its pairs and writes one record per
+/// touching pair (the first adds it, the others keep it), so a pair costs
+/// about the same in every part, and what the later parts add after
+/// their wait is only their touching pairs. Any cut gives the same bits.
 fn first_grain_of(pairs: &[(u32, u32)], n: usize, part: usize, parts: usize) -> usize {
     if part == 0 {
         return 0;
@@ -267,9 +272,7 @@ fn first_grain_of(pairs: &[(u32, u32)], n: usize, part: usize, parts: usize) -> 
     if part == parts {
         return n;
     }
-    let total = FIRST_PART_SHARE + (parts - 1) as f64;
-    let share = (FIRST_PART_SHARE + (part - 1) as f64) / total;
-    let cut = ((pairs.len() as f64 * share) as usize).min(pairs.len());
+    let cut = pairs.len() * part / parts;
     pairs.get(cut).map_or(n, |p| p.0 as usize)
 }
 
@@ -279,8 +282,9 @@ fn first_grain_of(pairs: &[(u32, u32)], n: usize, part: usize, parts: usize) -> 
 /// contacts of its grains. A grain adds its pairs in list order; its
 /// pairs with a lower first grain come from lower parts and come first in
 /// the list. So part 0 evaluates and adds its pairs at once, into forces it
-/// zeroed; part t > 0 evaluates its pairs into records, waits until part
-/// t − 1 has added its pairs, then adds its records in list order. Then
+/// zeroed; part t > 0 evaluates its pairs, keeps the records of those that
+/// touch in `held`, waits until part t − 1 has added its pairs, then adds
+/// what it kept in list order. Then
 /// each part adds the wall and intruder contacts of its own grains, which
 /// come after every pair in a grain's order.
 ///
@@ -291,6 +295,7 @@ unsafe fn forces_in_order(
     part: usize,
     parts: usize,
     pairs_summed: &[AtomicBool],
+    held: &mut Vec<HeldRecord>,
     dt: f64,
 ) -> PartOutput {
     use std::slice::{from_raw_parts, from_raw_parts_mut};
@@ -329,9 +334,6 @@ unsafe fn forces_in_order(
         *job.torque.add(j) -= r.arm_j;
     };
     if part == 0 {
-        from_raw_parts_mut(job.fx, n).fill(0.0);
-        from_raw_parts_mut(job.fy, n).fill(0.0);
-        from_raw_parts_mut(job.torque, n).fill(0.0);
         // As on one thread: screened, and each touching pair added as it
         // is evaluated.
         for (pairs, history) in pairs
@@ -350,25 +352,26 @@ unsafe fn forces_in_order(
             }
         }
     } else {
-        let records = from_raw_parts_mut(job.pair_records.add(a), b - a);
-        for ((pairs, history), records) in pairs
+        held.clear();
+        held.reserve(b - a);
+        for (pairs, history) in pairs
             .chunks(SCREEN_CHUNK)
             .zip(history.chunks_mut(SCREEN_CHUNK))
-            .zip(records.chunks_mut(SCREEN_CHUNK))
         {
             let count = touching_pairs(&view, pairs, history, &mut touching);
-            records.fill(ContactRecord::default());
             for &k in &touching[..count] {
                 let k = k as usize;
-                let (i, j) = (pairs[k].0 as usize, pairs[k].1 as usize);
-                records[k] = pair_record(&view, tables, i, j, &mut history[k], dt);
-                note(&mut best, records[k].x, i);
+                let (i, j) = pairs[k];
+                let record =
+                    pair_record(&view, tables, i as usize, j as usize, &mut history[k], dt);
+                note(&mut best, record.x, i as usize);
+                held.push(HeldRecord { i, j, record });
             }
         }
         wait_for(&pairs_summed[part - 1]);
-        for (r, &(i, j)) in records.iter().zip(pairs) {
-            if r.x != 0.0 {
-                add(r, i as usize, j as usize);
+        for h in held.iter() {
+            if h.record.x != 0.0 {
+                add(&h.record, h.i as usize, h.j as usize);
             }
         }
     }
