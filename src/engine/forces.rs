@@ -398,7 +398,10 @@ mod screen {
         let mut apart = [false; super::SCREEN_CHUNK];
         #[cfg(target_arch = "x86_64")]
         {
-            if crate::engine::cpu::has_avx512() {
+            // Compiled for AVX-512, the screen's loads become gathers: the
+            // widest version where gathers are fast, the AVX2 one (plain
+            // loads) where they are not.
+            if crate::engine::cpu::has_avx512() && !crate::engine::cpu::gathers_are_slow() {
                 // Safety: the CPU has the features the version is built for.
                 unsafe { apart_avx512(g, pairs, history, &mut apart) };
                 return compact(&apart[..pairs.len()], touching);
@@ -437,8 +440,10 @@ mod screen {
 
     /// [`apart_pairs`] four pairs at a time, written out: compiled from the
     /// plain loop, the zeroing of δ_t becomes a masked store, which is
-    /// microcoded and slow on some CPUs (AMD Zen); here it is a full store
-    /// of δ_t with the apart lanes cleared (+0.0, as the loop writes). The
+    /// microcoded and slow on some CPUs (AMD Zen), and with AVX-512 the
+    /// loads become gathers, slow there too; here the lanes are filled by
+    /// plain loads, and δ_t is stored whole with the apart lanes cleared
+    /// (+0.0, as the loop writes). The
     /// same operations on each pair (no FMA), so the same bits.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
