@@ -76,16 +76,92 @@ pub fn measure(
     steps: u64,
     repeats: usize,
 ) -> Result<BenchFigure, EngineError> {
+    let mut figures = measure_in_turn(&[(name, start, Layout::OneJob)], steps, repeats)?;
+    Ok(figures.remove(0))
+}
+
+/// How a measured world runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// One job, on the world's own threads.
+    OneJob,
+    /// Two jobs from the world side by side, each on one thread of its own,
+    /// as a campaign runs them: the throughput of both together (the
+    /// timings are the first job's). What two cores give for work that
+    /// shares nothing: the most that one job split over two threads can
+    /// hope for on the machine at the time.
+    TwoJobsSideBySide,
+}
+
+/// [`measure`] for several worlds, their repeats taken in turn (one of
+/// each, then again), so that a machine whose speed drifts over minutes
+/// (shared, or virtual cores placed anew) moves them all alike, and their
+/// ratios compare like with like.
+pub fn measure_in_turn(
+    worlds: &[(&str, &World, Layout)],
+    steps: u64,
+    repeats: usize,
+) -> Result<Vec<BenchFigure>, EngineError> {
     let repeats = repeats.max(1);
-    let grains = start.grains().len();
-    let mut runs = Vec::with_capacity(repeats);
+    let mut runs = vec![Vec::with_capacity(repeats); worlds.len()];
     for _ in 0..repeats {
-        let mut w = start.clone();
-        let t0 = Instant::now();
-        w.advance(steps)?;
-        let wall = t0.elapsed().as_secs_f64();
-        runs.push((wall, w.timings()));
+        for (k, &(_, start, layout)) in worlds.iter().enumerate() {
+            runs[k].push(run_once(start, steps, layout)?);
+        }
     }
+    Ok(worlds
+        .iter()
+        .zip(runs)
+        .map(|(&(name, start, layout), runs)| {
+            let (threads, jobs) = match layout {
+                Layout::OneJob => (start.thread_count(), 1),
+                Layout::TwoJobsSideBySide => (2, 2),
+            };
+            figure_of(name, start, steps, (threads, jobs), &runs)
+        })
+        .collect())
+}
+
+/// One repeat: its wall time [s] and the (first) job's timings.
+fn run_once(start: &World, steps: u64, layout: Layout) -> Result<(f64, StageTimings), EngineError> {
+    match layout {
+        Layout::OneJob => {
+            let mut w = start.clone();
+            let t0 = Instant::now();
+            w.advance(steps)?;
+            Ok((t0.elapsed().as_secs_f64(), w.timings()))
+        }
+        Layout::TwoJobsSideBySide => {
+            let (mut a, mut b) = (start.clone(), start.clone());
+            a.set_threads(1)?;
+            b.set_threads(1)?;
+            let t0 = Instant::now();
+            let (ra, rb) = std::thread::scope(|s| {
+                let other = s.spawn(|| b.advance(steps));
+                (
+                    a.advance(steps),
+                    other.join().expect("the second job's thread"),
+                )
+            });
+            let wall = t0.elapsed().as_secs_f64();
+            ra?;
+            rb?;
+            Ok((wall, a.timings()))
+        }
+    }
+}
+
+/// The figure of `runs` (wall time and timings of each repeat) of `jobs`
+/// jobs of `steps` steps from `start`, on `threads` threads in all.
+fn figure_of(
+    name: &str,
+    start: &World,
+    steps: u64,
+    (threads, jobs): (usize, usize),
+    runs: &[(f64, StageTimings)],
+) -> BenchFigure {
+    let repeats = runs.len();
+    let grains = start.grains().len();
     let mut walls: Vec<f64> = runs.iter().map(|r| r.0).collect();
     let median_wall = median(&mut walls);
     let (_, timings) = runs
@@ -94,19 +170,20 @@ pub fn measure(
         .copied()
         .expect("the median is one of the runs");
     let ps = grains as f64 * steps as f64;
-    Ok(BenchFigure {
+    let all = ps * jobs as f64;
+    BenchFigure {
         scene: name.to_string(),
         law: start.config().numerics.law,
         grains,
-        threads: start.thread_count(),
+        threads,
         steps,
         repeats,
-        particle_steps_per_second: ps / median_wall,
-        particle_steps_per_second_range: (ps / walls[walls.len() - 1], ps / walls[0]),
+        particle_steps_per_second: all / median_wall,
+        particle_steps_per_second_range: (all / walls[walls.len() - 1], all / walls[0]),
         seconds_per_step: median_wall / steps as f64,
         stage_ns_per_particle_step: StageCost::new(&timings, ps),
         rebuilds: timings.rebuilds,
-    })
+    }
 }
 
 /// One stretch of the intruder's travel run with the active set.

@@ -442,6 +442,9 @@ pub enum MovingPath {
     Two,
     /// The awake grains' lists, one thread.
     Lists,
+    /// Two one-thread jobs side by side (what two cores give for work that
+    /// shares nothing).
+    SideBySide,
 }
 
 /// Flags of `grainsweep bench`.

@@ -13,19 +13,14 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
     let cache = args.cache_dir.clone().unwrap_or_else(default_cache_dir);
     let mut figures = Vec::new();
     let mut active = None;
-    let paths = [
-        (MovingPath::Plain, 1, false),
-        (MovingPath::Two, 2, false),
-        (MovingPath::Lists, 1, true),
-    ];
     if let Some(only) = args.only {
         let moving =
             bench::paper_driven_world(ContactLaw::Cylinder, &cache).context("paper scene")?;
-        let (_, threads, lists) = paths.into_iter().find(|p| p.0 == only).expect("listed");
-        let f = measure_moving(&moving, threads, lists, &args)?;
+        let f = measure_moving(&moving, &[only], &args)?.remove(0);
+        let c = &f.stage_ns_per_particle_step;
         println!(
-            "paper scene, every grain moving, {threads} thread(s), lists {lists}: {:.3e} p-steps/s (median of {}, {} steps)",
-            f.particle_steps_per_second, f.repeats, f.steps
+            "paper scene, every grain moving, {}: {:.3e} p-steps/s (median of {}, {} steps), {} rebuilds; ns per particle-step: predict {:.2} / neighbors {:.2} / forces {:.2} / kick {:.2} / observe {:.2}",
+            moving_path_name(only), f.particle_steps_per_second, f.repeats, f.steps, f.rebuilds, c.predict, c.neighbors, c.forces, c.kick, c.observe
         );
         return Ok(());
     }
@@ -78,9 +73,16 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
         )?);
         let moving =
             bench::paper_driven_world(ContactLaw::Cylinder, &cache).context("paper scene")?;
-        for (_, threads, lists) in paths {
-            figures.push(measure_moving(&moving, threads, lists, &args)?);
-        }
+        figures.extend(measure_moving(
+            &moving,
+            &[
+                MovingPath::Plain,
+                MovingPath::Two,
+                MovingPath::Lists,
+                MovingPath::SideBySide,
+            ],
+            &args,
+        )?);
     }
     for law in ContactLaw::ALL {
         eprintln!(
@@ -210,6 +212,12 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
             "  paper-moving on 2 threads / on 1 thread: {:.2}x",
             two / one
         );
+        if let Some(jobs) = paper("paper-2-jobs", 2) {
+            println!(
+                "  two 1-thread jobs side by side / one job on 1 thread: {:.2}x (what two cores give here now for work that shares nothing)",
+                jobs / one
+            );
+        }
     }
     if let (Some(plain), Some(lists)) = (paper("paper-moving", 1), paper("paper-lists", 1)) {
         println!(
@@ -239,28 +247,52 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
     Ok(())
 }
 
-/// The paper scene with every grain moving on `threads` threads, on the
-/// awake grains' lists or not.
+/// What each way of stepping the moving paper scene is called in the output.
+fn moving_path_name(path: MovingPath) -> &'static str {
+    match path {
+        MovingPath::Plain => "1 thread",
+        MovingPath::Two => "2 threads",
+        MovingPath::Lists => "1 thread, awake grains' lists",
+        MovingPath::SideBySide => "two 1-thread jobs side by side",
+    }
+}
+
+/// The paper scene with every grain moving, on each of `paths`, their
+/// repeats taken in turn (see [`bench::measure_in_turn`]).
 fn measure_moving(
     moving: &World,
-    threads: usize,
-    lists: bool,
+    paths: &[MovingPath],
     args: &BenchArgs,
-) -> Result<bench::BenchFigure> {
+) -> Result<Vec<bench::BenchFigure>> {
+    let names: Vec<&str> = paths.iter().map(|&p| moving_path_name(p)).collect();
     eprintln!(
-        "paper scene, every grain moving, {threads} thread(s){}: {} steps x {} repeats",
-        if lists { ", awake grains' lists" } else { "" },
+        "paper scene, every grain moving ({}): {} steps x {} repeats, taken in turn",
+        names.join("; "),
         args.paper_driven_steps,
         args.repeats
     );
-    let mut w = moving.clone();
-    w.set_active_set(false);
-    w.set_threads(threads)?;
-    w.set_lists_always(lists);
-    let name = if lists { "paper-lists" } else { "paper-moving" };
-    Ok(bench::measure(
-        name,
-        &w,
+    let mut worlds = Vec::with_capacity(paths.len());
+    for &path in paths {
+        let (threads, lists) = match path {
+            MovingPath::Two => (2, false),
+            MovingPath::Lists => (1, true),
+            MovingPath::Plain | MovingPath::SideBySide => (1, false),
+        };
+        let mut w = moving.clone();
+        w.set_active_set(false);
+        w.set_threads(threads)?;
+        w.set_lists_always(lists);
+        let (name, layout) = match path {
+            MovingPath::Lists => ("paper-lists", bench::Layout::OneJob),
+            MovingPath::SideBySide => ("paper-2-jobs", bench::Layout::TwoJobsSideBySide),
+            MovingPath::Plain | MovingPath::Two => ("paper-moving", bench::Layout::OneJob),
+        };
+        worlds.push((name, w, layout));
+    }
+    let refs: Vec<(&str, &World, bench::Layout)> =
+        worlds.iter().map(|(n, w, l)| (*n, w, *l)).collect();
+    Ok(bench::measure_in_turn(
+        &refs,
         args.paper_driven_steps,
         args.repeats,
     )?)
