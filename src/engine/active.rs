@@ -191,6 +191,13 @@ fn stale() -> bool {
     true
 }
 
+/// The awake fraction from which the half kicks and the drift mask out the
+/// sleeping grains of a loop over every grain (see
+/// [`ActiveSet::awake_masks_pay`]): the plain loops' kick costs about a
+/// quarter of the scalar kick of one listed grain (1.4 against 6.1 ns per
+/// grain, `bench`'s paper-moving and paper-lists rows on an AMD Zen 5).
+pub const MASKS_FROM: f64 = 0.25;
+
 /// When the active set wakes everyone and when it lets grains sleep: the
 /// fractions of awake grains above which everyone is woken, and below which
 /// grains may fall asleep ([`WAKE_ALL_ABOVE`], [`SLEEP_BELOW`]). A matter
@@ -256,6 +263,15 @@ impl ActiveSet {
     /// The work lists must be rebuilt (the contact lists changed).
     pub fn mark_lists_stale(&mut self) {
         self.dirty = true;
+    }
+
+    /// Whether a half kick and drift of the awake grains should run the
+    /// plain loops over every grain with the sleeping ones masked out, rather
+    /// than grain by grain down the awake list: when the lists agree with
+    /// `awake` and at least [`MASKS_FROM`] of the grains are awake. A matter
+    /// of speed only: both give the same bits.
+    pub fn awake_masks_pay(&self) -> bool {
+        !self.dirty && self.awake_list.len() as f64 >= MASKS_FROM * self.awake.len() as f64
     }
 
     /// Number of awake grains.

@@ -272,6 +272,24 @@ pub(crate) struct KickArrays<'a> {
 }
 
 impl<'a> KickArrays<'a> {
+    /// The grains `r` of these arrays.
+    #[inline(always)]
+    pub(crate) fn part(&mut self, r: std::ops::Range<usize>) -> KickArrays<'_> {
+        KickArrays {
+            vx: &mut self.vx[r.clone()],
+            vy: &mut self.vy[r.clone()],
+            omega: &mut self.omega[r.clone()],
+            fx: &self.fx[r.clone()],
+            fy: &self.fy[r.clone()],
+            torque: &self.torque[r.clone()],
+            mass: &self.mass[r.clone()],
+            inertia: &self.inertia[r.clone()],
+            species: &self.species[r.clone()],
+            held: &mut self.held[r.clone()],
+            quiet: &mut self.quiet[r],
+        }
+    }
+
     /// The arrays of every grain of `g`, with the held and quiet flags.
     #[inline(always)]
     pub(crate) fn of(
@@ -705,27 +723,14 @@ mod kernels {
 
     #[inline(always)]
     fn kick_loop<const TRACK: bool, const RESET: bool, const SPIN: bool, const UNIFORM: bool>(
-        a: KickArrays,
+        mut a: KickArrays,
         k: &KickLanes,
     ) {
         let n = a.vx.len();
         let mut start = 0;
         while start < n {
             let end = (start + BLOCK).min(n);
-            let r = start..end;
-            let block = KickArrays {
-                vx: &mut a.vx[r.clone()],
-                vy: &mut a.vy[r.clone()],
-                omega: &mut a.omega[r.clone()],
-                fx: &a.fx[r.clone()],
-                fy: &a.fy[r.clone()],
-                torque: &a.torque[r.clone()],
-                mass: &a.mass[r.clone()],
-                inertia: &a.inertia[r.clone()],
-                species: &a.species[r.clone()],
-                held: &mut a.held[r.clone()],
-                quiet: &mut a.quiet[r],
-            };
+            let block = a.part(start..end);
             kick_block::<TRACK, RESET, SPIN, UNIFORM>(k, block);
             start = end;
         }
@@ -766,6 +771,74 @@ pub(crate) fn kick_listed<const TRACK: bool>(
             quiet[i] = k.same && (first_half || quiet[i]);
         }
     }
+}
+
+/// Half kick of the awake grains of `a` (`awake`, of the same length): the
+/// branch-free kernel of [`kick_arrays`] run over every grain, a chunk at a
+/// time, with the velocity, spin and flags of the sleeping grains put back
+/// after it. The bits of [`kick_listed`] on the awake grains (the kernel is
+/// the scalar kick's, bit for bit), at the cost of the plain loops over
+/// every grain: cheaper than the scalar kick per awake grain once more
+/// than about a quarter of the grains are awake (see `World::kick`).
+pub(crate) fn kick_masked<const TRACK: bool>(mut a: KickArrays, awake: &[bool], args: KickArgs) {
+    const CHUNK: usize = 512;
+    let n = a.vx.len();
+    let awake = &awake[..n];
+    let mut start = 0;
+    while start < n {
+        let end = (start + CHUNK).min(n);
+        let r = start..end;
+        // The sleeping grains of the chunk, and what they were.
+        let mut sleeping = [0usize; CHUNK];
+        let mut count = 0;
+        for (l, &w) in awake[r.clone()].iter().enumerate() {
+            sleeping[count] = start + l;
+            count += usize::from(!w);
+        }
+        let mut before = [([0.0f64; 3], [false; 2]); CHUNK];
+        for (b, &i) in before.iter_mut().zip(&sleeping[..count]) {
+            *b = ([a.vx[i], a.vy[i], a.omega[i]], [a.held[i], a.quiet[i]]);
+        }
+        kick_arrays::<TRACK>(a.part(r), args);
+        for (b, &i) in before.iter().zip(&sleeping[..count]) {
+            [a.vx[i], a.vy[i], a.omega[i]] = b.0;
+            [a.held[i], a.quiet[i]] = b.1;
+        }
+        start = end;
+    }
+}
+
+/// [`drift_listed`] for the awake grains (`awake`, one flag per grain),
+/// by a loop over every grain that leaves the sleeping ones where they are:
+/// the same positions, flags and answer.
+pub(crate) fn drift_masked<const TRACK: bool>(
+    g: &mut Particles,
+    quiet: &mut [bool],
+    awake: &[bool],
+    dt: f64,
+    half: f64,
+) -> Option<usize> {
+    let n = g.len();
+    let (x, y, vx, vy) = (&mut g.x[..n], &mut g.y[..n], &g.vx[..n], &g.vy[..n]);
+    let (quiet, awake) = (&mut quiet[..n], &awake[..n]);
+    let mut bad = usize::MAX;
+    for i in 0..n {
+        let w = awake[i];
+        let (x0, y0) = (x[i], y[i]);
+        let (x1, y1) = (x0 + vx[i] * dt, y0 + vy[i] * dt);
+        x[i] = if w { x1 } else { x0 };
+        y[i] = if w { y1 } else { y0 };
+        if TRACK {
+            let moved = (x1.to_bits() != x0.to_bits()) | (y1.to_bits() != y0.to_bits());
+            quiet[i] &= !(w & moved);
+        }
+        // Written so that NaN fails the test too.
+        let outside = !(x1.abs() < half && y1.abs() < half);
+        if w & outside {
+            bad = bad.min(i);
+        }
+    }
+    (bad != usize::MAX).then_some(bad)
 }
 
 /// Drift the grains of `list` by Δt [s] on this thread; with `TRACK`, a
@@ -1091,5 +1164,84 @@ mod tests {
             }
         }
         assert_eq!(cases, 16);
+    }
+
+    /// A grid many times over (more grains than a chunk of the masked kick).
+    fn tiled(g: &Grid, times: usize) -> Grid {
+        let tile = |v: &[f64]| v.repeat(times);
+        Grid {
+            vx: tile(&g.vx),
+            vy: tile(&g.vy),
+            omega: tile(&g.omega),
+            fx: tile(&g.fx),
+            fy: tile(&g.fy),
+            torque: tile(&g.torque),
+            mass: tile(&g.mass),
+            inertia: tile(&g.inertia),
+            species: g.species.repeat(times),
+            quiet: g.quiet.repeat(times),
+        }
+    }
+
+    #[test]
+    fn masked_kick_and_drift_give_the_bits_of_the_listed_ones() {
+        let h = 1.6e-6;
+        let b = BasalFriction {
+            dynamic_decel: 0.4 * 9.81,
+            static_decel: 0.7 * 9.81,
+            v_threshold: 5e-4,
+            rule: variants::StaticFriction::Hold,
+        };
+        let spin_b = BasalFriction {
+            dynamic_decel: 4.0 / 3.0 * 0.4 * 9.81 / 2e-3,
+            static_decel: 4.0 / 3.0 * 0.7 * 9.81 / 2e-3,
+            v_threshold: 5e-4 / 2e-3,
+            ..b
+        };
+        let base = grid(&b, &spin_b, h);
+        let times = 1300 / base.vx.len() + 2;
+        let g = tiled(&base, times);
+        let n = g.vx.len();
+        assert!(n > 1024, "{n} grains span several chunks");
+        // Asleep: every third grain, and a run across the first chunk's end.
+        let awake: Vec<bool> = (0..n)
+            .map(|i| i % 3 != 1 && !(500..530).contains(&i))
+            .collect();
+        let list: Vec<u32> = (0..n as u32).filter(|&i| awake[i as usize]).collect();
+        for rotation in [[None, None], [Some(spin_b), Some(spin_b)]] {
+            for (sleep_spin, first_half) in [(0.0, true), (1e-3, false)] {
+                let args = (&[b, b], &rotation, h, sleep_spin, first_half);
+                let listed = kicked(&g, |a| kick_listed::<true>(a, &list, args));
+                let masked = kicked(&g, |a| kick_masked::<true>(a, &awake, args));
+                assert!(listed == masked, "{rotation:?}, spin {sleep_spin}");
+                let listed = kicked(&g, |a| kick_listed::<false>(a, &list, args));
+                let masked = kicked(&g, |a| kick_masked::<false>(a, &awake, args));
+                assert!(listed == masked, "untracked, {rotation:?}");
+            }
+        }
+        // The drift, with a grain that leaves the cell, asleep and awake.
+        let x: Vec<f64> = (0..n).map(|i| 1e-3 * (i as f64).sin()).collect();
+        let y: Vec<f64> = x.iter().map(|x| -x).collect();
+        let mut grains = Particles::at_rest(&x, &y, &vec![0; n], [1e-3; 2], 1e-3, 1e3);
+        for i in 0..n {
+            grains.vx[i] = g.vx[i];
+            grains.vy[i] = if i % 7 == 0 { 0.0 } else { g.vy[i] };
+        }
+        let half = 2e-3;
+        let mut leaving = awake.clone();
+        for (i, speed) in [(1, 1e3), (4, 1e3), (n - 1, f64::NAN)] {
+            grains.vx[i] = speed;
+            leaving[i] = i != 1;
+        }
+        for flags in [&awake, &leaving] {
+            let list: Vec<u32> = (0..n as u32).filter(|&i| flags[i as usize]).collect();
+            let (mut a, mut b) = (grains.clone(), grains.clone());
+            let (mut qa, mut qb) = (g.quiet.clone(), g.quiet.clone());
+            let out_a = drift_listed::<true>(&mut a, &mut qa, &list, 1e-3, half);
+            let out_b = drift_masked::<true>(&mut b, &mut qb, flags, 1e-3, half);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(out_a, out_b);
+            assert!(bits(&a.x) == bits(&b.x) && bits(&a.y) == bits(&b.y) && qa == qb);
+        }
     }
 }

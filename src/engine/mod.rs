@@ -37,10 +37,10 @@ use contact_law::FIT_X_MAX;
 use contacts::{Adjacency, ContactList, GrainForce};
 pub use error::EngineError;
 use integrator::{
-    critical_step, drift_every_grain, drift_listed, kick_every_grain, kick_grain, kick_listed,
-    CriticalStep, Instability, InstabilityKind, KickArrays,
+    critical_step, drift_every_grain, drift_listed, drift_masked, kick_every_grain, kick_grain,
+    kick_listed, kick_masked, CriticalStep, Instability, InstabilityKind, KickArrays,
 };
-use neighbors::{BuildReference, Candidates, NeighborGrid};
+use neighbors::{BuildReference, Candidates, Moving, NeighborGrid};
 use observe::{NetworkStats, Observations, RunFacts, Sample, Stage};
 pub use observe::{StageTimings, Summary};
 use packing::Packing;
@@ -588,10 +588,16 @@ impl World {
                 .reference
                 .needs_rebuild(x, y, self.state.intruder.x, skin)
         } else {
+            let active = &self.state.active;
+            let moving = if active.awake_masks_pay() {
+                Moving::Flagged(&active.awake)
+            } else {
+                Moving::Listed(&active.awake_list)
+            };
             self.state.reference.needs_rebuild_among(
                 x,
                 y,
-                &self.state.active.awake_list,
+                moving,
                 self.state.sleeping_displacement,
                 self.state.intruder.x,
                 skin,
@@ -995,8 +1001,15 @@ impl World {
         }
         if on_this_thread {
             // Only a sleep check reads which grains are quiet (see above).
+            let masked = self.state.active.awake_masks_pay();
+            let awake = &self.state.active.awake;
             let arrays = KickArrays::of(g, &mut self.state.held, &mut self.state.active.quiet);
             let args = (&basal, &spin_basal, h, spin, first_half);
+            match (masked, self.workspace.sleep_check) {
+                (true, true) => return kick_masked::<true>(arrays, awake, args),
+                (true, false) => return kick_masked::<false>(arrays, awake, args),
+                _ => {}
+            }
             if self.workspace.sleep_check {
                 kick_listed::<true>(arrays, list, args);
             } else {
@@ -1064,7 +1077,16 @@ impl World {
         }
         let list = &self.state.active.awake_list;
         if on_this_thread {
+            let masked = self.state.active.awake_masks_pay();
             let quiet = &mut self.state.active.quiet;
+            if masked {
+                let awake = &self.state.active.awake;
+                return if self.workspace.sleep_check {
+                    drift_masked::<true>(g, quiet, awake, dt, half)
+                } else {
+                    drift_masked::<false>(g, quiet, awake, dt, half)
+                };
+            }
             return if self.workspace.sleep_check {
                 drift_listed::<true>(g, quiet, list, dt, half)
             } else {

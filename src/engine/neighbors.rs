@@ -165,26 +165,50 @@ impl NeighborGrid {
 /// `f64::max` ignores them. The squares are never −0.0, so the largest is
 /// the same whatever the order it is sought in: here in eight lanes, which
 /// the compiler keeps in vector registers.
-pub fn largest_squared_move((x, y): (&[f64], &[f64]), (rx, ry): (&[f64], &[f64])) -> f64 {
+pub fn largest_squared_move(at: (&[f64], &[f64]), reference: (&[f64], &[f64])) -> f64 {
+    largest_squared_move_where(at, reference, |_| true)
+}
+
+/// [`largest_squared_move`] among the grains `i` for which `counts(i)`.
+#[inline(always)]
+fn largest_squared_move_where(
+    (x, y): (&[f64], &[f64]),
+    (rx, ry): (&[f64], &[f64]),
+    counts: impl Fn(usize) -> bool,
+) -> f64 {
     const LANES: usize = 8;
     let n = x.len();
     let (y, rx, ry) = (&y[..n], &rx[..n], &ry[..n]);
     let larger = |m: f64, v: f64| if v > m { v } else { m };
+    let square = |i: usize| {
+        let (dx, dy) = (x[i] - rx[i], y[i] - ry[i]);
+        if counts(i) {
+            dx * dx + dy * dy
+        } else {
+            0.0
+        }
+    };
     let mut lanes = [0.0f64; LANES];
     let whole = n - n % LANES;
     for start in (0..whole).step_by(LANES) {
         for (l, lane) in lanes.iter_mut().enumerate() {
-            let i = start + l;
-            let (dx, dy) = (x[i] - rx[i], y[i] - ry[i]);
-            *lane = larger(*lane, dx * dx + dy * dy);
+            *lane = larger(*lane, square(start + l));
         }
     }
     let mut max2 = lanes.into_iter().fold(0.0, larger);
     for i in whole..n {
-        let (dx, dy) = (x[i] - rx[i], y[i] - ry[i]);
-        max2 = larger(max2, dx * dx + dy * dy);
+        max2 = larger(max2, square(i));
     }
     max2
+}
+
+/// The grains that may have moved since they were last checked.
+#[derive(Debug, Clone, Copy)]
+pub enum Moving<'a> {
+    /// These grains (each once).
+    Listed(&'a [u32]),
+    /// The grains whose flag is set (one per grain).
+    Flagged(&'a [bool]),
 }
 
 impl BuildReference {
@@ -232,7 +256,7 @@ impl BuildReference {
         &self,
         x: &[f64],
         y: &[f64],
-        moving: &[u32],
+        moving: Moving,
         still: f64,
         intruder_x: f64,
         skin: f64,
@@ -240,12 +264,22 @@ impl BuildReference {
         if self.x.len() != x.len() {
             return true;
         }
-        let mut max2: f64 = 0.0;
-        for &i in moving {
-            let i = i as usize;
-            let (dx, dy) = (x[i] - self.x[i], y[i] - self.y[i]);
-            max2 = max2.max(dx * dx + dy * dy);
-        }
+        let max2 = match moving {
+            Moving::Listed(list) => {
+                let mut max2: f64 = 0.0;
+                for &i in list {
+                    let i = i as usize;
+                    let (dx, dy) = (x[i] - self.x[i], y[i] - self.y[i]);
+                    max2 = max2.max(dx * dx + dy * dy);
+                }
+                max2
+            }
+            // The same largest: the others' zeros never exceed it.
+            Moving::Flagged(flags) => {
+                let flags = &flags[..x.len()];
+                largest_squared_move_where((x, y), (&self.x, &self.y), |i| flags[i])
+            }
+        };
         let grain = max2.sqrt().max(still);
         let intruder = (intruder_x - self.intruder_x).abs();
         !(2.0 * grain <= skin && grain + intruder <= skin)
