@@ -227,8 +227,10 @@ fn every_grain_moving_the_split_step_gives_the_one_thread_bits() {
         w.set_threads(threads).unwrap();
         w.set_thread_split(8);
         w.advance(3000).unwrap();
-        (w.state().motion_bytes(), w.timings().rebuilds)
+        (w.snapshot(), w.timings().rebuilds)
     };
+    // The whole snapshot, records included: a checkpoint does not depend
+    // on the thread count either.
     let (reference, rebuilds) = run(1);
     assert!(
         rebuilds >= 2,

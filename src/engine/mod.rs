@@ -653,6 +653,9 @@ impl World {
                 let crew = &crew;
                 s.spawn(move || crew.work(part));
             }
+            // A panic here ends the workers too, instead of leaving them
+            // waiting (and the scope with them).
+            let _break = crew.break_on_unwind();
             let result = (|| {
                 while self.state.step < end {
                     if self.split_step_possible() {
@@ -710,7 +713,6 @@ impl World {
             pair_count: c.pairs.len(),
             walls: c.walls.as_ptr(),
             wall_history: c.wall_history.as_mut_ptr(),
-            wall_records: c.wall_records.as_mut_ptr(),
             wall_count: c.walls.len(),
             intruder: c.intruder.as_ptr(),
             intruder_records: c.intruder_records.as_ptr(),

@@ -21,11 +21,25 @@ use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
 
 /// A barrier for a fixed number of threads that spins briefly and then
-/// yields (the stages last tens of microseconds to a millisecond).
+/// yields (the stages last tens of microseconds to a millisecond). It
+/// breaks when a party panics (see [`BreakOnUnwind`]): then every wait,
+/// at it or for a part's turn, panics too, instead of waiting for ever.
 struct SpinBarrier {
     parties: usize,
     arrived: AtomicUsize,
     generation: AtomicUsize,
+    broken: AtomicBool,
+}
+
+/// Breaks the crew's barrier if the thread holding it unwinds from a panic.
+pub(super) struct BreakOnUnwind<'a>(&'a AtomicBool);
+
+impl Drop for BreakOnUnwind<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.store(true, Ordering::Release);
+        }
+    }
 }
 
 impl SpinBarrier {
@@ -34,6 +48,7 @@ impl SpinBarrier {
             parties,
             arrived: AtomicUsize::new(0),
             generation: AtomicUsize::new(0),
+            broken: AtomicBool::new(false),
         }
     }
 
@@ -47,14 +62,36 @@ impl SpinBarrier {
                 .store(generation.wrapping_add(1), Ordering::Release);
             return;
         }
-        spin_until(|| self.generation.load(Ordering::Acquire) != generation);
+        self.spin_until(|| self.generation.load(Ordering::Acquire) != generation);
+    }
+
+    /// Spin briefly until `done`, then yield between looks (the waits last
+    /// microseconds on free cores, and must give a busy core away); panic
+    /// if the barrier broke.
+    fn spin_until(&self, done: impl Fn() -> bool) {
+        let mut spins = 0u32;
+        while !done() {
+            if self.broken.load(Ordering::Acquire) {
+                panic!("another part of the split step panicked");
+            }
+            if spins < 1 << 8 {
+                std::hint::spin_loop();
+                spins += 1;
+            } else {
+                std::thread::yield_now();
+            }
+        }
     }
 }
 
 /// What a stage does.
 #[derive(Debug, Clone, Copy)]
 pub(super) enum SplitStage {
-    /// First half kick of length h [s], drift by dt [s], displacement since the build.
+    /// First half kick of length h [s], drift by dt [s], displacement since
+    /// the build; then each part zeroes its grains' forces for the
+    /// [`SplitStage::ContactsInOrder`] stage that follows (so after an escape
+    /// in this stage the forces are zero, where one thread leaves the last
+    /// step's: the state after an instability is not part of any result).
     Predict { h: f64, dt: f64 },
     /// The contacts' records and the grains' force sums, in list order
     /// (see [`forces_in_order`]), time step dt [s].
@@ -65,8 +102,9 @@ pub(super) enum SplitStage {
 
 /// The state a stage works on, as raw parts: each worker writes only the
 /// elements of its own range (grains, or contacts), except the force sums
-/// of [`forces_in_order`], which a part writes beyond its range only in
-/// the turn the `pairs_summed` flags give it; the barriers order the stages.
+/// of [`forces_in_order`], which part 0 writes beyond its range at once and
+/// every later part only in the turn the `pairs_summed` flags give it; the
+/// barriers order the stages.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Job {
     pub(super) stage: SplitStage,
@@ -92,7 +130,6 @@ pub(super) struct Job {
     pub(super) pair_count: usize,
     pub(super) walls: *const (u32, u8),
     pub(super) wall_history: *mut f64,
-    pub(super) wall_records: *mut ContactRecord,
     pub(super) wall_count: usize,
     pub(super) intruder: *const u32,
     pub(super) intruder_records: *const ContactRecord,
@@ -143,6 +180,9 @@ pub(super) struct Crew {
     held: Vec<Mutex<Vec<HeldRecord>>>,
     job: Mutex<Option<Job>>,
     outputs: Vec<Mutex<PartOutput>>,
+    /// The part that panics in its next stage (for a test of the barrier).
+    #[cfg(test)]
+    fail_part: Option<usize>,
 }
 
 /// `start..end` of part `part` of `parts` of `len` items.
@@ -170,11 +210,20 @@ impl Crew {
             outputs: (0..parts)
                 .map(|_| Mutex::new(PartOutput::default()))
                 .collect(),
+            #[cfg(test)]
+            fail_part: None,
         }
+    }
+
+    /// What the leader holds while the workers run, so that they do not
+    /// wait for ever if it panics.
+    pub(super) fn break_on_unwind(&self) -> BreakOnUnwind<'_> {
+        BreakOnUnwind(&self.barrier.broken)
     }
 
     /// The loop of worker `part` (1 and up; the leader is part 0).
     pub(super) fn work(&self, part: usize) {
+        let _break = self.break_on_unwind();
         loop {
             self.barrier.wait();
             let Some(job) = *self.job.lock().expect("job slot") else {
@@ -218,6 +267,10 @@ impl Crew {
 /// The pointers of `job` are valid for their counts, no thread outside the
 /// crew touches them during the stage, and the parts are those of one crew.
 unsafe fn run_stage(job: &Job, part: usize, crew: &Crew) -> PartOutput {
+    #[cfg(test)]
+    if crew.fail_part == Some(part) {
+        panic!("part {part} fails on purpose");
+    }
     let parts = crew.parts;
     use std::slice::{from_raw_parts, from_raw_parts_mut};
     let mut out = PartOutput::default();
@@ -253,7 +306,7 @@ unsafe fn run_stage(job: &Job, part: usize, crew: &Crew) -> PartOutput {
         }
         SplitStage::ContactsInOrder { dt } => {
             let mut held = crew.held[part].lock().expect("held records");
-            out = forces_in_order(job, part, parts, &crew.pairs_summed, &mut held, dt);
+            out = forces_in_order(job, part, crew, &mut held, dt);
         }
     }
     out
@@ -281,8 +334,8 @@ fn first_grain_of(pairs: &[(u32, u32)], n: usize, part: usize, parts: usize) -> 
 /// pairs whose first grain is in its range, with the wall and intruder
 /// contacts of its grains. A grain adds its pairs in list order; its
 /// pairs with a lower first grain come from lower parts and come first in
-/// the list. So part 0 evaluates and adds its pairs at once, into forces it
-/// zeroed; part t > 0 evaluates its pairs, keeps the records of those that
+/// the list. So part 0 evaluates and adds its pairs at once, into forces
+/// the predict stage zeroed; part t > 0 evaluates its pairs, keeps the records of those that
 /// touch in `held`, waits until part t − 1 has added its pairs, then adds
 /// what it kept in list order. Then
 /// each part adds the wall and intruder contacts of its own grains, which
@@ -293,12 +346,12 @@ fn first_grain_of(pairs: &[(u32, u32)], n: usize, part: usize, parts: usize) -> 
 unsafe fn forces_in_order(
     job: &Job,
     part: usize,
-    parts: usize,
-    pairs_summed: &[AtomicBool],
+    crew: &Crew,
     held: &mut Vec<HeldRecord>,
     dt: f64,
 ) -> PartOutput {
     use std::slice::{from_raw_parts, from_raw_parts_mut};
+    let (parts, pairs_summed) = (crew.parts, &crew.pairs_summed);
     let n = job.n;
     let view = GrainView {
         x: from_raw_parts(job.x, n),
@@ -322,9 +375,10 @@ unsafe fn forces_in_order(
     let mut out = PartOutput::default();
     let mut best = (0.0, 0usize);
     let mut touching = [0u16; SCREEN_CHUNK];
-    // Forces as raw pointers: part 0 writes every grain's before part 1
-    // reads any, and part t writes a grain only after part t − 1 is done
-    // with it (the flags), so no two parts touch one element at once.
+    // Forces as raw pointers: the predict stage zeroed them (the barrier
+    // orders that before this stage), part 0 adds at once, and part t adds
+    // to a grain only after part t − 1 is done with it (the flags), so no
+    // two parts touch one element at once.
     let add = |r: &ContactRecord, i: usize, j: usize| {
         *job.fx.add(i) += r.fx;
         *job.fy.add(i) += r.fy;
@@ -368,7 +422,8 @@ unsafe fn forces_in_order(
                 held.push(HeldRecord { i, j, record });
             }
         }
-        wait_for(&pairs_summed[part - 1]);
+        crew.barrier
+            .spin_until(|| pairs_summed[part - 1].load(Ordering::Acquire));
         for h in held.iter() {
             if h.record.x != 0.0 {
                 add(&h.record, h.i as usize, h.j as usize);
@@ -382,11 +437,12 @@ unsafe fn forces_in_order(
     let cut = |g: usize| walls.partition_point(|w| (w.0 as usize) < g);
     let (a, b) = (cut(first), cut(end));
     let history = from_raw_parts_mut(job.wall_history.add(a), b - a);
-    let records = from_raw_parts_mut(job.wall_records.add(a), b - a);
     let mut best = (0.0, 0usize);
-    for ((&(i, w), h), r) in walls[a..b].iter().zip(history).zip(records) {
+    // The records are not kept, as the one-thread pass keeps them only
+    // before a sleep check (which a split step never ends with).
+    for (&(i, w), h) in walls[a..b].iter().zip(history) {
         let i = i as usize;
-        *r = wall_record(&view, tables, job.half, i, w as usize, h, dt);
+        let r = &wall_record(&view, tables, job.half, i, w as usize, h, dt);
         note(&mut best, r.x, i);
         if r.x != 0.0 {
             *job.fx.add(i) += r.fx;
@@ -405,25 +461,6 @@ unsafe fn forces_in_order(
         *job.torque.add(i) -= r.arm_i;
     }
     out
-}
-
-/// Wait until `flag` is set (by another part of this stage).
-fn wait_for(flag: &AtomicBool) {
-    spin_until(|| flag.load(Ordering::Acquire));
-}
-
-/// Spin briefly until `done`, then yield between looks (the waits last
-/// microseconds on free cores, and must give a busy core away).
-fn spin_until(done: impl Fn() -> bool) {
-    let mut spins = 0u32;
-    while !done() {
-        if spins < 1 << 8 {
-            std::hint::spin_loop();
-            spins += 1;
-        } else {
-            std::thread::yield_now();
-        }
-    }
 }
 
 /// Half kick of length `h` [s] of grains `a..b`, without noting who is quiet.
@@ -450,4 +487,75 @@ unsafe fn kick_range(job: &Job, a: usize, b: usize, h: f64, first_half: bool) {
         arrays,
         (&job.basal, &job.spin_basal, h, job.spin, first_half),
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::engine::variants::StaticFriction;
+    use std::ptr::NonNull;
+
+    /// A second half kick of no grains.
+    fn kick_of_no_grains() -> Job {
+        let f = NonNull::<f64>::dangling().as_ptr();
+        let plate = BasalFriction {
+            dynamic_decel: 1.0,
+            static_decel: 1.0,
+            v_threshold: 1e-4,
+            rule: StaticFriction::Hold,
+        };
+        Job {
+            stage: SplitStage::Kick { h: 1e-6 },
+            n: 0,
+            x: f,
+            y: f,
+            vx: f,
+            vy: f,
+            omega: f,
+            fx: f,
+            fy: f,
+            torque: f,
+            radius: f,
+            mass: f,
+            inertia: f,
+            species: NonNull::<u8>::dangling().as_ptr(),
+            held: NonNull::<bool>::dangling().as_ptr(),
+            quiet: NonNull::<bool>::dangling().as_ptr(),
+            reference_x: f,
+            reference_y: f,
+            pairs: NonNull::<(u32, u32)>::dangling().as_ptr(),
+            pair_history: f,
+            pair_count: 0,
+            walls: NonNull::<(u32, u8)>::dangling().as_ptr(),
+            wall_history: f,
+            wall_count: 0,
+            intruder: NonNull::<u32>::dangling().as_ptr(),
+            intruder_records: NonNull::<ContactRecord>::dangling().as_ptr(),
+            intruder_count: 0,
+            tables: NonNull::<ContactTables>::dangling().as_ptr(),
+            basal: [plate; 2],
+            spin_basal: [None; 2],
+            half: 1.0,
+            spin: 0.0,
+        }
+    }
+
+    #[test]
+    fn a_part_that_panics_ends_the_step_instead_of_hanging_it() {
+        // Without the broken barrier the other party would wait for ever.
+        for failing in [None, Some(0), Some(1)] {
+            let mut crew = Crew::new(2);
+            crew.fail_part = failing;
+            let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                std::thread::scope(|s| {
+                    let crew = &crew;
+                    s.spawn(move || crew.work(1));
+                    let _break = crew.break_on_unwind();
+                    crew.run(kick_of_no_grains());
+                    crew.stop();
+                })
+            }));
+            assert_eq!(run.is_err(), failing.is_some(), "part {failing:?} failing");
+        }
+    }
 }
