@@ -476,7 +476,8 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 5000)]
     pub driven_steps: u64,
     /// Steps per repeat of the paper scene with every grain moving (plain
-    /// loops on one and two threads, and the awake grains' lists).
+    /// loops on one and two threads, the awake grains' lists, and two
+    /// one-thread jobs side by side).
     #[arg(long, default_value_t = 400)]
     pub paper_driven_steps: u64,
     /// Skip the paper scene (its packing takes a while the first time).

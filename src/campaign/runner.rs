@@ -542,10 +542,11 @@ fn acquire(
             Err(e) => return Ok(Err(e.to_string())),
         },
     };
-    // A job runs on one thread, also when cores are idle: split over two
-    // threads a step has never been measured faster than on one (`grainsweep
-    // bench`, row paper-moving on 2 threads), and on a machine shared with
-    // other work its barriers wait for a core, up to a hundred times slower.
+    // A job runs on one thread, also when cores are idle: two jobs side by
+    // side gain more from two cores than one job split over two threads
+    // (`grainsweep bench`, rows paper-2-jobs and paper-moving on 2 threads),
+    // and on a machine shared with other work a split job's barriers wait
+    // for a core, up to a hundred times slower.
     Ok(Ok((world, earlier_seconds)))
 }
 

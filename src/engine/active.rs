@@ -195,7 +195,8 @@ fn stale() -> bool {
 /// sleeping grains of a loop over every grain (see
 /// [`ActiveSet::awake_masks_pay`]): the plain loops' kick costs about a
 /// quarter of the scalar kick of one listed grain (1.4 against 6.1 ns per
-/// grain, `bench`'s paper-moving and paper-lists rows on an AMD Zen 5).
+/// grain, `bench`'s paper-moving and paper-lists rows on an AMD Zen 5,
+/// measured before the lists took the masks).
 pub const MASKS_FROM: f64 = 0.25;
 
 /// When the active set wakes everyone and when it lets grains sleep: the

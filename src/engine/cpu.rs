@@ -21,7 +21,10 @@ pub fn gathers_are_slow() -> bool {
     // Asked once: CPUID is slow, and in a virtual machine slower still.
     static AMD: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
     *AMD.get_or_init(|| {
-        let leaf = std::arch::x86_64::__cpuid(0);
+        // Safety: CPUID leaf 0 exists on every x86_64 CPU (`unsafe` for
+        // toolchains before `__cpuid` became safe).
+        #[allow(unused_unsafe)]
+        let leaf = unsafe { std::arch::x86_64::__cpuid(0) };
         let vendor = [leaf.ebx, leaf.edx, leaf.ecx];
         let bytes: Vec<u8> = vendor.iter().flat_map(|r| r.to_le_bytes()).collect();
         bytes == b"AuthenticAMD"

@@ -1075,7 +1075,9 @@ mod tests {
     /// Kick the grid with `kick` and return the bits of what it wrote.
     fn kicked(g: &Grid, kick: impl FnOnce(KickArrays)) -> KickOut {
         let (mut vx, mut vy, mut omega) = (g.vx.clone(), g.vy.clone(), g.omega.clone());
-        let mut held = vec![false; g.vx.len()];
+        // Held or not in a pattern, so that a kick that leaves a grain's
+        // flag alone shows.
+        let mut held: Vec<bool> = (0..g.vx.len()).map(|i| i % 5 < 2).collect();
         let mut quiet = g.quiet.clone();
         kick(KickArrays {
             vx: &mut vx,

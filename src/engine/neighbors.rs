@@ -245,7 +245,8 @@ impl BuildReference {
     pub fn rebuild_due(&self, max2: f64, intruder_x: f64, skin: f64) -> bool {
         let grain = max2.sqrt();
         let intruder = (intruder_x - self.intruder_x).abs();
-        // NaN compares false: a NaN position forces a rebuild, and the guards report it.
+        // NaN compares false: a NaN intruder position forces a rebuild (a NaN
+        // grain displacement is skipped by the largest; the guards report it).
         !(2.0 * grain <= skin && grain + intruder <= skin)
     }
 
