@@ -181,6 +181,10 @@ pub struct ActiveSet {
     /// Set when grains woke since `pair_list` was last sorted.
     #[serde(skip)]
     pairs_unsorted: bool,
+    /// Awake grains the last half kick on the lists left sliding (not held
+    /// by the plate); 0 when it did not count them.
+    #[serde(skip)]
+    pub sliding: usize,
     /// Set when the work lists must be rebuilt from `awake`.
     #[serde(skip, default = "stale")]
     dirty: bool,
@@ -191,12 +195,15 @@ fn stale() -> bool {
     true
 }
 
-/// The awake fraction from which the half kicks and the drift mask out the
-/// sleeping grains of a loop over every grain (see
-/// [`ActiveSet::awake_masks_pay`]): the plain loops' kick costs about a
-/// quarter of the scalar kick of one listed grain (1.4 against 6.1 ns per
-/// grain, `bench`'s paper-moving and paper-lists rows on an AMD Zen 5,
-/// measured before the lists took the masks).
+/// The share of the grains that must be awake and sliding for the half
+/// kicks and the drift to mask out the sleeping grains of a loop over every
+/// grain (see [`ActiveSet::awake_masks_pay`]). The plain loops' kick costs
+/// about a quarter of the scalar kick of a listed grain that slides (1.4
+/// against 6.1 ns per grain, `bench`'s paper-moving and paper-lists rows,
+/// every grain sliding, on an AMD Zen 5, before the lists took the masks);
+/// a held grain's scalar kick is cheap, and with mostly held grains awake
+/// (a paper job at 70 to 80 mm of travel) the masked kick was the slower
+/// (a profile of the running job: 31 % of its time in the kick against 18 %).
 pub const MASKS_FROM: f64 = 0.25;
 
 /// When the active set wakes everyone and when it lets grains sleep: the
@@ -269,10 +276,10 @@ impl ActiveSet {
     /// Whether a half kick and drift of the awake grains should run the
     /// plain loops over every grain with the sleeping ones masked out, rather
     /// than grain by grain down the awake list: when the lists agree with
-    /// `awake` and at least [`MASKS_FROM`] of the grains are awake. A matter
-    /// of speed only: both give the same bits.
+    /// `awake` and the last half kick left at least [`MASKS_FROM`] of the
+    /// grains awake and sliding. A matter of speed only: both give the same bits.
     pub fn awake_masks_pay(&self) -> bool {
-        !self.dirty && self.awake_list.len() as f64 >= MASKS_FROM * self.awake.len() as f64
+        !self.dirty && self.sliding as f64 >= MASKS_FROM * self.awake.len() as f64
     }
 
     /// Number of awake grains.

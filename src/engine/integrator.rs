@@ -739,13 +739,15 @@ mod kernels {
 
 /// Half kick of length `h` [s] of the grains of `list` (each once), in list
 /// order on this thread: [`kick_arrays`] for a list of grains. With
-/// `TRACK`, notes in `quiet` which grains the step left exactly as they were.
+/// `TRACK`, notes in `quiet` which grains the step left exactly as they
+/// were. Returns how many of them the kick left sliding (not held).
 #[inline(always)]
 pub(crate) fn kick_listed<const TRACK: bool>(
     a: KickArrays,
     list: &[u32],
     (basal, spin_basal, h, spin, first_half): KickArgs,
-) {
+) -> usize {
+    let mut sliding = 0;
     let n = a.vx.len();
     let (vx, vy, omega) = (&mut a.vx[..n], &mut a.vy[..n], &mut a.omega[..n]);
     let (fx, fy, torque) = (&a.fx[..n], &a.fy[..n], &a.torque[..n]);
@@ -767,10 +769,12 @@ pub(crate) fn kick_listed<const TRACK: bool>(
         vy[i] = k.vy;
         omega[i] = k.omega;
         held[i] = k.held;
+        sliding += usize::from(!k.held);
         if TRACK {
             quiet[i] = k.same && (first_half || quiet[i]);
         }
     }
+    sliding
 }
 
 /// Half kick of the awake grains of `a` (`awake`, of the same length): the
@@ -778,10 +782,16 @@ pub(crate) fn kick_listed<const TRACK: bool>(
 /// time, with the velocity, spin and flags of the sleeping grains put back
 /// after it. The bits of [`kick_listed`] on the awake grains (the kernel is
 /// the scalar kick's, bit for bit), at the cost of the plain loops over
-/// every grain: cheaper than the scalar kick per awake grain once more
-/// than about a quarter of the grains are awake (see `World::kick`).
-pub(crate) fn kick_masked<const TRACK: bool>(mut a: KickArrays, awake: &[bool], args: KickArgs) {
+/// every grain: cheaper than the scalar kick of the awake grains that
+/// slide once they are about a quarter of all (see `World::kick`).
+/// Returns how many awake grains the kick left sliding (not held).
+pub(crate) fn kick_masked<const TRACK: bool>(
+    mut a: KickArrays,
+    awake: &[bool],
+    args: KickArgs,
+) -> usize {
     const CHUNK: usize = 512;
+    let mut sliding = 0;
     let n = a.vx.len();
     let awake = &awake[..n];
     let mut start = 0;
@@ -804,8 +814,12 @@ pub(crate) fn kick_masked<const TRACK: bool>(mut a: KickArrays, awake: &[bool], 
             [a.vx[i], a.vy[i], a.omega[i]] = b.0;
             [a.held[i], a.quiet[i]] = b.1;
         }
+        for (&w, &held) in awake[start..end].iter().zip(&a.held[start..end]) {
+            sliding += usize::from(w & !held);
+        }
         start = end;
     }
+    sliding
 }
 
 /// [`drift_listed`] for the awake grains (`awake`, one flag per grain),
@@ -1213,11 +1227,22 @@ mod tests {
         for rotation in [[None, None], [Some(spin_b), Some(spin_b)]] {
             for (sleep_spin, first_half) in [(0.0, true), (1e-3, false)] {
                 let args = (&[b, b], &rotation, h, sleep_spin, first_half);
-                let listed = kicked(&g, |a| kick_listed::<true>(a, &list, args));
-                let masked = kicked(&g, |a| kick_masked::<true>(a, &awake, args));
+                let (mut sliding_listed, mut sliding_masked) = (0, 0);
+                let listed = kicked(&g, |a| sliding_listed = kick_listed::<true>(a, &list, args));
+                let masked = kicked(&g, |a| {
+                    sliding_masked = kick_masked::<true>(a, &awake, args)
+                });
                 assert!(listed == masked, "{rotation:?}, spin {sleep_spin}");
-                let listed = kicked(&g, |a| kick_listed::<false>(a, &list, args));
-                let masked = kicked(&g, |a| kick_masked::<false>(a, &awake, args));
+                // Both count the awake grains left sliding, and some are.
+                assert_eq!(sliding_listed, sliding_masked);
+                let left_sliding = list.iter().filter(|&&i| !listed.3[i as usize]).count();
+                assert!(sliding_listed == left_sliding && left_sliding > 0);
+                let listed = kicked(&g, |a| {
+                    kick_listed::<false>(a, &list, args);
+                });
+                let masked = kicked(&g, |a| {
+                    kick_masked::<false>(a, &awake, args);
+                });
                 assert!(listed == masked, "untracked, {rotation:?}");
             }
         }

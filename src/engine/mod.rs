@@ -1007,16 +1007,12 @@ impl World {
             let awake = &self.state.active.awake;
             let arrays = KickArrays::of(g, &mut self.state.held, &mut self.state.active.quiet);
             let args = (&basal, &spin_basal, h, spin, first_half);
-            match (masked, self.workspace.sleep_check) {
-                (true, true) => return kick_masked::<true>(arrays, awake, args),
-                (true, false) => return kick_masked::<false>(arrays, awake, args),
-                _ => {}
-            }
-            if self.workspace.sleep_check {
-                kick_listed::<true>(arrays, list, args);
-            } else {
-                kick_listed::<false>(arrays, list, args);
-            }
+            self.state.active.sliding = match (masked, self.workspace.sleep_check) {
+                (true, true) => kick_masked::<true>(arrays, awake, args),
+                (true, false) => kick_masked::<false>(arrays, awake, args),
+                (false, true) => kick_listed::<true>(arrays, list, args),
+                (false, false) => kick_listed::<false>(arrays, list, args),
+            };
             return;
         }
         let (fx, fy, torque) = (&g.fx, &g.fy, &g.torque);
