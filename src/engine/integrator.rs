@@ -1069,6 +1069,11 @@ mod tests {
         let mut order: Vec<usize> = (0..g.vx.len()).collect();
         let speed = |i: usize| g.vx[i].hypot(g.vy[i]);
         order.sort_by(|&i, &j| speed(i).total_cmp(&speed(j)));
+        picked(g, &order)
+    }
+
+    /// The grains `order` of `g` (an index may come more than once).
+    fn picked(g: &Grid, order: &[usize]) -> Grid {
         let pick = |v: &[f64]| order.iter().map(|&i| v[i]).collect::<Vec<_>>();
         Grid {
             vx: pick(&g.vx),
@@ -1184,19 +1189,9 @@ mod tests {
 
     /// A grid many times over (more grains than a chunk of the masked kick).
     fn tiled(g: &Grid, times: usize) -> Grid {
-        let tile = |v: &[f64]| v.repeat(times);
-        Grid {
-            vx: tile(&g.vx),
-            vy: tile(&g.vy),
-            omega: tile(&g.omega),
-            fx: tile(&g.fx),
-            fy: tile(&g.fy),
-            torque: tile(&g.torque),
-            mass: tile(&g.mass),
-            inertia: tile(&g.inertia),
-            species: g.species.repeat(times),
-            quiet: g.quiet.repeat(times),
-        }
+        let n = g.vx.len();
+        let order: Vec<usize> = (0..n * times).map(|k| k % n).collect();
+        picked(g, &order)
     }
 
     #[test]
