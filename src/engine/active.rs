@@ -181,8 +181,9 @@ pub struct ActiveSet {
     /// Set when grains woke since `pair_list` was last sorted.
     #[serde(skip)]
     pairs_unsorted: bool,
-    /// Awake grains the last half kick on the lists left sliding (not held
-    /// by the plate); 0 when it did not count them.
+    /// Awake grains that the last half kick on the lists on one thread left
+    /// sliding (not held by the plate); 0 until such a kick counted them.
+    /// Kicks on other paths leave it as it was (it only picks a path).
     #[serde(skip)]
     pub sliding: usize,
     /// Set when the work lists must be rebuilt from `awake`.
