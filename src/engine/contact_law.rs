@@ -14,11 +14,11 @@ use std::fmt;
 use std::str::FromStr;
 
 /// Coefficients of the rational fit f(x) of the cylinder law (docs/model.md).
-const P1: f64 = 0.9117;
-const P2: f64 = 0.2722;
-const P3: f64 = 0.003324;
-const Q1: f64 = 1.524;
-const Q2: f64 = 0.03159;
+pub(crate) const P1: f64 = 0.9117;
+pub(crate) const P2: f64 = 0.2722;
+pub(crate) const P3: f64 = 0.003324;
+pub(crate) const Q1: f64 = 1.524;
+pub(crate) const Q2: f64 = 0.03159;
 
 /// Upper end of the dimensionless overlap x = δ r_c / (2 h_m²) for which the
 /// fit f(x) is valid. A larger overlap is unphysical and is treated as an

@@ -7,6 +7,7 @@
 
 use super::contact_law::{contact_force, PairParams};
 use super::contacts::{pair_entry, Adjacency, ContactList, ContactRecord, GrainForce};
+use super::lanes;
 use super::neighbors::{wall_distance, WALL_NORMALS};
 use super::parallel::{Slots, Threads};
 use super::particles::{Intruder, Particles};
@@ -332,16 +333,18 @@ pub(crate) fn evaluate_all_in_order(
             // still in list order. Apart pairs add nothing, so the sums are
             // the same additions in the same order.
             let mut touching = [0u16; SCREEN_CHUNK];
+            let mut records = [ContactRecord::default(); SCREEN_CHUNK];
             for (pairs, history) in pairs
                 .chunks(SCREEN_CHUNK)
                 .zip(history.chunks_mut(SCREEN_CHUNK))
             {
                 let count = screen::touching_pairs(&view, pairs, history, &mut touching);
-                for &k in &touching[..count] {
-                    let k = k as usize;
-                    let (i, j) = (pairs[k].0 as usize, pairs[k].1 as usize);
-                    let r = pair_record(&view, tables, i, j, &mut history[k], dt);
-                    add(&r, i, j);
+                let records = &mut records[..count];
+                let contact = |k: usize| touching[k] as usize;
+                lanes::touching_records(&view, tables, dt, (pairs, history), contact, records);
+                for (k, r) in records.iter().enumerate() {
+                    let c = contact(k);
+                    add(r, pairs[c].0 as usize, pairs[c].1 as usize);
                 }
             }
         }
@@ -602,30 +605,59 @@ pub(crate) fn evaluate_awake_in_order(
     }
     {
         let (view, (fx, fy, torque)) = GrainView::with_forces(g);
-        for &p in pair_list {
-            let p = p as usize;
-            let (i, j) = contacts.pairs[p];
-            let (i, j) = (i as usize, j as usize);
-            let before = contacts.pair_history[p];
-            let mut h = before;
-            let r = pair_record(&view, tables, i, j, &mut h, dt);
-            contacts.pair_history[p] = h;
-            contacts.pair_moved[p] = h.to_bits() != before.to_bits();
-            contacts.pair_records[p] = r;
-            note(r.x, i);
-            if r.x == 0.0 {
-                // Apart: the record is all zeros, and adding zeros changes nothing.
-                continue;
+        // As in `evaluate_all_in_order`: a pass without a branch per pair
+        // settles the apart pairs (their record zeros, their δ_t 0, moved if
+        // it was not), and only the touching ones are evaluated, several at
+        // a time, then summed in list order.
+        let pairs = &contacts.pairs[..];
+        let history = &mut contacts.pair_history[..pairs.len()];
+        let moved = &mut contacts.pair_moved[..pairs.len()];
+        let kept = &mut contacts.pair_records[..pairs.len()];
+        let mut touching = [0u16; SCREEN_CHUNK];
+        let mut before = [0.0f64; SCREEN_CHUNK];
+        let mut records = [ContactRecord::default(); SCREEN_CHUNK];
+        for chunk in pair_list.chunks(SCREEN_CHUNK) {
+            let mut count = 0;
+            for (k, &p) in chunk.iter().enumerate() {
+                let p = p as usize;
+                let (i, j) = (pairs[p].0 as usize, pairs[p].1 as usize);
+                // `pair_record`'s own test (NaN is not apart).
+                let dx = view.x[i] - view.x[j];
+                let dy = view.y[i] - view.y[j];
+                let reach = view.radius[i] + view.radius[j];
+                let apart = dx * dx + dy * dy >= reach * reach;
+                let h = history[p];
+                history[p] = if apart { 0.0 } else { h };
+                moved[p] = apart & (h.to_bits() != 0);
+                kept[p] = ContactRecord::default();
+                touching[count] = k as u16;
+                before[count] = h;
+                count += usize::from(!apart);
             }
-            if awake[i] {
-                fx[i] += r.fx;
-                fy[i] += r.fy;
-                torque[i] -= r.arm_i;
-            }
-            if awake[j] {
-                fx[j] -= r.fx;
-                fy[j] -= r.fy;
-                torque[j] -= r.arm_j;
+            let records = &mut records[..count];
+            let contact = |k: usize| chunk[touching[k] as usize] as usize;
+            lanes::touching_records(&view, tables, dt, (pairs, history), contact, records);
+            for (k, r) in records.iter().enumerate() {
+                let p = contact(k);
+                kept[p] = *r;
+                moved[p] = history[p].to_bits() != before[k].to_bits();
+                let (i, j) = (pairs[p].0 as usize, pairs[p].1 as usize);
+                note(r.x, i);
+                if r.x == 0.0 {
+                    // Touching with an overlap that rounds to zero: left out
+                    // on every path alike.
+                    continue;
+                }
+                if awake[i] {
+                    fx[i] += r.fx;
+                    fy[i] += r.fy;
+                    torque[i] -= r.arm_i;
+                }
+                if awake[j] {
+                    fx[j] -= r.fx;
+                    fy[j] -= r.fy;
+                    torque[j] -= r.arm_j;
+                }
             }
         }
         for &k in wall_list {
@@ -1001,5 +1033,87 @@ mod tests {
         assert!(reference.1 == screened.1, "pair histories");
         assert!(reference.2 == screened.2, "wall histories");
         assert_eq!(reference.3, screened.3);
+    }
+
+    #[test]
+    fn every_version_of_the_contact_lanes_gives_the_bits_of_one_pair_at_a_time() {
+        use crate::engine::contact_law::ContactLaw;
+        use crate::engine::variants::CoulombTest;
+        use std::cmp::Ordering::Less;
+        let (g, c0, ..) = crowd();
+        let view = GrainView::of(&g);
+        // The touching pairs, the NaN grain's among them (NaN is not apart).
+        let touching: Vec<usize> = (0..c0.pairs.len())
+            .filter(|&p| {
+                let (i, j) = (c0.pairs[p].0 as usize, c0.pairs[p].1 as usize);
+                let (dx, dy) = (g.x[i] - g.x[j], g.y[i] - g.y[j]);
+                let reach = g.radius[i] + g.radius[j];
+                let d2 = dx * dx + dy * dy;
+                matches!(d2.partial_cmp(&(reach * reach)), Some(Less) | None)
+            })
+            .collect();
+        assert!(touching.len() > 100, "{} touching", touching.len());
+        assert!(touching
+            .iter()
+            .any(|&p| c0.pairs[p].0 == 777 || c0.pairs[p].1 == 777));
+        // Every third δ_t far beyond any Coulomb cap (the contact slides),
+        // the others far below it (it sticks); −0.0 among both.
+        let history: Vec<f64> = (0..c0.pairs.len())
+            .map(|p| match p % 3 {
+                0 => 1e-2 * (1.0 + p as f64 * 1e-3) * if p % 2 == 0 { 1.0 } else { -1.0 },
+                _ if p % 7 == 0 => -0.0,
+                _ => 1e-10 * (p as f64 - 5000.0),
+            })
+            .collect();
+        let dt = 3.2e-6;
+        for law in ContactLaw::ALL {
+            for &coulomb in CoulombTest::ALL {
+                let mut config = SimConfig::new(Scene::small(), 1e-3, 1);
+                config.numerics.law = law;
+                config.model.coulomb = coulomb;
+                let (tables, _) = contact_tables(&config);
+                for len in [touching.len(), 13, 8, 3, 0] {
+                    let run = |vectors: bool| {
+                        let mut h = history.clone();
+                        let mut records = vec![ContactRecord::default(); len];
+                        let contact = |k: usize| touching[k];
+                        let slots = (&c0.pairs[..], &mut h[..]);
+                        let out = &mut records[..];
+                        let (v, t) = (&view, &tables);
+                        if vectors {
+                            lanes::touching_records(v, t, dt, slots, contact, out);
+                        } else {
+                            lanes::one_at_a_time(v, t, dt, slots, contact, out, 0);
+                        }
+                        let bits = |r: &ContactRecord| {
+                            [r.fx, r.fy, r.arm_i, r.arm_j, r.x].map(f64::to_bits)
+                        };
+                        let records: Vec<_> = records.iter().map(bits).collect();
+                        let h: Vec<u64> = h.iter().map(|x| x.to_bits()).collect();
+                        (records, h)
+                    };
+                    let reference = run(false);
+                    if len == touching.len() {
+                        // Both branches of the Coulomb cap were taken.
+                        let after = |p: usize| f64::from_bits(reference.1[p]);
+                        // Capped: δ_t falls back to κ_t⁻¹ μ |F_n|, far below 1 cm.
+                        let slid = |p: usize| {
+                            history[p].abs() >= 1e-2 && after(p).abs() < 0.1 * history[p].abs()
+                        };
+                        // Not capped: δ_t advanced by v_t Δt and stays tiny.
+                        let stuck = |p: usize| {
+                            history[p].abs() < 1e-6
+                                && after(p).abs() < 1e-6
+                                && after(p) != history[p]
+                        };
+                        assert!(touching.iter().any(|&p| slid(p)), "{law}, {coulomb:?}");
+                        assert!(touching.iter().any(|&p| stuck(p)), "{law}, {coulomb:?}");
+                    }
+                    let out = run(true);
+                    assert!(out.0 == reference.0, "records, {law}, {coulomb:?}, {len}");
+                    assert!(out.1 == reference.1, "δ_t, {law}, {coulomb:?}, {len}");
+                }
+            }
+        }
     }
 }

@@ -18,6 +18,7 @@ pub mod cpu;
 pub mod error;
 pub mod forces;
 pub mod integrator;
+mod lanes;
 pub mod neighbors;
 pub mod observe;
 pub mod packing;

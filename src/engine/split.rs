@@ -13,8 +13,9 @@
 
 use super::basal::BasalFriction;
 use super::contacts::ContactRecord;
-use super::forces::{pair_record, touching_pairs, wall_record, GrainView, SCREEN_CHUNK};
+use super::forces::{touching_pairs, wall_record, GrainView, SCREEN_CHUNK};
 use super::integrator::{drift_arrays, kick_arrays, KickArrays};
+use super::lanes::touching_records;
 use super::neighbors::largest_squared_move;
 use super::tables::ContactTables;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
@@ -375,6 +376,7 @@ unsafe fn forces_in_order(
     let mut out = PartOutput::default();
     let mut best = (0.0, 0usize);
     let mut touching = [0u16; SCREEN_CHUNK];
+    let mut records = [ContactRecord::default(); SCREEN_CHUNK];
     // Forces as raw pointers: the predict stage zeroed them (the barrier
     // orders that before this stage), part 0 adds at once, and part t adds
     // to a grain only after part t − 1 is done with it (the flags), so no
@@ -395,13 +397,14 @@ unsafe fn forces_in_order(
             .zip(history.chunks_mut(SCREEN_CHUNK))
         {
             let count = touching_pairs(&view, pairs, history, &mut touching);
-            for &k in &touching[..count] {
-                let k = k as usize;
-                let (i, j) = (pairs[k].0 as usize, pairs[k].1 as usize);
-                let r = pair_record(&view, tables, i, j, &mut history[k], dt);
+            let records = &mut records[..count];
+            let contact = |k: usize| touching[k] as usize;
+            touching_records(&view, tables, dt, (pairs, history), contact, records);
+            for (k, r) in records.iter().enumerate() {
+                let (i, j) = (pairs[contact(k)].0 as usize, pairs[contact(k)].1 as usize);
                 note(&mut best, r.x, i);
                 if r.x != 0.0 {
-                    add(&r, i, j);
+                    add(r, i, j);
                 }
             }
         }
@@ -413,11 +416,11 @@ unsafe fn forces_in_order(
             .zip(history.chunks_mut(SCREEN_CHUNK))
         {
             let count = touching_pairs(&view, pairs, history, &mut touching);
-            for &k in &touching[..count] {
-                let k = k as usize;
-                let (i, j) = pairs[k];
-                let record =
-                    pair_record(&view, tables, i as usize, j as usize, &mut history[k], dt);
+            let records = &mut records[..count];
+            let contact = |k: usize| touching[k] as usize;
+            touching_records(&view, tables, dt, (pairs, history), contact, records);
+            for (k, &record) in records.iter().enumerate() {
+                let (i, j) = pairs[contact(k)];
                 note(&mut best, record.x, i as usize);
                 held.push(HeldRecord { i, j, record });
             }
