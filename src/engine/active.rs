@@ -20,17 +20,22 @@ use serde::{Deserialize, Serialize};
 /// awake work from being rebuilt at every step.
 pub const SLEEP_CHECK_STEPS: u64 = 50;
 
-/// Integrating every grain in plain loops costs about half of what the
-/// awake grains' lists cost per grain (`grainsweep bench --only plain` and
-/// `--only lists`, the paper scene with every grain moving: 5.3e7 and
-/// 2.7e7 particle-steps/s in one run; 211 and 431 instructions per
-/// particle-step by callgrind): with more than this fraction of the grains
-/// awake, everyone is woken, and grains fall asleep again only when at most
-/// [`SLEEP_BELOW`] of them would stay awake. Both are exact.
-pub const WAKE_ALL_ABOVE: f64 = 0.5;
+/// On a paper job the awake grains' lists cost about 2.5 times what the
+/// plain loops cost per grain: the awake grains there are mostly held by
+/// the plate, and their lists carry the pairs with sleeping neighbours, the
+/// records those sum and a scalar kick each. Measured on 100 000 steps of
+/// the 2.7 mm/s job resumed at 87.9 mm with 47 % of the grains awake
+/// (`campaigns/paper-one-job.json`, one core): 15.0 s on the lists against
+/// 13.1 s with everyone woken (0.2 s of each is the start and the
+/// checkpoint), or 40 ns per awake grain and step against 16.5 ns per
+/// grain and step; so the lists pay below about 40 % awake. With more than
+/// this fraction awake, everyone is woken, and grains fall asleep again
+/// only when at most [`SLEEP_BELOW`] of them would stay awake. Both are
+/// exact: a matter of speed only.
+pub const WAKE_ALL_ABOVE: f64 = 0.4;
 
 /// See [`WAKE_ALL_ABOVE`].
-pub const SLEEP_BELOW: f64 = 0.4;
+pub const SLEEP_BELOW: f64 = 0.3;
 
 /// When a grain may sleep and when a sleeping one wakes. Zero (the
 /// default) means exact: no approximation at all.
