@@ -27,7 +27,7 @@ pub const SLEEP_CHECK_STEPS: u64 = 50;
 /// the 2.7 mm/s job resumed at 87.9 mm with 47 % of the grains awake
 /// (`campaigns/paper-one-job.json`, one core): 15.0 s on the lists against
 /// 13.1 s with everyone woken (0.2 s of each is the start and the
-/// checkpoint), or 40 ns per awake grain and step against 16.5 ns per
+/// checkpoint), or 40 ns per awake grain and step against 16.3 ns per
 /// grain and step; so the lists pay below about 40 % awake. With more than
 /// this fraction awake, everyone is woken, and grains fall asleep again
 /// only when at most [`SLEEP_BELOW`] of them would stay awake. Both are

@@ -571,7 +571,8 @@ mod screen {
 /// The contacts of the awake grains evaluated and summed in one pass on one
 /// thread: the pairs of `pair_list`, then the wall contacts of `wall_list`,
 /// then every intruder contact, each record added to the awake grains it
-/// belongs to as it is made. An awake grain's contacts are all listed, and
+/// belongs to in list order (the touching pairs of a chunk are evaluated
+/// first, four at a time, then added). An awake grain's contacts are all listed, and
 /// `pair_list` is sorted, so each awake grain adds its records in the order
 /// of the contact lists: the additions of [`sum_grain`], so the same bits.
 /// The awake grains' forces are overwritten; a sleeping grain's are not
@@ -1036,8 +1037,8 @@ mod tests {
     }
 
     #[test]
-    fn every_version_of_the_contact_lanes_gives_the_bits_of_one_pair_at_a_time() {
-        use crate::engine::contact_law::ContactLaw;
+    fn the_contact_law_four_pairs_at_a_time_gives_the_bits_of_one_at_a_time() {
+        use crate::engine::contact_law::{contact_force, ContactLaw};
         use crate::engine::variants::CoulombTest;
         use std::cmp::Ordering::Less;
         let (g, c0, ..) = crowd();
@@ -1056,8 +1057,8 @@ mod tests {
         assert!(touching
             .iter()
             .any(|&p| c0.pairs[p].0 == 777 || c0.pairs[p].1 == 777));
-        // Every third δ_t far beyond any Coulomb cap (the contact slides),
-        // the others far below it (it sticks); −0.0 among both.
+        // Every third δ_t far beyond any Coulomb cap, the others far below
+        // it, some of those −0.0.
         let history: Vec<f64> = (0..c0.pairs.len())
             .map(|p| match p % 3 {
                 0 => 1e-2 * (1.0 + p as f64 * 1e-3) * if p % 2 == 0 { 1.0 } else { -1.0 },
@@ -1066,12 +1067,43 @@ mod tests {
             })
             .collect();
         let dt = 3.2e-6;
+        // Whether pair p slides, by `contact_force` itself.
+        let slides = |tables: &ContactTables, p: usize| {
+            let (i, j) = (c0.pairs[p].0 as usize, c0.pairs[p].1 as usize);
+            let (dx, dy) = (g.x[i] - g.x[j], g.y[i] - g.y[j]);
+            let d = (dx * dx + dy * dy).sqrt();
+            let (nx, ny) = (dx / d, dy / d);
+            let (dvx, dvy) = (g.vx[i] - g.vx[j], g.vy[i] - g.vy[j]);
+            let vn = dvx * nx + dvy * ny;
+            let vt = -dvx * ny + dvy * nx - (g.omega[i] * g.radius[i] + g.omega[j] * g.radius[j]);
+            let params = &tables.grain_grain[g.species[i] as usize][g.species[j] as usize];
+            let overlap = g.radius[i] + g.radius[j] - d;
+            contact_force(params, overlap, vn, vt, &mut history[p].clone(), dt).sliding
+        };
+        // The same bits, but any NaN for any NaN (Rust does not fix a NaN's
+        // sign or payload, and the NaN grain's products have two NaNs).
+        let same = |a: &[f64], b: &[f64]| {
+            a.len() == b.len()
+                && a.iter()
+                    .zip(b)
+                    .all(|(x, y)| x.to_bits() == y.to_bits() || x.is_nan() && y.is_nan())
+        };
         for law in ContactLaw::ALL {
             for &coulomb in CoulombTest::ALL {
                 let mut config = SimConfig::new(Scene::small(), 1e-3, 1);
                 config.numerics.law = law;
                 config.model.coulomb = coulomb;
                 let (tables, _) = contact_tables(&config);
+                // Groups of four with both a sliding and a sticking pair:
+                // the blend, not only the shortcut when no lane slides.
+                let mixed = touching.chunks_exact(4).any(|four| {
+                    let sliding = four.iter().filter(|&&p| slides(&tables, p)).count();
+                    sliding > 0 && sliding < 4
+                });
+                assert!(
+                    mixed,
+                    "{law}, {coulomb:?}: no group mixes sliding and sticking"
+                );
                 for len in [touching.len(), 13, 8, 3, 0] {
                     let run = |vectors: bool| {
                         let mut h = history.clone();
@@ -1080,38 +1112,29 @@ mod tests {
                         let slots = (&c0.pairs[..], &mut h[..]);
                         let out = &mut records[..];
                         let (v, t) = (&view, &tables);
-                        if vectors {
-                            lanes::touching_records(v, t, dt, slots, contact, out);
+                        let in_fours = if vectors {
+                            lanes::touching_records(v, t, dt, slots, contact, out)
                         } else {
                             lanes::one_at_a_time(v, t, dt, slots, contact, out, 0);
-                        }
-                        let bits = |r: &ContactRecord| {
-                            [r.fx, r.fy, r.arm_i, r.arm_j, r.x].map(f64::to_bits)
+                            0
                         };
-                        let records: Vec<_> = records.iter().map(bits).collect();
-                        let h: Vec<u64> = h.iter().map(|x| x.to_bits()).collect();
-                        (records, h)
+                        let fields: Vec<f64> = records
+                            .iter()
+                            .flat_map(|r| [r.fx, r.fy, r.arm_i, r.arm_j, r.x])
+                            .collect();
+                        (fields, h, in_fours)
                     };
-                    let reference = run(false);
-                    if len == touching.len() {
-                        // Both branches of the Coulomb cap were taken.
-                        let after = |p: usize| f64::from_bits(reference.1[p]);
-                        // Capped: δ_t falls back to κ_t⁻¹ μ |F_n|, far below 1 cm.
-                        let slid = |p: usize| {
-                            history[p].abs() >= 1e-2 && after(p).abs() < 0.1 * history[p].abs()
-                        };
-                        // Not capped: δ_t advanced by v_t Δt and stays tiny.
-                        let stuck = |p: usize| {
-                            history[p].abs() < 1e-6
-                                && after(p).abs() < 1e-6
-                                && after(p) != history[p]
-                        };
-                        assert!(touching.iter().any(|&p| slid(p)), "{law}, {coulomb:?}");
-                        assert!(touching.iter().any(|&p| stuck(p)), "{law}, {coulomb:?}");
+                    let (reference, out) = (run(false), run(true));
+                    assert!(
+                        same(&out.0, &reference.0),
+                        "records, {law}, {coulomb:?}, {len}"
+                    );
+                    assert!(same(&out.1, &reference.1), "δ_t, {law}, {coulomb:?}, {len}");
+                    // Where the CPU has AVX2, the lanes made every whole four.
+                    #[cfg(target_arch = "x86_64")]
+                    if std::arch::is_x86_feature_detected!("avx2") {
+                        assert_eq!(out.2, len - len % 4, "{law}, {coulomb:?}, {len}");
                     }
-                    let out = run(true);
-                    assert!(out.0 == reference.0, "records, {law}, {coulomb:?}, {len}");
-                    assert!(out.1 == reference.1, "δ_t, {law}, {coulomb:?}, {len}");
                 }
             }
         }

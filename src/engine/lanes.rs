@@ -7,9 +7,10 @@
 //! four pairs (AVX2) go through the chain side by side, each operation one
 //! vector instruction, each branch of the law a blend.
 //! Each lane does the operations of [`pair_record`] on its pair in the same
-//! order (IEEE division and square root are exact in every lane, and no
-//! multiply–add is fused), so a record and its δ_t are the same bits as one
-//! pair at a time; the test below holds every version to that.
+//! order (IEEE division and square root are correctly rounded in every
+//! lane, and no multiply–add is fused), so a record and its δ_t are the
+//! same bits as one pair at a time; a test in `forces.rs` holds the lanes
+//! to that.
 
 use super::contacts::ContactRecord;
 use super::forces::{pair_record, GrainView};
@@ -18,7 +19,8 @@ use super::tables::ContactTables;
 /// Evaluate the touching pairs `pairs[c]` for c = `contact(k)`, k in
 /// `0..records.len()`, into `records[k]`, advancing their δ_t `history[c]`
 /// as [`pair_record`] does. The pairs must touch (an apart pair's record
-/// would not be zeros) and the contacts must be distinct.
+/// would not be zeros) and the contacts must be distinct. Returns how many
+/// of the records were made four at a time (none on a CPU without AVX2).
 #[inline(always)]
 pub(crate) fn touching_records(
     g: &GrainView,
@@ -27,12 +29,13 @@ pub(crate) fn touching_records(
     (pairs, history): (&[(u32, u32)], &mut [f64]),
     contact: impl Fn(usize) -> usize,
     records: &mut [ContactRecord],
-) {
+) -> usize {
     #[cfg(target_arch = "x86_64")]
     let whole = vector::touching_records(g, tables, dt, (pairs, history), &contact, records);
     #[cfg(not(target_arch = "x86_64"))]
     let whole = 0;
     one_at_a_time(g, tables, dt, (pairs, history), contact, records, whole);
+    whole
 }
 
 /// [`touching_records`] one pair at a time from record `from` on (the
@@ -75,7 +78,7 @@ mod vector {
         records: &mut [ContactRecord],
     ) -> usize {
         if std::arch::is_x86_feature_detected!("avx2") {
-            let whole = records.len() - records.len() % Narrow::LANES;
+            let whole = records.len() - records.len() % LANES;
             // Safety: the CPU has AVX2.
             unsafe { groups_avx2(g, tables, dt, slots, contact, &mut records[..whole]) };
             whole
@@ -94,25 +97,24 @@ mod vector {
         records: &mut [ContactRecord],
     ) {
         // Safety: the CPU has AVX2 (this function's contract).
-        unsafe { groups::<Narrow>(g, tables, dt, slots, contact, records) }
+        unsafe { groups::<Avx2>(g, tables, dt, slots, contact, records) }
     }
 
-    /// The most lanes of any version (one for now: eight lanes of AVX-512
-    /// measured no faster than four of AVX2 on Zen 5, whose loads of the
-    /// grains' fields, one lane at a time, cost more than the chain).
-    const MOST: usize = 4;
+    /// Pairs side by side: four f64 fill an AVX2 register. (Eight lanes of
+    /// AVX-512 measured no faster on Zen 5: filling the lanes from the
+    /// grains' fields, one load at a time, costs as much as the chain.)
+    const LANES: usize = 4;
 
     /// The operations the law needs, on a vector of f64 lanes. Every
     /// function is unsafe: the CPU must have the vector's features, and
     /// the functions are only inlined where they are enabled.
     trait Lanes: Copy {
-        const LANES: usize;
         type Mask: Copy;
         unsafe fn splat(v: f64) -> Self;
         /// The lanes of `v` at the indices `at` (`LANES` of them).
-        unsafe fn at(v: &[f64], at: &[usize; MOST]) -> Self;
-        unsafe fn load(v: &[f64; MOST]) -> Self;
-        unsafe fn store(self, v: &mut [f64; MOST]);
+        unsafe fn at(v: &[f64], at: &[usize; LANES]) -> Self;
+        unsafe fn load(v: &[f64; LANES]) -> Self;
+        unsafe fn store(self, v: &mut [f64; LANES]);
         unsafe fn add(self, b: Self) -> Self;
         unsafe fn sub(self, b: Self) -> Self;
         unsafe fn mul(self, b: Self) -> Self;
@@ -133,9 +135,9 @@ mod vector {
         unsafe fn any(mask: Self::Mask) -> bool;
     }
 
-    /// Four lanes (AVX2).
+    /// [`LANES`] lanes of AVX2.
     #[derive(Clone, Copy)]
-    struct Narrow(__m256d);
+    struct Avx2(__m256d);
 
     /// The lane-by-lane binary operations of a vector type, by intrinsic.
     macro_rules! arithmetic {
@@ -150,43 +152,42 @@ mod vector {
     // Safety of the unsafe blocks in these impls: each function's contract
     // (the CPU has the features, so the intrinsics may run).
     #[allow(unused_unsafe)]
-    impl Lanes for Narrow {
-        const LANES: usize = 4;
+    impl Lanes for Avx2 {
         type Mask = __m256d;
         #[inline(always)]
         unsafe fn splat(v: f64) -> Self {
-            unsafe { Narrow(_mm256_set1_pd(v)) }
+            unsafe { Avx2(_mm256_set1_pd(v)) }
         }
         #[inline(always)]
-        unsafe fn at(v: &[f64], at: &[usize; MOST]) -> Self {
-            unsafe { Narrow(_mm256_set_pd(v[at[3]], v[at[2]], v[at[1]], v[at[0]])) }
+        unsafe fn at(v: &[f64], at: &[usize; LANES]) -> Self {
+            unsafe { Avx2(_mm256_set_pd(v[at[3]], v[at[2]], v[at[1]], v[at[0]])) }
         }
         #[inline(always)]
-        unsafe fn load(v: &[f64; MOST]) -> Self {
-            unsafe { Narrow(_mm256_loadu_pd(v.as_ptr())) }
+        unsafe fn load(v: &[f64; LANES]) -> Self {
+            unsafe { Avx2(_mm256_loadu_pd(v.as_ptr())) }
         }
         #[inline(always)]
-        unsafe fn store(self, v: &mut [f64; MOST]) {
+        unsafe fn store(self, v: &mut [f64; LANES]) {
             unsafe { _mm256_storeu_pd(v.as_mut_ptr(), self.0) }
         }
-        arithmetic!(Narrow: add _mm256_add_pd, sub _mm256_sub_pd, mul _mm256_mul_pd, div _mm256_div_pd);
+        arithmetic!(Avx2: add _mm256_add_pd, sub _mm256_sub_pd, mul _mm256_mul_pd, div _mm256_div_pd);
         #[inline(always)]
         unsafe fn sqrt(self) -> Self {
-            unsafe { Narrow(_mm256_sqrt_pd(self.0)) }
+            unsafe { Avx2(_mm256_sqrt_pd(self.0)) }
         }
         #[inline(always)]
         unsafe fn neg(self) -> Self {
-            unsafe { Narrow(_mm256_xor_pd(self.0, _mm256_set1_pd(-0.0))) }
+            unsafe { Avx2(_mm256_xor_pd(self.0, _mm256_set1_pd(-0.0))) }
         }
         #[inline(always)]
         unsafe fn abs(self) -> Self {
-            unsafe { Narrow(_mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0)) }
+            unsafe { Avx2(_mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0)) }
         }
         #[inline(always)]
         unsafe fn one_with_sign(self) -> Self {
             unsafe {
                 let sign = _mm256_and_pd(self.0, _mm256_set1_pd(-0.0));
-                Narrow(_mm256_or_pd(sign, _mm256_set1_pd(1.0)))
+                Avx2(_mm256_or_pd(sign, _mm256_set1_pd(1.0)))
             }
         }
         #[inline(always)]
@@ -203,7 +204,7 @@ mod vector {
         }
         #[inline(always)]
         unsafe fn select(mask: __m256d, yes: Self, no: Self) -> Self {
-            unsafe { Narrow(_mm256_blendv_pd(no.0, yes.0, mask)) }
+            unsafe { Avx2(_mm256_blendv_pd(no.0, yes.0, mask)) }
         }
         #[inline(always)]
         unsafe fn any(mask: __m256d) -> bool {
@@ -211,8 +212,8 @@ mod vector {
         }
     }
 
-    /// The records of `records.len()` (a multiple of `V::LANES`) pairs,
-    /// `V::LANES` at a time.
+    /// The records of `records.len()` (a multiple of [`LANES`]) pairs,
+    /// [`LANES`] at a time.
     #[inline(always)]
     unsafe fn groups<V: Lanes>(
         g: &GrainView,
@@ -222,16 +223,27 @@ mod vector {
         contact: &impl Fn(usize) -> usize,
         records: &mut [ContactRecord],
     ) {
+        debug_assert_eq!(records.len() % LANES, 0);
         let n = g.x.len();
         let history = &mut history[..pairs.len()];
+        // One law and one Coulomb test for every pair, as `contact_tables`
+        // builds them, so a group needs no branch on either.
         let first = &tables.grain_grain[0][0];
         let (law, coulomb) = (first.law, first.coulomb);
-        for (group, out) in records.chunks_exact_mut(V::LANES).enumerate() {
-            let mut c = [0usize; MOST];
-            let (mut i, mut j) = ([0usize; MOST], [0usize; MOST]);
-            let mut h = [0.0; MOST];
-            for l in 0..V::LANES {
-                c[l] = contact(V::LANES * group + l);
+        assert!(
+            tables
+                .grain_grain
+                .iter()
+                .flatten()
+                .all(|p| p.law == law && p.coulomb == coulomb),
+            "grain pairs under more than one law"
+        );
+        for (group, out) in records.chunks_exact_mut(LANES).enumerate() {
+            let mut c = [0usize; LANES];
+            let (mut i, mut j) = ([0usize; LANES], [0usize; LANES]);
+            let mut h = [0.0; LANES];
+            for l in 0..LANES {
+                c[l] = contact(LANES * group + l);
                 (i[l], j[l]) = (pairs[c[l]].0 as usize, pairs[c[l]].1 as usize);
                 assert!(
                     i[l] < n && j[l] < n,
@@ -243,7 +255,7 @@ mod vector {
             }
             // Safety: the CPU has V's features (this function's contract).
             unsafe { group_of::<V>(g, tables, (law, coulomb), (&i, &j), &mut h, dt, out) };
-            for l in 0..V::LANES {
+            for l in 0..LANES {
                 history[c[l]] = h[l];
             }
         }
@@ -256,19 +268,19 @@ mod vector {
         g: &GrainView,
         tables: &ContactTables,
         (law, coulomb): (ContactLaw, CoulombTest),
-        (i, j): (&[usize; MOST], &[usize; MOST]),
-        history: &mut [f64; MOST],
+        (i, j): (&[usize; LANES], &[usize; LANES]),
+        history: &mut [f64; LANES],
         dt: f64,
         out: &mut [ContactRecord],
     ) {
-        let mut p = [&tables.grain_grain[0][0]; MOST];
-        for l in 0..V::LANES {
+        let mut p = [&tables.grain_grain[0][0]; LANES];
+        for l in 0..LANES {
             p[l] = &tables.grain_grain[g.species[i[l]] as usize][g.species[j[l]] as usize];
         }
         // Safety, for the whole body: the CPU has V's features.
         unsafe {
             let field = |f: fn(&PairParams) -> f64| V::load(&p.map(f));
-            let at = |v: &[f64], at: &[usize; MOST]| V::at(v, at);
+            let at = |v: &[f64], at: &[usize; LANES]| V::at(v, at);
             let splat = |v: f64| V::splat(v);
 
             let (ri, rj) = (at(g.radius, i), at(g.radius, j));
@@ -341,7 +353,7 @@ mod vector {
             };
             kept.store(history);
             let lanes = |v: V| {
-                let mut a = [0.0; MOST];
+                let mut a = [0.0; LANES];
                 v.store(&mut a);
                 a
             };

@@ -390,8 +390,8 @@ unsafe fn forces_in_order(
         *job.torque.add(j) -= r.arm_j;
     };
     if part == 0 {
-        // As on one thread: screened, and each touching pair added as it
-        // is evaluated.
+        // As on one thread: screened, the touching pairs of a chunk
+        // evaluated, then added in list order.
         for (pairs, history) in pairs
             .chunks(SCREEN_CHUNK)
             .zip(history.chunks_mut(SCREEN_CHUNK))
