@@ -1139,4 +1139,104 @@ mod tests {
             }
         }
     }
+
+    #[test]
+    fn the_awake_grains_pass_keeps_what_evaluating_each_listed_contact_keeps() {
+        let (g0, mut c0, tables, intruder, half) = crowd();
+        let dt = 3.2e-6;
+        // −0.0 among apart and touching pairs: an apart one must get +0.0
+        // and count as moved.
+        for (p, h) in c0.pair_history.iter_mut().enumerate() {
+            if p % 9 == 4 {
+                *h = -0.0;
+            }
+        }
+        // Records left from an earlier step, which an apart pair must clear.
+        let stale = ContactRecord {
+            fx: 1.0,
+            fy: 2.0,
+            arm_i: 3.0,
+            arm_j: 4.0,
+            x: 0.5,
+        };
+        c0.pair_records.fill(stale);
+        let n = g0.len();
+        // Awake in patches, so that pairs join awake and sleeping grains.
+        let awake: Vec<bool> = (0..n).map(|i| (i / 40 / 5 + i % 40 / 5) % 3 != 0).collect();
+        let awake_list: Vec<u32> = (0..n as u32).filter(|&i| awake[i as usize]).collect();
+        let pair_list: Vec<u32> = (0..c0.pairs.len() as u32)
+            .filter(|&p| {
+                let (i, j) = c0.pairs[p as usize];
+                awake[i as usize] || awake[j as usize]
+            })
+            .collect();
+        let wall_list: Vec<u32> = (0..c0.walls.len() as u32)
+            .filter(|&k| awake[c0.walls[k as usize].0 as usize])
+            .collect();
+        assert!(awake_list.len() > n / 2 && awake_list.len() < n);
+        assert!(pair_list.len() > 2 * SCREEN_CHUNK && pair_list.len() < c0.pairs.len());
+
+        let (mut g, mut c) = (g0.clone(), c0.clone());
+        for i in (0..n).filter(|&i| !awake[i]) {
+            (g.fx[i], g.fy[i], g.torque[i]) = (7.0, 8.0, 9.0);
+        }
+        let lists = (&pair_list[..], &wall_list[..]);
+        let awake_lists = (&awake[..], &awake_list[..]);
+        let out = evaluate_awake_in_order(
+            &mut g,
+            &mut c,
+            &tables,
+            &intruder,
+            awake_lists,
+            lists,
+            (half, dt),
+        );
+
+        // Each listed contact evaluated into its record, then each awake
+        // grain summing its records in list order.
+        let mut r = c0.clone();
+        let one = Threads::new(1).unwrap();
+        evaluate_pairs(&g0, &mut r, &tables, &pair_list, dt, &one);
+        evaluate_walls(&g0, &mut r, &tables, half, &wall_list, dt, &one);
+        let drag_lift = evaluate_intruder(&g0, &mut r, &tables, &intruder, dt);
+        assert_eq!(format!("{:?}", out.0), format!("{drag_lift:?}"));
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || a.is_nan() && b.is_nan();
+        let record = |x: &ContactRecord| [x.fx, x.fy, x.arm_i, x.arm_j, x.x];
+        for &p in &pair_list {
+            let p = p as usize;
+            assert!(
+                same(c.pair_history[p], r.pair_history[p]),
+                "δ_t of pair {p}"
+            );
+            assert_eq!(c.pair_moved[p], r.pair_moved[p], "moved flag of pair {p}");
+            let (a, b) = (record(&c.pair_records[p]), record(&r.pair_records[p]));
+            assert!(
+                a.iter().zip(&b).all(|(&x, &y)| same(x, y)),
+                "record of pair {p}"
+            );
+        }
+        assert!(pair_list
+            .iter()
+            .any(
+                |&p| c0.pair_history[p as usize].to_bits() == (-0.0f64).to_bits()
+                    && c.pair_moved[p as usize]
+            ));
+        let adjacency = Adjacency::build(n, &r);
+        for (i, &is_awake) in awake.iter().enumerate() {
+            let f = if is_awake {
+                sum_grain(&r, &adjacency, i)
+            } else {
+                GrainForce {
+                    fx: 7.0,
+                    fy: 8.0,
+                    torque: 9.0,
+                }
+            };
+            assert!(
+                same(g.fx[i], f.fx) && same(g.fy[i], f.fy),
+                "force on grain {i}"
+            );
+            assert!(same(g.torque[i], f.torque), "torque on grain {i}");
+        }
+    }
 }
