@@ -209,6 +209,13 @@ pub struct RunArgs {
     /// Jobs run side by side [default: the number of cores].
     #[arg(long, value_parser = workers)]
     pub jobs: Option<NonZeroUsize>,
+    /// The most threads one job steps on once workers are left without a
+    /// job (a campaign's tail, a campaign of one job): the running jobs
+    /// share their cores, and each keeps a split step only while it
+    /// measures faster than one thread [default: --jobs]. 1 keeps every job
+    /// on one thread. The results are the same bits either way.
+    #[arg(long, value_name = "N", value_parser = threads)]
+    pub threads_per_job: Option<NonZeroUsize>,
     /// Seconds a job's lease lasts without a heartbeat; a job whose lease has
     /// expired is taken over by the next run.
     #[arg(long, default_value_t = 30.0, value_parser = positive_seconds)]

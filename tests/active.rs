@@ -240,3 +240,29 @@ fn every_grain_moving_the_split_step_gives_the_one_thread_bits() {
         assert!(run(threads).0 == reference, "{threads} threads");
     }
 }
+
+#[test]
+fn a_thread_count_changed_between_chunks_keeps_the_one_thread_bits() {
+    // What a campaign's job does when it takes idle cores or gives them
+    // back (campaign::cores): the threads change between chunks of steps,
+    // with split steps, sleep checks and rebuilds in between, and grains
+    // falling asleep and waking.
+    let cache = tempfile::tempdir().unwrap();
+    let mut config = SimConfig::new(Scene::small(), 0.05, 3);
+    config.travel = 0.002;
+    let mut one = small_world(&config, cache.path());
+    one.advance(u64::MAX).unwrap();
+    let mut changing = small_world(&config, cache.path());
+    let mut chunks = 0;
+    for threads in [1, 2, 3, 1, 2].into_iter().cycle() {
+        if changing.is_finished() {
+            break;
+        }
+        changing.set_threads(threads).unwrap();
+        changing.set_thread_split(8);
+        changing.advance(137).unwrap();
+        chunks += 1;
+    }
+    assert!(chunks > 10, "{chunks} chunks");
+    assert!(one.snapshot() == changing.snapshot());
+}

@@ -2,6 +2,7 @@
 //! interruptions and write their results to the store.
 
 pub mod auto;
+pub mod cores;
 pub mod expand;
 pub mod progress;
 pub mod runner;

@@ -11,6 +11,7 @@
 //! newest checkpoint that decodes. Engine state and checkpoints are exact,
 //! so a resumed job ends with bitwise the results of an uninterrupted one.
 
+use super::cores::ThreadChoice;
 use super::expand::Job;
 use super::progress::{CampaignProgress, JobProgress, Observer};
 use super::shard::{self, Shard};
@@ -39,6 +40,9 @@ pub struct RunOptions {
     pub db: PathBuf,
     /// Jobs run side by side.
     pub workers: usize,
+    /// The most threads one job steps on when workers are left without a
+    /// job (see [`super::cores`]); 1 keeps every job on one thread.
+    pub threads_per_job: usize,
     /// How long a lease lasts without a heartbeat [s].
     pub lease_seconds: f64,
     /// Put failed and unstable jobs back to pending first.
@@ -149,6 +153,9 @@ struct Shared<'a> {
     /// Jobs finished (done, failed, unstable), before and during this run.
     finished: AtomicU64,
     running: AtomicUsize,
+    /// Workers that found no job left and ended: their cores are shared
+    /// among the running jobs.
+    idle_workers: AtomicUsize,
     /// What each job is in the campaign, by id: 'base', 'mu_gi = 1.2', ...
     labels: HashMap<String, String>,
     /// The cost model of what is left.
@@ -198,6 +205,13 @@ pub fn eta_seconds(left: f64, done: f64, elapsed: f64) -> Option<f64> {
 }
 
 impl Shared<'_> {
+    /// Threads a running job may step on now: its own and its share of the
+    /// cores of the workers that found no job left.
+    fn offered_threads(&self) -> usize {
+        let running = self.running.load(Ordering::SeqCst).max(1);
+        1 + self.idle_workers.load(Ordering::SeqCst) / running
+    }
+
     /// The job's label in messages: its id, what it is in the campaign, V0 and seed.
     fn label(&self, id: &str, config: Option<&SimConfig>) -> String {
         let role = self.labels.get(id).map(String::as_str).unwrap_or("?");
@@ -371,6 +385,7 @@ pub fn run<O: Observer>(
         total: jobs.len() as u64,
         finished: AtomicU64::new(finished),
         running: AtomicUsize::new(0),
+        idle_workers: AtomicUsize::new(0),
         labels,
         progress: Progress::new(remaining),
     };
@@ -431,6 +446,14 @@ fn refuse_other_shards(
 
 fn worker(shared: &Shared) -> Result<(), StoreError> {
     let reader = Store::open(&shared.options.db)?;
+    // Whatever ends this worker, its core is free for the running jobs.
+    struct Idle<'a>(&'a AtomicUsize);
+    impl Drop for Idle<'_> {
+        fn drop(&mut self) {
+            self.0.fetch_add(1, Ordering::SeqCst);
+        }
+    }
+    let _idle = Idle(&shared.idle_workers);
     while !shared.stop.load(Ordering::SeqCst) {
         let Some(lease) = shared.writer.claim(
             shared.campaign_id,
@@ -542,11 +565,6 @@ fn acquire(
             Err(e) => return Ok(Err(e.to_string())),
         },
     };
-    // A job runs on one thread, also when cores are idle: two jobs side by
-    // side gain more from two cores than one job split over two threads
-    // (`grainsweep bench`, rows paper-2-jobs and paper-moving on 2 threads),
-    // and on a machine shared with other work a split job's barriers wait
-    // for a core, up to a hundred times slower.
     Ok(Ok((world, earlier_seconds)))
 }
 
@@ -565,6 +583,7 @@ fn drive(
     let wall = |w: &World| earlier_seconds + w.timings().total();
     let mut last_heartbeat = Instant::now();
     let mut last_checkpoint = Instant::now();
+    let mut threads = ThreadChoice::new(shared.options.threads_per_job);
     loop {
         if world.is_finished() {
             return Ok(JobEnd::Done);
@@ -575,7 +594,19 @@ fn drive(
             Some(n) => CHUNK_STEPS.min(n - before % n),
             None => CHUNK_STEPS,
         };
-        if let Err(e) = world.advance(chunk) {
+        let n = threads.next(shared.offered_threads());
+        if n != world.thread_count() {
+            if let Err(e) = world.set_threads(n) {
+                return Ok(JobEnd::Failed(e.to_string()));
+            }
+        }
+        let chunk_started = Instant::now();
+        let advanced = world.advance(chunk);
+        threads.ran(
+            world.step_index() - before,
+            chunk_started.elapsed().as_secs_f64(),
+        );
+        if let Err(e) = advanced {
             return Ok(match e {
                 EngineError::Unstable(_) => JobEnd::Unstable(e.to_string()),
                 other => JobEnd::Failed(other.to_string()),
@@ -723,6 +754,7 @@ mod tests {
         let options = RunOptions {
             db: dir.path().join("silent.sqlite"),
             workers: 2,
+            threads_per_job: 1,
             lease_seconds: 30.0,
             retry_failed: false,
             shard: None,

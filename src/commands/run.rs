@@ -30,6 +30,7 @@ pub(super) fn run(args: RunArgs) -> Result<()> {
     let options = RunOptions {
         db: args.db.clone(),
         workers,
+        threads_per_job: args.threads_per_job.map_or(workers, |n| n.get()),
         lease_seconds: args.lease_seconds,
         retry_failed: args.retry_failed,
         shard: args.shard,
