@@ -18,6 +18,10 @@
 /// cores change hands in seconds, about as long as 32 chunks take.
 pub const PROBE_CHUNKS: u32 = 32;
 
+/// How much faster per step the way not taken must have measured for a
+/// job to change to it.
+pub const MARGIN: f64 = 0.1;
+
 /// The threads of one job's chunks, chosen by what they measured.
 #[derive(Debug, Clone)]
 pub struct ThreadChoice {
@@ -63,11 +67,17 @@ impl ThreadChoice {
             (_, None) => offered,
             (None, Some(_)) => 1,
             (Some(one), Some((_, split))) => {
-                let (faster, slower) = if split < one {
-                    (offered, 1)
-                } else {
-                    (1, offered)
+                // The other way must win clearly: two ways that cost the
+                // same (no step to split, as while few grains are awake)
+                // would swap back and forth on noise, each swap starting
+                // a pool of threads.
+                let faster = match self.current {
+                    1 if split < one * (1.0 - MARGIN) => offered,
+                    1 => 1,
+                    _ if one < split * (1.0 - MARGIN) => 1,
+                    _ => offered,
                 };
+                let slower = if faster == 1 { offered } else { 1 };
                 if self.since_probe >= PROBE_CHUNKS {
                     self.since_probe = 0;
                     slower
@@ -112,7 +122,7 @@ mod tests {
         choice: &mut ThreadChoice,
         offered: usize,
         chunks: usize,
-        seconds: impl Fn(usize) -> f64,
+        mut seconds: impl FnMut(usize) -> f64,
     ) -> Vec<usize> {
         (0..chunks)
             .map(|_| {
@@ -164,6 +174,20 @@ mod tests {
         for pair in twos.windows(2) {
             assert_eq!(pair[1] - pair[0], PROBE_CHUNKS as usize, "{threads:?}");
         }
+    }
+
+    #[test]
+    fn ways_that_cost_the_same_are_not_swapped_on_noise() {
+        // Nothing to split: both ways cost 1 s within ±5 % of noise.
+        let mut choice = ThreadChoice::new(2);
+        let mut state = 12345u64;
+        let threads = drive(&mut choice, 2, 4 * PROBE_CHUNKS as usize, |_| {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1);
+            1.0 + 0.05 * ((state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0)
+        });
+        let swaps = threads.windows(2).filter(|w| w[0] != w[1]).count();
+        // The first two chunks measure both; then only the looks away and back.
+        assert!(swaps <= 1 + 2 * 4, "{swaps} swaps: {threads:?}");
     }
 
     #[test]
