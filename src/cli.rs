@@ -212,8 +212,10 @@ pub struct RunArgs {
     /// The most threads one job steps on once workers are left without a
     /// job (a campaign's tail, a campaign of one job): the running jobs
     /// share their cores, and each keeps a split step only while it
-    /// measures faster than one thread [default: --jobs]. 1 keeps every job
-    /// on one thread. The results are the same bits either way.
+    /// measures faster than one thread (a core that other work holds, in
+    /// this process or another, makes it slower) [default: --jobs, no cap
+    /// beyond the run's workers]. 1 keeps every job on one thread. The
+    /// results are the same bits either way.
     #[arg(long, value_name = "N", value_parser = threads)]
     pub threads_per_job: Option<NonZeroUsize>,
     /// Seconds a job's lease lasts without a heartbeat; a job whose lease has

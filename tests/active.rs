@@ -250,19 +250,43 @@ fn a_thread_count_changed_between_chunks_keeps_the_one_thread_bits() {
     let cache = tempfile::tempdir().unwrap();
     let mut config = SimConfig::new(Scene::small(), 0.05, 3);
     config.travel = 0.002;
+    // Every grain awake at first (the split step); from step SLEEPY on,
+    // grains sleep whenever they can (the lists), in both runs.
+    const CHUNK: u64 = 137;
+    const SLEEPY: u64 = 40 * CHUNK;
     let mut one = small_world(&config, cache.path());
+    one.advance(SLEEPY).unwrap();
+    one.set_crowding_limits(1.0, 1.0);
     one.advance(u64::MAX).unwrap();
     let mut changing = small_world(&config, cache.path());
-    let mut chunks = 0;
+    let n = changing.grains().len();
+    let (mut chunks, mut all_awake, mut some_asleep) = (0, 0, 0);
     for threads in [1, 2, 3, 1, 2].into_iter().cycle() {
         if changing.is_finished() {
             break;
         }
+        if changing.step_index() == SLEEPY {
+            changing.set_crowding_limits(1.0, 1.0);
+        }
         changing.set_threads(threads).unwrap();
         changing.set_thread_split(8);
-        changing.advance(137).unwrap();
+        changing.advance(CHUNK).unwrap();
         chunks += 1;
+        if changing.awake_count() == n {
+            all_awake += 1;
+        } else {
+            some_asleep += 1;
+        }
     }
     assert!(chunks > 10, "{chunks} chunks");
+    assert!(
+        all_awake > 0 && some_asleep > 0,
+        "{all_awake} chunks ended all awake, {some_asleep} not"
+    );
+    assert!(changing.wake_count() > 0, "grains woke on the way");
+    assert!(
+        changing.timings().rebuilds >= 1,
+        "the lists were rebuilt on the way"
+    );
     assert!(one.snapshot() == changing.snapshot());
 }

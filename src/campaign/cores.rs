@@ -1,25 +1,29 @@
 //! How many threads a running job steps on.
 //!
-//! A job runs on one thread while other jobs wait for cores: two jobs side
-//! by side gain more from two cores than one job split over both. The
-//! cores of workers that found no job left (the tail of a campaign, a
-//! campaign of one job) are shared among the jobs still running.
+//! A job runs on one thread while every worker has a job of its own: two
+//! jobs side by side gain more from two cores than one job split over
+//! both. The cores of workers that ended (no job left: the tail of a
+//! campaign, a campaign of one job) are shared among the jobs still
+//! running.
 //!
 //! A split step is faster only while its cores are free. On a machine
 //! shared with other work its barriers wait for a core, and the job can
-//! run several times slower than on one thread. So a job measures both
-//! ways on its own chunks of steps and keeps the faster, looking at the
-//! other again every [`PROBE_CHUNKS`] chunks. The results are the same bits
-//! on any number of threads: the choice moves only the wall time.
+//! run several times slower than on one thread, at worst a hundred times.
+//! So a job measures both ways on its own chunks of steps and keeps the
+//! faster, looking at the other again now and then: every
+//! [`PROBE_CHUNKS`] chunks, times how much slower the other way measured,
+//! so that the looks cost at most about 1/[`PROBE_CHUNKS`] of the time.
+//! The results are the same bits on any number of threads: the choice
+//! moves only the wall time.
 
-/// Chunks between two looks at the way not taken. A look at the slower
-/// way costs at most its excess over one chunk (a split step that waits
-/// for a taken core, about 2.5× one thread's: 1.5 chunks in 32, 5 %); the
-/// cores change hands in seconds, about as long as 32 chunks take.
+/// Chunks between two looks at the way not taken, when it measured as fast
+/// as the kept one (a way r times slower is looked at every r × 32
+/// chunks). The cores change hands in seconds, about as long as 32 chunks
+/// of a paper job take.
 pub const PROBE_CHUNKS: u32 = 32;
 
-/// How much faster per step the way not taken must have measured for a
-/// job to change to it.
+/// How much faster the way not taken must have measured, as a fraction of
+/// the kept way's seconds per step, for a job to change to it.
 pub const MARGIN: f64 = 0.1;
 
 /// The threads of one job's chunks, chosen by what they measured.
@@ -27,14 +31,21 @@ pub const MARGIN: f64 = 0.1;
 pub struct ThreadChoice {
     /// The most threads the job may take.
     limit: usize,
-    /// Threads of the chunk being run.
+    /// Threads of the way kept (1, or the threads offered).
+    kept: usize,
+    /// Threads of the chunk being run (the kept way, or a look at the other).
     current: usize,
-    /// Seconds per step of the newest chunk on one thread.
+    /// Wall time per step of the newest measured chunk on one thread [s].
     one: Option<f64>,
-    /// Threads and seconds per step of the newest chunk on more than one.
+    /// Threads, and wall time per step [s], of the newest measured chunk on
+    /// more than one.
     split: Option<(usize, f64)>,
-    /// Chunks since the way not taken was last measured.
+    /// Chunks since the way not taken was last looked at.
     since_probe: u32,
+    /// Whether the job's first chunk ran: it measures nothing, as it holds
+    /// the start's (or the restore's) neighbour build and first estimate
+    /// of the contact network.
+    started: bool,
 }
 
 impl ThreadChoice {
@@ -42,10 +53,12 @@ impl ThreadChoice {
     pub fn new(limit: usize) -> ThreadChoice {
         ThreadChoice {
             limit: limit.max(1),
+            kept: 1,
             current: 1,
             one: None,
             split: None,
             since_probe: 0,
+            started: false,
         }
     }
 
@@ -53,39 +66,8 @@ impl ThreadChoice {
     /// threads (its own and its share of the idle cores).
     pub fn next(&mut self, offered: usize) -> usize {
         let offered = offered.clamp(1, self.limit);
-        if offered == 1 {
-            self.current = 1;
-            return 1;
-        }
-        // A measure on another thread count says nothing of this one.
-        if self.split.is_some_and(|(n, _)| n != offered) {
-            self.split = None;
-        }
-        self.since_probe += 1;
         let before = self.current;
-        self.current = match (self.one, self.split) {
-            (_, None) => offered,
-            (None, Some(_)) => 1,
-            (Some(one), Some((_, split))) => {
-                // The other way must win clearly: two ways that cost the
-                // same (no step to split, as while few grains are awake)
-                // would swap back and forth on noise, each swap starting
-                // a pool of threads.
-                let faster = match self.current {
-                    1 if split < one * (1.0 - MARGIN) => offered,
-                    1 => 1,
-                    _ if one < split * (1.0 - MARGIN) => 1,
-                    _ => offered,
-                };
-                let slower = if faster == 1 { offered } else { 1 };
-                if self.since_probe >= PROBE_CHUNKS {
-                    self.since_probe = 0;
-                    slower
-                } else {
-                    faster
-                }
-            }
-        };
+        self.current = self.choose(offered);
         if self.current != before {
             tracing::debug!(
                 threads = self.current,
@@ -97,9 +79,59 @@ impl ThreadChoice {
         self.current
     }
 
+    fn choose(&mut self, offered: usize) -> usize {
+        if offered == 1 {
+            self.kept = 1;
+            return 1;
+        }
+        // A measure on another thread count says nothing of this one.
+        if self.split.is_some_and(|(n, _)| n != offered) {
+            self.split = None;
+        }
+        let (one, split) = match (self.one, self.split) {
+            (_, None) => return offered,
+            (None, Some(_)) => return 1,
+            (Some(one), Some((_, split))) => (one, split),
+        };
+        // The kept way changes only for one that measured clearly faster:
+        // two ways that cost the same (no step to split, as while few
+        // grains are awake) would swap back and forth on noise, each swap
+        // starting a pool of threads.
+        self.kept = if self.kept == 1 {
+            if split < one * (1.0 - MARGIN) {
+                offered
+            } else {
+                1
+            }
+        } else if one < split * (1.0 - MARGIN) {
+            1
+        } else {
+            offered
+        };
+        let (kept, other, other_threads) = if self.kept == 1 {
+            (one, split, offered)
+        } else {
+            (split, one, 1)
+        };
+        // A look costs the other way's excess over one chunk of the kept
+        // way: looking as much less often as it is slower bounds that.
+        let interval = f64::from(PROBE_CHUNKS) * (other / kept).max(1.0);
+        self.since_probe += 1;
+        if f64::from(self.since_probe) >= interval {
+            self.since_probe = 0;
+            other_threads
+        } else {
+            self.kept
+        }
+    }
+
     /// The chunk asked for by the last [`ThreadChoice::next`] ran `steps`
-    /// steps in `seconds` of wall time.
+    /// steps in `seconds` [s] of wall time.
     pub fn ran(&mut self, steps: u64, seconds: f64) {
+        if !self.started {
+            self.started = true;
+            return;
+        }
         if steps == 0 || seconds.is_nan() || seconds <= 0.0 {
             return;
         }
@@ -109,6 +141,13 @@ impl ThreadChoice {
         } else {
             self.split = Some((self.current, per_step));
         }
+    }
+
+    /// The system would not start the threads: one thread from now on.
+    pub fn refused(&mut self) {
+        self.limit = 1;
+        self.kept = 1;
+        self.current = 1;
     }
 }
 
@@ -141,39 +180,85 @@ mod tests {
         assert!(drive(&mut capped, 2, 10, |_| 1.0).iter().all(|&n| n == 1));
     }
 
+    /// The chunks after the first `from` that ran on `threads` threads.
+    fn chunks_on(threads: &[usize], n: usize, from: usize) -> Vec<usize> {
+        (from..threads.len()).filter(|&k| threads[k] == n).collect()
+    }
+
+    /// The gaps between successive chunks of `at`.
+    fn gaps(at: &[usize]) -> Vec<usize> {
+        at.windows(2).map(|w| w[1] - w[0]).collect()
+    }
+
     #[test]
-    fn the_faster_way_is_kept_and_the_other_looked_at_every_probe() {
-        // Two free cores: the split step is faster.
+    fn the_faster_way_is_kept_and_the_other_looked_at_as_rarely_as_it_is_slower() {
+        let probe = PROBE_CHUNKS as usize;
+        // Two free cores: the split step takes half the time. The first
+        // chunk measures nothing, then each way is measured once.
         let mut choice = ThreadChoice::new(2);
-        let free = |n: usize| if n == 2 { 0.6 } else { 1.0 };
-        let threads = drive(&mut choice, 2, 2 + 3 * PROBE_CHUNKS as usize, free);
-        assert_eq!(threads[..2], [2, 1], "both measured first");
-        let ones: Vec<usize> = (2..threads.len()).filter(|&k| threads[k] == 1).collect();
-        assert_eq!(
-            ones.len(),
-            3,
-            "one look at one thread per probe: {threads:?}"
+        let free = |n: usize| if n == 2 { 0.5 } else { 1.0 };
+        let threads = drive(&mut choice, 2, 3 + 3 * 2 * probe, free);
+        assert_eq!(threads[..3], [2, 2, 1], "both measured first");
+        let ones = chunks_on(&threads, 1, 3);
+        assert_eq!(ones.len(), 3, "{threads:?}");
+        assert!(gaps(&ones).iter().all(|&g| g == 2 * probe), "{ones:?}");
+        // The other core is taken: the split step takes twice one thread's
+        // time. Right after its next look the job goes to one thread.
+        let taken = |n: usize| if n == 2 { 2.0 } else { 1.0 };
+        let threads = drive(&mut choice, 2, 6 * probe, taken);
+        let twos = chunks_on(&threads, 2, 0);
+        assert_eq!(threads[0], 2, "still on the split way until measured");
+        let looked = twos.iter().position(|&k| threads.get(k + 1) == Some(&1));
+        let looked = twos[looked.expect("a change to one thread")];
+        assert!(threads[looked + 1..].iter().filter(|&&n| n == 2).count() >= 2);
+        let later: Vec<usize> = twos.into_iter().filter(|&k| k > looked).collect();
+        assert!(gaps(&later).iter().all(|&g| g == 2 * probe), "{later:?}");
+    }
+
+    #[test]
+    fn a_far_slower_way_costs_a_thirty_second_of_the_time_at_most() {
+        // A split step a hundred times slower than one thread (barriers
+        // waiting for a core that other work holds).
+        let mut choice = ThreadChoice::new(2);
+        let cost = |n: usize| if n == 2 { 100.0 } else { 1.0 };
+        let threads = drive(&mut choice, 2, 20_000, cost);
+        let looks = chunks_on(&threads, 2, 3);
+        assert!(looks.len() >= 2, "{looks:?}");
+        assert!(gaps(&looks)
+            .iter()
+            .all(|&g| g == 100 * PROBE_CHUNKS as usize));
+        let spent: f64 = threads[3..].iter().map(|&n| cost(n)).sum();
+        let wasted = looks.len() as f64 * 99.0;
+        assert!(
+            wasted / spent <= 1.0 / f64::from(PROBE_CHUNKS),
+            "{wasted} of {spent}"
         );
-        for pair in ones.windows(2) {
-            assert_eq!(pair[1] - pair[0], PROBE_CHUNKS as usize);
-        }
-        // The other core is taken: one thread is faster from the next probe on.
-        let taken = |n: usize| if n == 2 { 2.5 } else { 1.0 };
-        let threads = drive(&mut choice, 2, 3 * PROBE_CHUNKS as usize, taken);
-        let split_at = threads.iter().position(|&n| n == 2).expect("a look at two");
-        assert!(split_at < PROBE_CHUNKS as usize, "{threads:?}");
-        assert_eq!(
-            threads[split_at + 1],
-            1,
-            "one thread right after the slow look"
+    }
+
+    #[test]
+    fn a_way_a_little_slower_takes_only_its_looks() {
+        // The split step 5 % slower: looked at, never kept, and the job
+        // goes back to one thread right after each look.
+        let mut choice = ThreadChoice::new(2);
+        let threads = drive(&mut choice, 2, 400, |n| if n == 2 { 1.05 } else { 1.0 });
+        let looks = chunks_on(&threads, 2, 3);
+        assert!(looks.len() >= 5, "{threads:?}");
+        assert!(looks
+            .iter()
+            .all(|&k| threads.get(k + 1).is_none_or(|&n| n == 1)));
+        // And the other way round: kept on two threads, one thread 5 %
+        // slower is looked at only.
+        let mut choice = ThreadChoice::new(2);
+        let threads = drive(&mut choice, 2, 400, |n| if n == 2 { 0.8 } else { 1.0 });
+        assert_eq!(threads[..3], [2, 2, 1]);
+        let threads = drive(&mut choice, 2, 400, |n| if n == 2 { 0.95 } else { 1.0 });
+        let ones = chunks_on(&threads, 1, 0);
+        assert!(
+            !ones.is_empty()
+                && ones
+                    .iter()
+                    .all(|&k| threads.get(k + 1).is_none_or(|&n| n == 2))
         );
-        let twos: Vec<usize> = (split_at + 1..threads.len())
-            .filter(|&k| threads[k] == 2)
-            .collect();
-        assert!(twos.len() >= 2, "{threads:?}");
-        for pair in twos.windows(2) {
-            assert_eq!(pair[1] - pair[0], PROBE_CHUNKS as usize, "{threads:?}");
-        }
     }
 
     #[test]
@@ -186,8 +271,8 @@ mod tests {
             1.0 + 0.05 * ((state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0)
         });
         let swaps = threads.windows(2).filter(|w| w[0] != w[1]).count();
-        // The first two chunks measure both; then only the looks away and back.
-        assert!(swaps <= 1 + 2 * 4, "{swaps} swaps: {threads:?}");
+        // Two for the first measures, then a look away and back per probe.
+        assert!(swaps <= 2 + 2 * 4, "{swaps} swaps: {threads:?}");
     }
 
     #[test]
@@ -201,8 +286,13 @@ mod tests {
         assert_eq!(choice.next(3), 3);
         choice.ran(500, 0.4);
         assert_eq!(choice.next(3), 3);
-        // A chunk that ran no step measures nothing.
+        // A chunk that ran no step, or that no clock timed, measures nothing.
         choice.ran(0, 5.0);
         assert_eq!(choice.next(3), 3);
+        choice.ran(500, f64::NAN);
+        assert_eq!(choice.next(3), 3);
+        // Threads the system would not start: one thread from then on.
+        choice.refused();
+        assert!(drive(&mut choice, 3, 100, |_| 1.0).iter().all(|&n| n == 1));
     }
 }

@@ -152,9 +152,10 @@ struct Shared<'a> {
     total: u64,
     /// Jobs finished (done, failed, unstable), before and during this run.
     finished: AtomicU64,
+    /// Jobs being run by this run's workers now.
     running: AtomicUsize,
-    /// Workers that found no job left and ended: their cores are shared
-    /// among the running jobs.
+    /// Workers that ended (no job left, a stop, an error): their cores are
+    /// shared among the running jobs (see [`super::cores`]).
     idle_workers: AtomicUsize,
     /// What each job is in the campaign, by id: 'base', 'mu_gi = 1.2', ...
     labels: HashMap<String, String>,
@@ -208,8 +209,11 @@ impl Shared<'_> {
     /// Threads a running job may step on now: its own and its share of the
     /// cores of the workers that found no job left.
     fn offered_threads(&self) -> usize {
-        let running = self.running.load(Ordering::SeqCst).max(1);
-        1 + self.idle_workers.load(Ordering::SeqCst) / running
+        // Divided among the workers still at work (running a job or about
+        // to claim one), a count that does not change while one claims.
+        let idle = self.idle_workers.load(Ordering::SeqCst);
+        let working = self.options.workers.saturating_sub(idle).max(1);
+        1 + idle / working
     }
 
     /// The job's label in messages: its id, what it is in the campaign, V0 and seed.
@@ -518,7 +522,7 @@ fn run_job(shared: &Shared, reader: &Store, lease: Lease) -> Result<(), StoreErr
     Ok(())
 }
 
-/// The world of a claimed job, ready to step (on one thread), and
+/// The world of a claimed job, ready to step (on one thread until `drive` offers it more), and
 /// the wall time of its earlier attempts [s] (the snapshot holds only the
 /// simulation's exact state); Err with why if it cannot be built (the job
 /// fails). Damaged checkpoints are reported and removed in favour of older
@@ -583,7 +587,7 @@ fn drive(
     let wall = |w: &World| earlier_seconds + w.timings().total();
     let mut last_heartbeat = Instant::now();
     let mut last_checkpoint = Instant::now();
-    let mut threads = ThreadChoice::new(shared.options.threads_per_job);
+    let mut choice = ThreadChoice::new(shared.options.threads_per_job);
     loop {
         if world.is_finished() {
             return Ok(JobEnd::Done);
@@ -594,15 +598,20 @@ fn drive(
             Some(n) => CHUNK_STEPS.min(n - before % n),
             None => CHUNK_STEPS,
         };
-        let n = threads.next(shared.offered_threads());
-        if n != world.thread_count() {
-            if let Err(e) = world.set_threads(n) {
-                return Ok(JobEnd::Failed(e.to_string()));
+        let threads = choice.next(shared.offered_threads());
+        if threads != world.thread_count() {
+            if let Err(e) = world.set_threads(threads) {
+                // Nothing of the physics: the job goes on, on one thread.
+                tracing::warn!("job {id}: {e}; it goes on on one thread");
+                choice.refused();
+                world
+                    .set_threads(1)
+                    .expect("one thread needs no pool to start");
             }
         }
         let chunk_started = Instant::now();
         let advanced = world.advance(chunk);
-        threads.ran(
+        choice.ran(
             world.step_index() - before,
             chunk_started.elapsed().as_secs_f64(),
         );
