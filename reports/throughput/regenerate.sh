@@ -1,8 +1,9 @@
 #!/bin/sh
 # Measured cost of single paper-scene jobs at the study's numerics, and who
-# is awake along the travel (the figures of README.md here). Each job runs
-# on one core, checkpointed: an interrupted run resumes where it stopped
-# when the command is run again.
+# is awake along the travel (the figures of README.md here). Each campaign
+# is one job, which takes the machine's idle cores (campaign/cores.rs),
+# checkpointed: an interrupted run resumes where it stopped when the
+# command is run again.
 set -e
 command -v sqlite3 >/dev/null || { echo "needs the sqlite3 command-line tool (e.g. apt-get install sqlite3) for the CSV rows" >&2; exit 1; }
 command -v python3 >/dev/null || { echo "needs python3 for the census CSV" >&2; exit 1; }
