@@ -207,7 +207,7 @@ pub fn eta_seconds(left: f64, done: f64, elapsed: f64) -> Option<f64> {
 
 impl Shared<'_> {
     /// Threads a running job may step on now: its own and its share of the
-    /// cores of the workers that found no job left.
+    /// cores of the workers that ended.
     fn offered_threads(&self) -> usize {
         // Divided among the workers still at work (running a job or about
         // to claim one), a count that does not change while one claims.
@@ -522,11 +522,11 @@ fn run_job(shared: &Shared, reader: &Store, lease: Lease) -> Result<(), StoreErr
     Ok(())
 }
 
-/// The world of a claimed job, ready to step (on one thread until `drive` offers it more), and
-/// the wall time of its earlier attempts [s] (the snapshot holds only the
-/// simulation's exact state); Err with why if it cannot be built (the job
-/// fails). Damaged checkpoints are reported and removed in favour of older
-/// ones or a clean start.
+/// The world of a claimed job, ready to step (on one thread, until `drive`
+/// offers it more), and the wall time of its earlier attempts [s] (the
+/// snapshot holds only the simulation's exact state); Err with why if it
+/// cannot be built (the job fails). Damaged checkpoints are reported and
+/// removed in favour of older ones or a clean start.
 fn acquire(
     shared: &Shared,
     reader: &Store,
