@@ -31,8 +31,9 @@ pub const MARGIN: f64 = 0.1;
 pub struct ThreadChoice {
     /// The most threads the job may take.
     limit: usize,
-    /// Threads of the way kept (1, or the threads offered).
-    kept: usize,
+    /// Whether the way kept is the split step (on the threads offered)
+    /// rather than one thread.
+    split_kept: bool,
     /// Threads of the chunk being run (the kept way, or a look at the other).
     current: usize,
     /// Wall time per step of the newest measured chunk on one thread [s].
@@ -53,7 +54,7 @@ impl ThreadChoice {
     pub fn new(limit: usize) -> ThreadChoice {
         ThreadChoice {
             limit: limit.max(1),
-            kept: 1,
+            split_kept: false,
             current: 1,
             one: None,
             split: None,
@@ -81,7 +82,7 @@ impl ThreadChoice {
 
     fn choose(&mut self, offered: usize) -> usize {
         if offered == 1 {
-            self.kept = 1;
+            self.split_kept = false;
             return 1;
         }
         // A measure on another thread count says nothing of this one.
@@ -97,21 +98,15 @@ impl ThreadChoice {
         // two ways that cost the same (no step to split, as while few
         // grains are awake) would swap back and forth on noise, each swap
         // starting a pool of threads.
-        self.kept = if self.kept == 1 {
-            if split < one * (1.0 - MARGIN) {
-                offered
-            } else {
-                1
-            }
-        } else if one < split * (1.0 - MARGIN) {
-            1
+        self.split_kept = if self.split_kept {
+            one >= split * (1.0 - MARGIN)
         } else {
-            offered
+            split < one * (1.0 - MARGIN)
         };
-        let (kept, other, other_threads) = if self.kept == 1 {
-            (one, split, offered)
+        let (kept, other, kept_threads, other_threads) = if self.split_kept {
+            (split, one, offered, 1)
         } else {
-            (split, one, 1)
+            (one, split, 1, offered)
         };
         // A look costs the other way's excess over one chunk of the kept
         // way: looking as much less often as it is slower bounds that.
@@ -121,7 +116,7 @@ impl ThreadChoice {
             self.since_probe = 0;
             other_threads
         } else {
-            self.kept
+            kept_threads
         }
     }
 
@@ -146,7 +141,7 @@ impl ThreadChoice {
     /// The system would not start the threads: one thread from now on.
     pub fn refused(&mut self) {
         self.limit = 1;
-        self.kept = 1;
+        self.split_kept = false;
         self.current = 1;
     }
 }
