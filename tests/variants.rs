@@ -29,7 +29,7 @@ fn each_variant() -> Vec<(String, ModelVariants)> {
             out.push((format!("{key}={name}"), variant(key, name)));
         }
     }
-    assert_eq!(out.len(), 5);
+    assert_eq!(out.len(), 6);
     out
 }
 
@@ -133,6 +133,31 @@ fn plate_torque_stops_a_spinning_grain_after_omega0_i_over_tau() {
         "stopped by {t} s, expected {crossing} s + (0.5 to 1.5) dt"
     );
     assert!(stop_time > 300.0 * dt, "the test resolves the stop");
+}
+
+#[test]
+fn static_plate_torque_stops_a_slow_spin_at_once_and_leaves_a_fast_one_alone() {
+    let c = SimConfig::new(Scene::small(), 1e-3, 1).coefficients;
+    let r = Scene::small().small_diameter / 2.0;
+    let static_torque = variant("plate_torque", "static");
+    // Above ω′ = v′/r nothing slows the spin, bit for bit as without plate torque.
+    let (fast, _, _) = spin_down(static_torque, 10.0, 1000);
+    let (free, _, _) = spin_down(ModelVariants::default(), 10.0, 1000);
+    assert_eq!(fast, free);
+    assert!(fast.iter().all(|&w| w == 10.0));
+    // At or below ω′ the plate holds the spin at exactly zero from the first
+    // half kick on (no contact torque here), where without plate torque it
+    // spins on for ever.
+    let slow = c.v_threshold / r;
+    for omega0 in [slow, 0.5 * slow, -0.9 * slow] {
+        let (held, _, _) = spin_down(static_torque, omega0, 50);
+        assert!(held.iter().all(|&w| w == 0.0), "{omega0} rad/s: {held:?}");
+        let (free, _, _) = spin_down(ModelVariants::default(), omega0, 50);
+        assert!(free.iter().all(|&w| w == omega0));
+    }
+    // Just above ω′ the spin is left alone.
+    let above = (slow * 1.001, spin_down(static_torque, slow * 1.001, 50).0);
+    assert!(above.1.iter().all(|&w| w == above.0));
 }
 
 #[test]
@@ -433,7 +458,7 @@ fn variants_are_named_in_specs_and_part_of_job_identity() {
     for needle in [
         "model.coulomb: unknown option 'both' (expected spring or spring_damping) for coulomb",
         "model.colour: unknown field",
-        "sweep.variants.plate_torque[0]: unknown option 'sideways' (expected off or on)",
+        "sweep.variants.plate_torque[0]: unknown option 'sideways' (expected off or on or static)",
         "sweep.variants.restitution: expected a list of option names",
     ] {
         assert!(all.contains(needle), "missing «{needle}» in:\n{all}");

@@ -18,7 +18,7 @@
 //!            | {"base": "paper", "roi_half_width_mm": 160} (a named scene, changed),
 //!   "travel_mm": 10,
 //!   "coefficients": {"mu_gg": 1.2, ...},
-//!   "model": {"static_friction": "hold" | "reset", "plate_torque": "off" | "on",
+//!   "model": {"static_friction": "hold" | "reset", "plate_torque": "off" | "on" | "static",
 //!             "tangential_stiffness": "mindlin" | "printed",
 //!             "restitution": "printed" | "linear", "coulomb": "spring" | "spring_damping"},
 //!   "numerics": {"dt": 3.2e-6, "law": "cylinder", "sample_interval_mm": 0.1,

@@ -95,7 +95,7 @@ impl SleepThresholds {
 /// Who the awake grains are, at one step: what the plate does with them
 /// and where they lie along the travel. It tells a run whose awake set
 /// grows because grains keep sliding from one where held grains keep
-/// spinning (the plate brakes no spin unless `plate_torque` is on).
+/// spinning (the plate brakes no spin under `plate_torque = off`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct AwakeCensus {
     /// Awake grains the plate let slide at the last kick.

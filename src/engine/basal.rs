@@ -1,6 +1,7 @@
 //! Friction of the glass plate on the grains (docs/model.md), applied at each
 //! half kick of velocity Verlet. It acts on translation, and with the
-//! `plate_torque = on` variant on spin too (the same rule in one dimension).
+//! `plate_torque` variants on spin too (the same rule in one dimension, or
+//! its static part alone).
 
 use super::variants::StaticFriction;
 

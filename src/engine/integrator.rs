@@ -314,7 +314,7 @@ impl<'a> KickArrays<'a> {
 }
 
 /// What a half kick of a run of grains needs besides their arrays: the
-/// plate's friction on translation and (with `plate_torque = on`) on spin
+/// plate's friction on translation and (unless `plate_torque = off`) on spin
 /// of each species, the half step h [s], the sleep threshold on spin
 /// [rad/s], and whether it is the first half kick of a step.
 pub(crate) type KickArgs<'a> = (
@@ -363,6 +363,8 @@ pub(crate) fn kick_arrays<const TRACK: bool>(
     let lanes = KickLanes {
         translation: [PlateLane::new(&basal[0], h), PlateLane::new(&basal[1], h)],
         rotation: rotation.map(|[s0, s1]| [PlateLane::new(&s0, h), PlateLane::new(&s1, h)]),
+        rotation_static_only: rotation
+            .is_some_and(|[s0, s1]| s0.dynamic_decel * h == 0.0 && s1.dynamic_decel * h == 0.0),
         h,
         spin,
         first_half,
@@ -452,8 +454,10 @@ impl PlateLane {
 struct KickLanes {
     /// Plate friction on translation, per species.
     translation: [PlateLane; 2],
-    /// Plate friction on spin (`plate_torque = on`), per species.
+    /// Plate friction on spin (`plate_torque` `on` or `static`), per species.
     rotation: Option<[PlateLane; 2]>,
+    /// The plate brakes no spin above ω′ (`static`: μ_d g h is 0 for both species).
+    rotation_static_only: bool,
     /// Half step [s].
     h: f64,
     /// Sleep threshold on spin [rad/s].
@@ -563,6 +567,42 @@ fn plate_block<const RESET: bool>(
     }
 }
 
+/// [`plate_block`] on spin (ω, 0) under the angular acceleration (α, 0)
+/// for a plate that brakes no spin above ω′ (`plate_torque = static`, μ_d
+/// g h = 0) under the `hold` rule, by the same operations on the lanes
+/// that matter, so the same bits: above ω′ the scale (|ω| − 0)/|ω| is
+/// exactly 1, so the spin becomes ω + α h; at or below it the plate holds
+/// it at 0 while α² ≤ (μ_s-part)², and only a block with a spin breaking
+/// free pays for the square root and the division.
+#[inline(always)]
+fn static_spin_block(
+    plate: impl Fn(usize) -> PlateLane,
+    (omega, alpha): (&[f64], &[f64]),
+    h: f64,
+    omega1: &mut [f64; BLOCK],
+) {
+    let m = omega.len().min(BLOCK);
+    let (omega, alpha) = (&omega[..m], &alpha[..m]);
+    let mut breaks_free = [false; BLOCK];
+    let mut any_breaks_free = false;
+    for l in 0..m {
+        let c = plate(l);
+        let fast = omega[l] * omega[l] > c.v2;
+        let holds = alpha[l] * alpha[l] <= c.static2;
+        omega1[l] = if fast { omega[l] + alpha[l] * h } else { 0.0 };
+        breaks_free[l] = !fast & !holds;
+        any_breaks_free |= breaks_free[l];
+    }
+    if any_breaks_free {
+        for l in 0..m {
+            let c = plate(l);
+            let keep = 1.0 - c.static_decel / (alpha[l] * alpha[l]).sqrt();
+            let free = omega[l] + alpha[l] * keep * h;
+            omega1[l] = if breaks_free[l] { free } else { omega1[l] };
+        }
+    }
+}
+
 /// A block of grains of the branch-free kick: [`kick_grain`] on each, with
 /// the rule `RESET` and plate torque `SPIN` fixed, and with `UNIFORM` one
 /// plate on translation for both species.
@@ -604,6 +644,14 @@ fn kick_block<const TRACK: bool, const RESET: bool, const SPIN: bool, const UNIF
     );
     let mut omega1 = [0.0; BLOCK];
     match (SPIN, &k.rotation) {
+        (true, Some(rotation)) if !RESET && k.rotation_static_only => {
+            static_spin_block(
+                |l| PlateLane::of(rotation, species[l]),
+                (omega, &alpha[..m]),
+                h,
+                &mut omega1,
+            );
+        }
         // Plate torque: the translation rule in one dimension (vy = 0).
         (true, Some(rotation)) => {
             let zero = [0.0; BLOCK];
@@ -913,6 +961,15 @@ pub(crate) fn kick_grain(
     let k = half_kick(b, vx, vy, fx * inv_m, fy * inv_m, h);
     let omega1 = match spin_b {
         None => omega + torque / inertia * h,
+        // A spin above ω′ on a plate that does not brake it (`static`):
+        // `half_kick` would scale it by (|ω| − 0)/|ω|, exactly 1.
+        Some(sb)
+            if sb.rule == StaticFriction::Hold
+                && sb.dynamic_decel * h == 0.0
+                && omega * omega > sb.v_threshold * sb.v_threshold =>
+        {
+            omega + torque / inertia * h
+        }
         // Plate torque: the translation rule in one dimension (vy = 0).
         Some(sb) => half_kick(sb, omega, 0.0, torque / inertia, 0.0, h).vx,
     };
@@ -937,8 +994,14 @@ mod tests {
 
     #[test]
     fn plate_torque_holds_a_spin_below_its_static_bound_and_not_above() {
+        for option in [variants::PlateTorque::On, variants::PlateTorque::Static] {
+            plate_torque_holds_below_its_static_bound(option);
+        }
+    }
+
+    fn plate_torque_holds_below_its_static_bound(option: variants::PlateTorque) {
         let mut config = SimConfig::new(Scene::small(), 1e-3, 1);
-        config.model.plate_torque = variants::PlateTorque::On;
+        config.model.plate_torque = option;
         let spin = plate_torque(&config);
         let (s, c) = (&config.scene, &config.coefficients);
         let r = s.small_diameter / 2.0;
@@ -1144,8 +1207,13 @@ mod tests {
                 rule,
             };
             let spin = [spin_of(2e-3, rule), spin_of(3e-3, rule)];
+            // `plate_torque = static`: no deceleration above ω′.
+            let static_spin = spin.map(|s| BasalFriction {
+                dynamic_decel: 0.0,
+                ..s
+            });
             for translation in [[b, b], [b, other]] {
-                for rotation in [[None, None], spin.map(Some)] {
+                for rotation in [[None, None], spin.map(Some), static_spin.map(Some)] {
                     let mixed = grid(&b, &spin[0], h);
                     let sorted = sorted_by_speed(&mixed);
                     for (g, (sleep_spin, first_half)) in
@@ -1167,6 +1235,8 @@ mod tests {
                             translation: translation.map(|t| PlateLane::new(&t, h)),
                             rotation: rotation[0]
                                 .map(|_| rotation.map(|s| PlateLane::new(&s.unwrap(), h))),
+                            rotation_static_only: rotation[0]
+                                .is_some_and(|s| s.dynamic_decel == 0.0),
                             h,
                             spin: sleep_spin,
                             first_half,
@@ -1184,7 +1254,50 @@ mod tests {
                 }
             }
         }
-        assert_eq!(cases, 16);
+        assert_eq!(cases, 24);
+    }
+
+    #[test]
+    fn a_spin_on_a_plate_that_brakes_no_fast_spin_takes_the_bits_of_the_general_rule() {
+        // `kick_grain` and the branch-free kick skip the general rule's
+        // division for such a plate; the general rule must give the same bits.
+        let h = 1.6e-6;
+        let r = 2e-3;
+        let sb = BasalFriction {
+            dynamic_decel: 0.0,
+            static_decel: 4.0 / 3.0 * 0.7 * 9.81 / r,
+            v_threshold: 5e-4 / r,
+            rule: variants::StaticFriction::Hold,
+        };
+        let translation = BasalFriction {
+            dynamic_decel: 0.4 * 9.81,
+            static_decel: 0.7 * 9.81,
+            v_threshold: 5e-4,
+            rule: variants::StaticFriction::Hold,
+        };
+        let mut spins = vec![0.0, -0.0, 3.0, -1e-13, 1e-300, 7.5e4];
+        spins.extend(around(sb.v_threshold));
+        let mut alphas = vec![0.0, -5e4, 1e-6, 1e-200];
+        alphas.extend(around(sb.static_decel));
+        let mut fast = 0;
+        for &omega in &spins {
+            for &alpha in &alphas {
+                let general = half_kick(&sb, omega, 0.0, alpha, 0.0, h).vx;
+                // Unit inertia: the torque is the angular acceleration, bit for bit.
+                let k = kick_grain(
+                    &translation,
+                    Some(&sb),
+                    (0.0, 0.0, omega),
+                    (0.0, 0.0, alpha),
+                    (1.0, 1.0),
+                    h,
+                    0.0,
+                );
+                assert_eq!(k.omega.to_bits(), general.to_bits(), "ω {omega}, α {alpha}");
+                fast += usize::from(omega * omega > sb.v_threshold * sb.v_threshold);
+            }
+        }
+        assert!(fast > 0 && fast < spins.len() * alphas.len());
     }
 
     /// A grid many times over (more grains than a chunk of the masked kick).

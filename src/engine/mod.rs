@@ -90,7 +90,7 @@ struct Settings {
     half: f64,
     tables: ContactTables,
     basal: [BasalFriction; 2],
-    /// Plate friction on spin per species, with `plate_torque = on`.
+    /// Plate friction on spin per species, unless `plate_torque = off`.
     spin_basal: [Option<BasalFriction>; 2],
     /// Plate friction on the intruder [N].
     intruder_basal_friction: f64,

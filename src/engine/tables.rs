@@ -126,19 +126,28 @@ pub(crate) fn contact_tables(config: &SimConfig) -> (ContactTables, Vec<ContactM
     )
 }
 
-/// The plate's friction on spin of each species, with `plate_torque = on`:
+/// The plate's friction on spin of each species, unless `plate_torque = off`:
 /// a flat disk of radius r under the uniform pressure m g / (π r²) feels at
 /// most τ = ∫ μ p r' dA = (2/3) μ m g r, i.e. an angular deceleration
 /// τ / I = (4/3) μ g / r with I = ½ m r²; the spin threshold is ω′ = v′/r,
-/// the spin whose rim speed is v′. Same static/dynamic rule as translation.
+/// the spin whose rim speed is v′. Same static/dynamic rule as translation
+/// (`on`), or its static part alone (`static`: no deceleration above ω′,
+/// which leaves such a spin the bits it has without plate torque, since
+/// the kick's scale |ω|/|ω| is exactly 1).
 pub fn plate_torque(config: &SimConfig) -> [Option<BasalFriction>; 2] {
-    if config.model.plate_torque == PlateTorque::Off {
-        return [None; 2];
-    }
+    let brakes_fast_spin = match config.model.plate_torque {
+        PlateTorque::Off => return [None; 2],
+        PlateTorque::Static => false,
+        PlateTorque::On => true,
+    };
     let s = &config.scene;
     let c = &config.coefficients;
     let spin = |r: f64| BasalFriction {
-        dynamic_decel: 4.0 / 3.0 * c.mu_base_dyn_g * s.gravity / r,
+        dynamic_decel: if brakes_fast_spin {
+            4.0 / 3.0 * c.mu_base_dyn_g * s.gravity / r
+        } else {
+            0.0
+        },
         static_decel: 4.0 / 3.0 * c.mu_base_stat_g * s.gravity / r,
         v_threshold: c.v_threshold / r,
         rule: config.model.static_friction,

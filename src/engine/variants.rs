@@ -69,6 +69,11 @@ named_options! {
         /// A flat disk under uniform pressure: |τ| ≤ (2/3) μ m g r, with the
         /// static/dynamic rule of translation and the threshold ω′ = v′/r.
         On => "on",
+        /// The static part of `on` alone: the plate holds a spin at or below
+        /// ω′ = v′/r at exactly zero while the contact torque is at most
+        /// (2/3) μ_s m g r, and brakes no faster spin (an exact rest state
+        /// for spin, docs/model.md).
+        Static => "static",
     }
 }
 
