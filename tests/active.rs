@@ -3,6 +3,7 @@
 //! that integrates every grain, whatever the thread count.
 
 use grainsweep::engine::active::{SLEEP_BELOW, WAKE_ALL_ABOVE};
+use grainsweep::engine::variants::PlateTorque;
 use grainsweep::engine::{packing, Scene, SimConfig, World};
 
 pub(crate) fn small_world(config: &SimConfig, cache: &std::path::Path) -> World {
@@ -158,6 +159,10 @@ fn production_crowding_limits_are_exact_through_wake_alls_sleeps_and_a_resume() 
     // and sleep again.
     let mut config = SimConfig::new(Scene::small(), 1e-7, 4);
     config.travel = 1e-7 * 0.2;
+    // Spin comes to an exact rest too: without plate torque, held grains
+    // the kick set spinning may spin on to the end (docs/model.md,
+    // `plate_torque`), and no grain would sleep again.
+    config.model.plate_torque = PlateTorque::Static;
     let pk = packing::load_or_build(&config.scene, config.seed, cache.path()).unwrap();
     const KICK_AT: u64 = 3000;
     let mut all = World::new(config.clone(), &pk).unwrap();

@@ -137,19 +137,30 @@ fn the_switch_speed_at_its_extremes() {
 /// V0 large enough to be inertial: quasi-static drag does not depend on
 /// V0, a viscous one grows like V0, an inertial one like V0² (momentum
 /// ρ V0² d handed to the grains). Ten times the speed must then give far
-/// more than ten times the drag, and the integration stays clean.
+/// more than ten times the drag, and the integration stays clean. The slow
+/// drag is small and varies by whole factors from seed to seed, so the
+/// means over three seeds are compared.
 #[test]
 fn an_inertial_intruder_drags_faster_than_linearly() {
-    let mut slow = small_config(0.05);
-    slow.travel = 0.005;
-    let mut fast = small_config(0.5);
-    fast.travel = 0.005;
-    let steps = |c: &SimConfig| c.step_count();
-    let f_slow = small_run(slow.clone(), steps(&slow)).unwrap().summary(1.0);
-    let f_fast = small_run(fast.clone(), steps(&fast)).unwrap().summary(1.0);
-    let ratio = f_fast.drag_mean / f_slow.drag_mean;
+    let (mut f_slow, mut f_fast) = (0.0, 0.0);
+    for seed in 1..=3 {
+        let mut slow = small_config(0.05);
+        slow.seed = seed;
+        slow.travel = 0.005;
+        let mut fast = small_config(0.5);
+        fast.seed = seed;
+        fast.travel = 0.005;
+        let steps = |c: &SimConfig| c.step_count();
+        f_slow += small_run(slow.clone(), steps(&slow))
+            .unwrap()
+            .summary(1.0)
+            .drag_mean;
+        let f = small_run(fast.clone(), steps(&fast)).unwrap().summary(1.0);
+        assert_eq!(f.chatter_fraction, 0.0);
+        f_fast += f.drag_mean;
+    }
+    let ratio = f_fast / f_slow;
     assert!(ratio > 10.0, "drag ratio {ratio} for 10x the speed");
-    assert_eq!(f_fast.chatter_fraction, 0.0);
 }
 
 /// V0 = 50 m/s: the grains are hit so hard that an overlap leaves the

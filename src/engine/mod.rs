@@ -21,6 +21,7 @@ pub mod integrator;
 mod lanes;
 pub mod neighbors;
 pub mod observe;
+mod order;
 pub mod packing;
 pub mod parallel;
 pub mod particles;
@@ -57,7 +58,7 @@ use tables::{contact_tables, plate_torque, ContactTables};
 
 /// Version of the physics and numerics: part of every job's identity, so
 /// that results of an older engine are never mistaken for current ones.
-pub const MODEL_VERSION: &str = "grainsweep-model-2";
+pub const MODEL_VERSION: &str = "grainsweep-model-3";
 
 /// A key of a run's settings and of the model version, so that a snapshot
 /// is only ever restored into the run it was taken from.
@@ -149,10 +150,13 @@ impl World {
         packing.check_scene(&config.scene)?;
         let s = &config.scene;
         let radii = [s.small_diameter / 2.0, s.large_diameter / 2.0];
+        // Grains numbered along a Morton curve, so that neighbours are near
+        // in memory and each thread of a split step owns a region (`order`).
+        let by_curve = order::morton_order(&packing.x, &packing.y, s.box_side() / 2.0);
         let grains = Particles::at_rest(
-            &packing.x,
-            &packing.y,
-            &packing.species,
+            &order::permuted(&packing.x, &by_curve),
+            &order::permuted(&packing.y, &by_curve),
+            &order::permuted(&packing.species, &by_curve),
             radii,
             s.grain_thickness,
             s.grain_material.density,
