@@ -143,26 +143,41 @@ fn production_crowding_limits_and_the_list_path_change_nothing() {
 }
 
 /// Grains of `w` kicked at 5 cm/s in spread directions, as many as wake
-/// well over the crowding limit.
+/// well over the crowding limit: about one in twelve, picked by a hash of
+/// their position, so that which grains are kicked does not depend on how
+/// a run numbers them.
 fn kick_many(w: &mut World) {
-    for i in (0..w.grains().len()).step_by(12) {
-        let a = i as f64;
-        w.set_grain_velocity(i, 0.05 * a.cos(), 0.05 * a.sin());
+    let mut kicked = 0;
+    for i in 0..w.grains().len() {
+        let (x, y) = (w.grains().x[i], w.grains().y[i]);
+        let hash = (x.to_bits() ^ y.to_bits().rotate_left(32)).wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        if (hash >> 32) % 12 == 0 {
+            let a = (hash >> 40) as f64;
+            w.set_grain_velocity(i, 0.05 * a.cos(), 0.05 * a.sin());
+            kicked += 1;
+        }
     }
+    assert!(kicked > w.grains().len() / 20, "{kicked} grains kicked");
 }
 
 #[test]
 fn production_crowding_limits_are_exact_through_wake_alls_sleeps_and_a_resume() {
+    // Without plate torque, held grains the kick set spinning may spin on
+    // to the end (docs/model.md, `plate_torque`), so that no grain sleeps
+    // again; `static` gives spin an exact rest, and the grains do.
+    crowding_run(PlateTorque::Off, false);
+    crowding_run(PlateTorque::Static, true);
+}
+
+/// The intruder barely moves: the grains settle and fall asleep, a kick of
+/// many grains wakes more than the wake-all limit, and (if `must_resleep`)
+/// they settle and sleep again; the active set, a resume and two threads
+/// give the bits of a run that integrates everyone.
+fn crowding_run(plate_torque: PlateTorque, must_resleep: bool) {
     let cache = tempfile::tempdir().unwrap();
-    // The intruder barely moves: the grains settle and fall asleep, a kick
-    // of many grains wakes more than the wake-all limit, and they settle
-    // and sleep again.
     let mut config = SimConfig::new(Scene::small(), 1e-7, 4);
     config.travel = 1e-7 * 0.2;
-    // Spin comes to an exact rest too: without plate torque, held grains
-    // the kick set spinning may spin on to the end (docs/model.md,
-    // `plate_torque`), and no grain would sleep again.
-    config.model.plate_torque = PlateTorque::Static;
+    config.model.plate_torque = plate_torque;
     let pk = packing::load_or_build(&config.scene, config.seed, cache.path()).unwrap();
     const KICK_AT: u64 = 3000;
     let mut all = World::new(config.clone(), &pk).unwrap();
@@ -188,15 +203,15 @@ fn production_crowding_limits_are_exact_through_wake_alls_sleeps_and_a_resume() 
     }
     assert!(
         asleep_before > n / 2,
-        "{asleep_before} of {n} asleep before the kick"
+        "{plate_torque}: {asleep_before} of {n} asleep before the kick"
     );
     assert!(
         active.crowded_wake_count() > 0,
-        "the wake-all limit was crossed"
+        "{plate_torque}: the wake-all limit was crossed"
     );
     assert!(
-        slept_after_a_wake_all,
-        "grains fell asleep again after a wake-all"
+        slept_after_a_wake_all || !must_resleep,
+        "{plate_torque}: grains fell asleep again after a wake-all"
     );
     assert!(all.state().motion_bytes() == active.state().motion_bytes());
 

@@ -151,14 +151,16 @@ fn an_inertial_intruder_drags_faster_than_linearly() {
         fast.seed = seed;
         fast.travel = 0.005;
         let steps = |c: &SimConfig| c.step_count();
-        f_slow += small_run(slow.clone(), steps(&slow))
-            .unwrap()
-            .summary(1.0)
-            .drag_mean;
+        let s = small_run(slow.clone(), steps(&slow)).unwrap().summary(1.0);
         let f = small_run(fast.clone(), steps(&fast)).unwrap().summary(1.0);
         assert_eq!(f.chatter_fraction, 0.0);
+        // Each seed on its own: the faster drag is the larger.
+        let ratio = f.drag_mean / s.drag_mean;
+        assert!(ratio > 1.0, "seed {seed}: drag ratio {ratio}");
+        f_slow += s.drag_mean;
         f_fast += f.drag_mean;
     }
+    // About 23 under grainsweep-model-3 (seeds 1 to 3 alone: 8, 56 and 37).
     let ratio = f_fast / f_slow;
     assert!(ratio > 10.0, "drag ratio {ratio} for 10x the speed");
 }

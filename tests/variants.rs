@@ -358,29 +358,38 @@ fn snapshots_carry_the_variants() {
     let cache = tempfile::tempdir().unwrap();
     let scene = Scene::small();
     let pk = packing::load_or_build(&scene, 2, cache.path()).unwrap();
-    let mut config = SimConfig::new(scene, 0.05, 2);
-    config.numerics.dt = 1e-5;
-    config.travel = 0.005;
-    for key in ModelVariants::KEYS {
-        let name = ModelVariants::options(key).unwrap()[1];
-        config.model.set(key, name).unwrap();
+    // Every key off its default: its second option, then its last (the
+    // same but for `plate_torque`, which has three).
+    for last in [false, true] {
+        let mut config = SimConfig::new(scene.clone(), 0.05, 2);
+        config.numerics.dt = 1e-5;
+        config.travel = 0.005;
+        for key in ModelVariants::KEYS {
+            let options = ModelVariants::options(key).unwrap();
+            let name = if last {
+                options[options.len() - 1]
+            } else {
+                options[1]
+            };
+            config.model.set(key, name).unwrap();
+        }
+        let mut straight = World::new(config.clone(), &pk).unwrap();
+        straight.advance(u64::MAX).unwrap();
+        let mut first = World::new(config.clone(), &pk).unwrap();
+        first.advance(4321).unwrap();
+        let snap = first.snapshot();
+        let mut resumed = World::restore(config.clone(), &pk, &snap).unwrap();
+        resumed.advance(u64::MAX).unwrap();
+        assert!(straight.observations().drag.count > 0);
+        assert!(straight.snapshot() == resumed.snapshot());
+        // A checkpoint of one model is refused by another.
+        let mut other = config;
+        other.model.static_friction = Default::default();
+        assert!(matches!(
+            World::restore(other, &pk, &snap),
+            Err(EngineError::Checkpoint(_))
+        ));
     }
-    let mut straight = World::new(config.clone(), &pk).unwrap();
-    straight.advance(u64::MAX).unwrap();
-    let mut first = World::new(config.clone(), &pk).unwrap();
-    first.advance(4321).unwrap();
-    let snap = first.snapshot();
-    let mut resumed = World::restore(config.clone(), &pk, &snap).unwrap();
-    resumed.advance(u64::MAX).unwrap();
-    assert!(straight.observations().drag.count > 0);
-    assert!(straight.snapshot() == resumed.snapshot());
-    // A checkpoint of one model is refused by another.
-    let mut other = config;
-    other.model.static_friction = Default::default();
-    assert!(matches!(
-        World::restore(other, &pk, &snap),
-        Err(EngineError::Checkpoint(_))
-    ));
 }
 
 #[test]

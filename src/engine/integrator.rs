@@ -571,7 +571,8 @@ fn plate_block<const RESET: bool>(
 /// for a plate that brakes no spin above ω′ (`plate_torque = static`, μ_d
 /// g h = 0) under the `hold` rule, by the same operations on the lanes
 /// that matter, so the same bits: above ω′ the scale (|ω| − 0)/|ω| is
-/// exactly 1, so the spin becomes ω + α h; at or below it the plate holds
+/// exactly 1 (for any ω whose square is finite; a larger one ends the run
+/// on the energy guard), so the spin becomes ω + α h; at or below it the plate holds
 /// it at 0 while α² ≤ (μ_s-part)², and only a block with a spin breaking
 /// free pays for the square root and the division.
 #[inline(always)]
@@ -962,7 +963,8 @@ pub(crate) fn kick_grain(
     let omega1 = match spin_b {
         None => omega + torque / inertia * h,
         // A spin above ω′ on a plate that does not brake it (`static`):
-        // `half_kick` would scale it by (|ω| − 0)/|ω|, exactly 1.
+        // `half_kick` would scale it by (|ω| − 0)/|ω|, exactly 1 while ω²
+        // is finite (see `static_spin_block`).
         Some(sb)
             if sb.rule == StaticFriction::Hold
                 && sb.dynamic_decel * h == 0.0

@@ -144,7 +144,9 @@ struct Counters {
 }
 
 impl World {
-    /// A world on `packing`, which must have been built for `config.scene`.
+    /// A world on `packing`, which must have been built for `config.scene`;
+    /// its grains are numbered along a Morton curve (`order`), not in the
+    /// packing's order.
     pub fn new(config: SimConfig, packing: &Packing) -> Result<World, EngineError> {
         config.validate()?;
         packing.check_scene(&config.scene)?;

@@ -15,8 +15,8 @@ const BITS: u32 = 16;
 /// The permutation that numbers grains at (`x`, `y`) [m], inside the square
 /// |x|, |y| < `half` [m], along the Morton curve: `order[k]` is the old index
 /// of the grain that becomes grain `k`. Ties (two grains in one cell of the
-/// curve) keep their old order, so the permutation depends on the positions
-/// alone.
+/// curve) keep their old order, so the permutation is fixed by the
+/// positions and, for ties, the packing's order.
 pub fn morton_order(x: &[f64], y: &[f64], half: f64) -> Vec<usize> {
     let cells = f64::from(1u32 << BITS);
     let cell = |c: f64| -> u32 {
@@ -65,9 +65,11 @@ mod tests {
         let x = [0.5, -0.5, 0.5, -0.5];
         let y = [0.5, 0.5, -0.5, -0.5];
         assert_eq!(morton_order(&x, &y, 1.0), vec![3, 2, 1, 0]);
-        // A grain on the edge of the square is clamped into its last cell.
-        let order = morton_order(&[1.0, -1.0], &[1.0, -1.0], 1.0);
-        assert_eq!(order, vec![1, 0]);
+        // A grain on the edge of the square is clamped into the last cell,
+        // so it ties with one just inside and keeps its place before it.
+        let inside = 1.0 - 1e-9;
+        let order = morton_order(&[1.0, inside], &[-1.0, -1.0], 1.0);
+        assert_eq!(order, vec![0, 1]);
     }
 
     #[test]

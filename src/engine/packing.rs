@@ -33,7 +33,8 @@ const MAGIC: &[u8; 4] = b"GSPK";
 /// A relaxed initial packing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Packing {
-    /// Grain centres x [m], by grain id.
+    /// Grain centres x [m], in the packing's order (a run numbers its
+    /// grains along a Morton curve instead, see `order`).
     pub x: Vec<f64>,
     /// Grain centres y [m].
     pub y: Vec<f64>,

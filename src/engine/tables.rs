@@ -133,7 +133,7 @@ pub(crate) fn contact_tables(config: &SimConfig) -> (ContactTables, Vec<ContactM
 /// the spin whose rim speed is v′. Same static/dynamic rule as translation
 /// (`on`), or its static part alone (`static`: no deceleration above ω′,
 /// which leaves such a spin the bits it has without plate torque, since
-/// the kick's scale |ω|/|ω| is exactly 1).
+/// the kick's scale |ω|/|ω| is exactly 1 while ω² is finite).
 pub fn plate_torque(config: &SimConfig) -> [Option<BasalFriction>; 2] {
     let brakes_fast_spin = match config.model.plate_torque {
         PlateTorque::Off => return [None; 2],
