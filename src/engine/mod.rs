@@ -386,10 +386,14 @@ impl World {
         };
     }
 
-    /// Run the stages of a step on `n` threads (1: on the calling thread).
-    /// The results do not depend on `n`.
+    /// Run the stages of a step on `n` threads (1: on the calling thread),
+    /// keeping the split threshold of [`World::set_thread_split`]. The
+    /// results do not depend on `n`.
     pub fn set_threads(&mut self, n: usize) -> Result<(), EngineError> {
+        let min_items = self.threads.min_items();
         self.threads = Threads::new(n).map_err(|e| EngineError::InvalidConfig(vec![e]))?;
+        // A split threshold set before (`set_thread_split`) stays.
+        self.threads.split_from(min_items);
         Ok(())
     }
 
@@ -1596,5 +1600,34 @@ fn unquiet_changed_forces(
         if thresholds.force_changed(&old, &new, g.radius[i]) {
             quiet[i] = false;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_thread_split_set_before_a_change_of_threads_stays() {
+        let config = SimConfig::new(Scene::small(), 1e-3, 1);
+        let s = &config.scene;
+        let radii = [s.small_diameter / 2.0, s.large_diameter / 2.0];
+        let grains = Particles::at_rest(
+            &[0.02],
+            &[0.02],
+            &[0],
+            radii,
+            s.grain_thickness,
+            s.grain_material.density,
+        );
+        let mut w = World::with_grains(config, grains).unwrap();
+        let default_split = w.threads.min_items();
+        assert!(default_split > 8);
+        w.set_thread_split(8);
+        w.set_threads(2).unwrap();
+        assert_eq!(w.threads.min_items(), 8);
+        w.set_threads(1).unwrap();
+        assert_eq!(w.threads.min_items(), 8);
+        assert_eq!(Threads::new(2).unwrap().min_items(), default_split);
     }
 }

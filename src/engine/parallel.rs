@@ -17,21 +17,28 @@ const CHUNK: usize = 512;
 const PARALLEL_MIN: usize = 4096;
 
 /// How a job spreads its stages over threads.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct Threads {
     pool: Option<Arc<ThreadPool>>,
     /// Lists shorter than this run on the calling thread (default [`PARALLEL_MIN`]).
     min_items: usize,
 }
 
+impl Default for Threads {
+    /// The calling thread only.
+    fn default() -> Threads {
+        Threads {
+            pool: None,
+            min_items: PARALLEL_MIN,
+        }
+    }
+}
+
 impl Threads {
     /// `n` threads (1 means the calling thread only, without a pool).
     pub fn new(n: usize) -> Result<Threads, String> {
         if n <= 1 {
-            return Ok(Threads {
-                pool: None,
-                min_items: PARALLEL_MIN,
-            });
+            return Ok(Threads::default());
         }
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(n)
@@ -42,6 +49,11 @@ impl Threads {
             pool: Some(Arc::new(pool)),
             min_items: PARALLEL_MIN,
         })
+    }
+
+    /// The least length of a list that is spread over the threads.
+    pub fn min_items(&self) -> usize {
+        self.min_items
     }
 
     /// Spread lists of at least `min_items` items over the threads.
