@@ -572,9 +572,9 @@ fn plate_block<const RESET: bool>(
 /// g h = 0) under the `hold` rule, by the same operations on the lanes
 /// that matter, so the same bits: above ω′ the scale (|ω| − 0)/|ω| is
 /// exactly 1 (for any ω whose square is finite; a larger one ends the run
-/// on the energy guard), so the spin becomes ω + α h; at or below it the plate holds
-/// it at 0 while α² ≤ (μ_s-part)², and only a block with a spin breaking
-/// free pays for the square root and the division.
+/// on the energy guard), so the spin becomes ω + α h; at or below ω′ the
+/// plate holds it at 0 while α² ≤ ((4/3) μ_s g / r)², and only a block
+/// with a spin breaking free pays for the square root and the division.
 #[inline(always)]
 fn static_spin_block(
     plate: impl Fn(usize) -> PlateLane,

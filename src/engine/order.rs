@@ -5,8 +5,9 @@
 //! contacts cross the two ranges of grains the split step gives its two
 //! threads; along the curve, each range is a region of the cell.
 //!
-//! The numbering is fixed at the start of a run (a snapshot keeps it), so
-//! that every run of one configuration sums its forces in one order.
+//! The numbering is fixed at the start of a run, and a restore numbers the
+//! same packing the same way, so that every run of one configuration sums
+//! its forces in one order.
 
 /// Bits per coordinate of the curve: 2^16 cells a side, far finer than a
 /// grain (the paper cell is 0.4 m, a cell of the curve 6 µm).
