@@ -363,8 +363,6 @@ pub(crate) fn kick_arrays<const TRACK: bool>(
     let lanes = KickLanes {
         translation: [PlateLane::new(&basal[0], h), PlateLane::new(&basal[1], h)],
         rotation: rotation.map(|[s0, s1]| [PlateLane::new(&s0, h), PlateLane::new(&s1, h)]),
-        rotation_static_only: rotation
-            .is_some_and(|[s0, s1]| s0.dynamic_decel * h == 0.0 && s1.dynamic_decel * h == 0.0),
         h,
         spin,
         first_half,
@@ -456,14 +454,21 @@ struct KickLanes {
     translation: [PlateLane; 2],
     /// Plate friction on spin (`plate_torque` `on` or `static`), per species.
     rotation: Option<[PlateLane; 2]>,
-    /// The plate brakes no spin above ω′ (`static`: μ_d g h is 0 for both species).
-    rotation_static_only: bool,
     /// Half step [s].
     h: f64,
     /// Sleep threshold on spin [rad/s].
     spin: f64,
     /// Whether this is the first half kick of a step.
     first_half: bool,
+}
+
+impl KickLanes {
+    /// Whether the plate brakes no spin above ω′ (`static`: μ_d g h is 0
+    /// for both species).
+    fn rotation_static_only(&self) -> bool {
+        self.rotation
+            .is_some_and(|[s0, s1]| s0.slow_by == 0.0 && s1.slow_by == 0.0)
+    }
 }
 
 /// Grains per block of the branch-free kick: the work of a friction regime
@@ -645,7 +650,7 @@ fn kick_block<const TRACK: bool, const RESET: bool, const SPIN: bool, const UNIF
     );
     let mut omega1 = [0.0; BLOCK];
     match (SPIN, &k.rotation) {
-        (true, Some(rotation)) if !RESET && k.rotation_static_only => {
+        (true, Some(rotation)) if !RESET && k.rotation_static_only() => {
             static_spin_block(
                 |l| PlateLane::of(rotation, species[l]),
                 (omega, &alpha[..m]),
@@ -1237,8 +1242,6 @@ mod tests {
                             translation: translation.map(|t| PlateLane::new(&t, h)),
                             rotation: rotation[0]
                                 .map(|_| rotation.map(|s| PlateLane::new(&s.unwrap(), h))),
-                            rotation_static_only: rotation[0]
-                                .is_some_and(|s| s.dynamic_decel == 0.0),
                             h,
                             spin: sleep_spin,
                             first_half,
