@@ -175,6 +175,13 @@ pub struct ActiveSet {
     /// The grain pairs with an awake grain: the pairs evaluated.
     #[serde(skip)]
     pub pair_list: Vec<u32>,
+    /// The pairs of `pair_list` listed from an awake grain whose partner
+    /// slept then: the pairs whose records a sleeping grain may sum between
+    /// two sleep checks (those of two awake grains are read only at a
+    /// sleep check). Sorted like `pair_list`; a partner woken since leaves
+    /// its pairs here, which only keeps a record more.
+    #[serde(skip)]
+    pub boundary_list: Vec<u32>,
     /// The wall contacts of awake grains.
     #[serde(skip)]
     pub wall_list: Vec<u32>,
@@ -312,6 +319,7 @@ impl ActiveSet {
         self.awake_list.clear();
         self.summed_list.clear();
         self.pair_list.clear();
+        self.boundary_list.clear();
         self.wall_list.clear();
         for b in 0..self.awake.len() {
             if self.awake[b] {
@@ -319,6 +327,7 @@ impl ActiveSet {
             }
         }
         self.pair_list.sort_unstable();
+        self.boundary_list.sort_unstable();
         self.summed_list.sort_unstable();
         self.pairs_unsorted = false;
         self.dirty = false;
@@ -333,12 +342,15 @@ impl ActiveSet {
         }
         for &entry in adjacency.pairs_of(b) {
             let (p, second) = pair_entry(entry);
+            let (i, j) = contacts.pairs[p];
+            let partner = if second { i } else { j } as usize;
             if !self.pair_listed[p] {
                 self.pair_listed[p] = true;
                 self.pair_list.push(p as u32);
+                if !self.awake[partner] {
+                    self.boundary_list.push(p as u32);
+                }
             }
-            let (i, j) = contacts.pairs[p];
-            let partner = if second { i } else { j } as usize;
             if !self.summed[partner] {
                 self.summed[partner] = true;
                 self.summed_list.push(partner as u32);
@@ -358,11 +370,13 @@ impl ActiveSet {
     }
 
     /// Sort the pairs of grains woken since the last refresh into
-    /// `pair_list`, so that it is in list order again. Each wake appended a
-    /// sorted run, and the stable sort merges runs in linear time.
+    /// `pair_list` (and `boundary_list`), so that it is in list order again.
+    /// Each wake appended a sorted run, and the stable sort merges runs in
+    /// linear time.
     pub fn sort_pair_list(&mut self) {
         if self.pairs_unsorted {
             self.pair_list.sort();
+            self.boundary_list.sort();
             self.pairs_unsorted = false;
         }
     }

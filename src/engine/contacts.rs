@@ -177,6 +177,29 @@ impl ContactList {
         self.reset_records();
     }
 
+    /// Clear what no step reads before it is written again: the records of
+    /// contacts whose grains are all `awake` (only a sleeping grain sums
+    /// records from one step to the next; a sleep check evaluates every
+    /// contact of the grains it may put to sleep) and every moved flag
+    /// (read only by a sleep check, of the contacts that step evaluated).
+    /// What those held depends on which paths the steps took (between
+    /// sleep checks one thread keeps fewer records than several), so a
+    /// snapshot holds them cleared: its bytes depend on the run alone.
+    pub fn clear_unread(&mut self, awake: &[bool]) {
+        for (r, &(i, j)) in self.pair_records.iter_mut().zip(&self.pairs) {
+            if awake[i as usize] && awake[j as usize] {
+                *r = ContactRecord::default();
+            }
+        }
+        for (r, &(i, _)) in self.wall_records.iter_mut().zip(&self.walls) {
+            if awake[i as usize] {
+                *r = ContactRecord::default();
+            }
+        }
+        self.pair_moved.fill(false);
+        self.wall_moved.fill(false);
+    }
+
     /// Forget what the contacts exerted: every record must be evaluated again.
     pub fn reset_records(&mut self) {
         self.pair_records.clear();
@@ -205,5 +228,37 @@ mod tests {
         let hist = [0.1, 0.2, 0.3];
         let new = [(0u32, 2u32), (0, 3), (1, 4), (2, 5)];
         assert_eq!(carry_over(&old, &hist, &new), vec![0.0, 0.2, 0.0, 0.3]);
+    }
+
+    #[test]
+    fn only_records_a_sleeping_grain_sums_are_kept_when_cleared() {
+        let record = ContactRecord {
+            fx: 1.0,
+            fy: 2.0,
+            arm_i: 3.0,
+            arm_j: 4.0,
+            x: 0.1,
+        };
+        let mut c = ContactList {
+            pairs: vec![(0, 1), (0, 2), (1, 2), (2, 3)],
+            pair_history: vec![0.5; 4],
+            walls: vec![(0, 1), (3, 2)],
+            wall_history: vec![0.25; 2],
+            ..ContactList::default()
+        };
+        c.reset_records();
+        c.pair_records.fill(record);
+        c.wall_records.fill(record);
+        // Grain 2 sleeps.
+        c.clear_unread(&[true, true, false, true]);
+        let zero = ContactRecord::default();
+        assert_eq!(c.pair_records, [zero, record, record, record]);
+        assert_eq!(c.wall_records, [zero, zero]);
+        assert!(c.pair_moved.iter().chain(&c.wall_moved).all(|&m| !m));
+        // The history is the run's and stays.
+        assert_eq!(
+            (c.pair_history, c.wall_history),
+            (vec![0.5; 4], vec![0.25; 2])
+        );
     }
 }

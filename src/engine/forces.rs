@@ -419,6 +419,63 @@ mod screen {
         compact(&apart[..pairs.len()], touching)
     }
 
+    /// [`touching_pairs`] for the pairs `chunk` indexes into `pairs` (at
+    /// most [`super::SCREEN_CHUNK`], sorted): fills `touching` with the
+    /// positions in `chunk` of the pairs that touch, in order, sets the δ_t
+    /// of the others to 0 and `before` to each pair's δ_t before that;
+    /// returns how many touch. Runs of consecutive pairs (most of the list
+    /// where the awake grains lie together, all of it when every grain is
+    /// awake) go through [`touching_pairs`]; the pairs between them are
+    /// screened one by one, with the same test.
+    pub(crate) fn touching_listed(
+        g: &GrainView,
+        (pairs, history): (&[(u32, u32)], &mut [f64]),
+        chunk: &[u32],
+        touching: &mut [u16; super::SCREEN_CHUNK],
+        before: &mut [f64; super::SCREEN_CHUNK],
+    ) -> usize {
+        /// Shorter runs are screened pair by pair.
+        const RUN: usize = 16;
+        let mut count = 0;
+        let mut run_touching = [0u16; super::SCREEN_CHUNK];
+        let mut start = 0;
+        while start < chunk.len() {
+            let first = chunk[start] as usize;
+            let mut end = start + 1;
+            while end < chunk.len() && chunk[end] as usize == first + (end - start) {
+                end += 1;
+            }
+            let len = end - start;
+            if len >= RUN {
+                let (run_pairs, run_history) =
+                    (&pairs[first..first + len], &mut history[first..first + len]);
+                before[start..end].copy_from_slice(run_history);
+                let found = touching_pairs(g, run_pairs, run_history, &mut run_touching);
+                for &k in &run_touching[..found] {
+                    touching[count] = (start + k as usize) as u16;
+                    count += 1;
+                }
+            } else {
+                for k in start..end {
+                    let p = chunk[k] as usize;
+                    let (i, j) = (pairs[p].0 as usize, pairs[p].1 as usize);
+                    // `pair_record`'s own test (NaN is not apart).
+                    let dx = g.x[i] - g.x[j];
+                    let dy = g.y[i] - g.y[j];
+                    let reach = g.radius[i] + g.radius[j];
+                    let apart = dx * dx + dy * dy >= reach * reach;
+                    let h = history[p];
+                    history[p] = if apart { 0.0 } else { h };
+                    before[k] = h;
+                    touching[count] = k as u16;
+                    count += usize::from(!apart);
+                }
+            }
+            start = end;
+        }
+        count
+    }
+
     /// The indices of the pairs not apart, without a branch per pair.
     #[inline(always)]
     fn compact(apart: &[bool], touching: &mut [u16; super::SCREEN_CHUNK]) -> usize {
@@ -577,19 +634,24 @@ mod screen {
 /// of the contact lists: the additions of [`sum_grain`], so the same bits.
 /// The awake grains' forces are overwritten; a sleeping grain's are not
 /// touched (it sums its records afterwards, see `World::sum_sleeping`).
-/// Every record, δ_t and moved flag is kept, as [`evaluate_pairs`] keeps
-/// them. Returns (drag, lift) [N] and the largest overlap as
-/// [`largest_overlap`] finds it.
+/// Every δ_t is kept. With `keep_all` (a step that ends with a sleep
+/// check, which reads them) so is every record and moved flag, as
+/// [`evaluate_pairs`] keeps them; otherwise only the records of the pairs
+/// in `boundary_list` and of touching pairs with a sleeping grain: the
+/// others are read by no one before the next sleep check rewrites them,
+/// and the moved flags by no one but a sleep check. Returns (drag, lift)
+/// [N] and the largest overlap as [`largest_overlap`] finds it.
 pub(crate) fn evaluate_awake_in_order(
     g: &mut Particles,
     contacts: &mut ContactList,
     tables: &ContactTables,
     intruder: &Intruder,
     (awake, awake_list): (&[bool], &[u32]),
-    (pair_list, wall_list): (&[u32], &[u32]),
-    (half, dt): (f64, f64),
+    (pair_list, boundary_list, wall_list): (&[u32], &[u32], &[u32]),
+    (half, dt, keep_all): (f64, f64, bool),
 ) -> ((f64, f64), (f64, usize)) {
     debug_assert!(pair_list.windows(2).all(|w| w[0] < w[1]));
+    debug_assert!(boundary_list.windows(2).all(|w| w[0] < w[1]));
     let mut best = (0.0, 0usize);
     let mut note = |x: f64, i: usize| {
         if x.is_nan() || x > best.0 {
@@ -606,10 +668,9 @@ pub(crate) fn evaluate_awake_in_order(
     }
     {
         let (view, (fx, fy, torque)) = GrainView::with_forces(g);
-        // As in `evaluate_all_in_order`: a pass without a branch per pair
-        // settles the apart pairs (their record zeros, their δ_t 0, moved if
-        // it was not), and only the touching ones are evaluated, several at
-        // a time, then summed in list order.
+        // As in `evaluate_all_in_order`: a screen settles the apart pairs
+        // (their δ_t 0), and only the touching ones are evaluated, several
+        // at a time, then summed in list order.
         let pairs = &contacts.pairs[..];
         let history = &mut contacts.pair_history[..pairs.len()];
         let moved = &mut contacts.pair_moved[..pairs.len()];
@@ -617,47 +678,54 @@ pub(crate) fn evaluate_awake_in_order(
         let mut touching = [0u16; SCREEN_CHUNK];
         let mut before = [0.0f64; SCREEN_CHUNK];
         let mut records = [ContactRecord::default(); SCREEN_CHUNK];
+        let mut boundary = boundary_list.iter().map(|&p| p as usize).peekable();
         for chunk in pair_list.chunks(SCREEN_CHUNK) {
-            let mut count = 0;
-            for (k, &p) in chunk.iter().enumerate() {
-                let p = p as usize;
-                let (i, j) = (pairs[p].0 as usize, pairs[p].1 as usize);
-                // `pair_record`'s own test (NaN is not apart).
-                let dx = view.x[i] - view.x[j];
-                let dy = view.y[i] - view.y[j];
-                let reach = view.radius[i] + view.radius[j];
-                let apart = dx * dx + dy * dy >= reach * reach;
-                let h = history[p];
-                history[p] = if apart { 0.0 } else { h };
-                moved[p] = apart & (h.to_bits() != 0);
-                kept[p] = ContactRecord::default();
-                touching[count] = k as u16;
-                before[count] = h;
-                count += usize::from(!apart);
+            let count =
+                screen::touching_listed(&view, (pairs, history), chunk, &mut touching, &mut before);
+            // Apart pairs leave a record of zeros. Between sleep checks only
+            // the records a sleeping grain sums are kept (see `keep_all`).
+            if keep_all {
+                for &p in chunk {
+                    kept[p as usize] = ContactRecord::default();
+                }
+            } else {
+                let last = chunk[chunk.len() - 1] as usize;
+                while let Some(p) = boundary.next_if(|&p| p <= last) {
+                    kept[p] = ContactRecord::default();
+                }
             }
             let records = &mut records[..count];
             let contact = |k: usize| chunk[touching[k] as usize] as usize;
             lanes::touching_records(&view, tables, dt, (pairs, history), contact, records);
             for (k, r) in records.iter().enumerate() {
                 let p = contact(k);
-                kept[p] = *r;
-                moved[p] = history[p].to_bits() != before[k].to_bits();
                 let (i, j) = (pairs[p].0 as usize, pairs[p].1 as usize);
+                let (awake_i, awake_j) = (awake[i], awake[j]);
+                if keep_all || !(awake_i && awake_j) {
+                    kept[p] = *r;
+                }
                 note(r.x, i);
                 if r.x == 0.0 {
                     // Touching with an overlap that rounds to zero: left out
                     // on every path alike.
                     continue;
                 }
-                if awake[i] {
+                if awake_i {
                     fx[i] += r.fx;
                     fy[i] += r.fy;
                     torque[i] -= r.arm_i;
                 }
-                if awake[j] {
+                if awake_j {
                     fx[j] -= r.fx;
                     fy[j] -= r.fy;
                     torque[j] -= r.arm_j;
+                }
+            }
+            if keep_all {
+                // An apart pair moved if its δ_t was not +0.0 (now it is).
+                for (k, &p) in chunk.iter().enumerate() {
+                    let p = p as usize;
+                    moved[p] = history[p].to_bits() != before[k].to_bits();
                 }
             }
         }
@@ -1142,6 +1210,22 @@ mod tests {
 
     #[test]
     fn the_awake_grains_pass_keeps_what_evaluating_each_listed_contact_keeps() {
+        let n = crowd().0.len();
+        // Awake in small patches, so that pairs join awake and sleeping
+        // grains and the listed pairs break into short runs; in two large
+        // patches (long runs of consecutive pairs); and everyone awake.
+        let patches: Vec<bool> = (0..n).map(|i| (i / 40 / 5 + i % 40 / 5) % 3 != 0).collect();
+        let halves: Vec<bool> = (0..n).map(|i| i < n / 3 || i >= 2 * n / 3).collect();
+        for awake in [patches, halves, vec![true; n]] {
+            for keep_all in [true, false] {
+                awake_pass_against_each_contact(&awake, keep_all);
+            }
+        }
+    }
+
+    /// [`evaluate_awake_in_order`] with `awake` grains against evaluating
+    /// each listed contact and summing each awake grain's records.
+    fn awake_pass_against_each_contact(awake: &[bool], keep_all: bool) {
         let (g0, mut c0, tables, intruder, half) = crowd();
         let dt = 3.2e-6;
         // −0.0 among apart and touching pairs: an apart one must get +0.0
@@ -1151,7 +1235,8 @@ mod tests {
                 *h = -0.0;
             }
         }
-        // Records left from an earlier step, which an apart pair must clear.
+        // Records and moved flags left from an earlier step, which an apart
+        // pair must clear where they are kept.
         let stale = ContactRecord {
             fx: 1.0,
             fy: 2.0,
@@ -1160,9 +1245,8 @@ mod tests {
             x: 0.5,
         };
         c0.pair_records.fill(stale);
+        c0.pair_moved.fill(false);
         let n = g0.len();
-        // Awake in patches, so that pairs join awake and sleeping grains.
-        let awake: Vec<bool> = (0..n).map(|i| (i / 40 / 5 + i % 40 / 5) % 3 != 0).collect();
         let awake_list: Vec<u32> = (0..n as u32).filter(|&i| awake[i as usize]).collect();
         let pair_list: Vec<u32> = (0..c0.pairs.len() as u32)
             .filter(|&p| {
@@ -1170,26 +1254,40 @@ mod tests {
                 awake[i as usize] || awake[j as usize]
             })
             .collect();
+        let sleeping_side = |p: usize| {
+            let (i, j) = c0.pairs[p];
+            !(awake[i as usize] && awake[j as usize])
+        };
+        let boundary_list: Vec<u32> = pair_list
+            .iter()
+            .copied()
+            .filter(|&p| sleeping_side(p as usize))
+            .collect();
         let wall_list: Vec<u32> = (0..c0.walls.len() as u32)
             .filter(|&k| awake[c0.walls[k as usize].0 as usize])
             .collect();
-        assert!(awake_list.len() > n / 2 && awake_list.len() < n);
-        assert!(pair_list.len() > 2 * SCREEN_CHUNK && pair_list.len() < c0.pairs.len());
+        assert!(pair_list.len() > 2 * SCREEN_CHUNK);
+        // The runs of consecutive listed pairs, long and short, that the
+        // screen takes in two ways.
+        let runs = pair_list.chunk_by(|a, b| b == &(a + 1)).map(<[u32]>::len);
+        let all_awake = awake.iter().all(|&a| a);
+        if !all_awake {
+            assert!(pair_list.len() < c0.pairs.len());
+            assert!(runs.clone().any(|l| l < 16) && runs.clone().any(|l| l >= 16));
+        }
 
         let (mut g, mut c) = (g0.clone(), c0.clone());
         for i in (0..n).filter(|&i| !awake[i]) {
             (g.fx[i], g.fy[i], g.torque[i]) = (7.0, 8.0, 9.0);
         }
-        let lists = (&pair_list[..], &wall_list[..]);
-        let awake_lists = (&awake[..], &awake_list[..]);
         let out = evaluate_awake_in_order(
             &mut g,
             &mut c,
             &tables,
             &intruder,
-            awake_lists,
-            lists,
-            (half, dt),
+            (awake, &awake_list[..]),
+            (&pair_list[..], &boundary_list[..], &wall_list[..]),
+            (half, dt, keep_all),
         );
 
         // Each listed contact evaluated into its record, then each awake
@@ -1200,27 +1298,41 @@ mod tests {
         evaluate_walls(&g0, &mut r, &tables, half, &wall_list, dt, &one);
         let drag_lift = evaluate_intruder(&g0, &mut r, &tables, &intruder, dt);
         assert_eq!(format!("{:?}", out.0), format!("{drag_lift:?}"));
+        assert_eq!(
+            format!("{:?}", out.1),
+            format!("{:?}", largest_overlap(&r, &pair_list, &wall_list))
+        );
         let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || a.is_nan() && b.is_nan();
         let record = |x: &ContactRecord| [x.fx, x.fy, x.arm_i, x.arm_j, x.x];
+        let mut kept_on_both_awake = false;
         for &p in &pair_list {
             let p = p as usize;
-            assert!(
-                same(c.pair_history[p], r.pair_history[p]),
-                "δ_t of pair {p}"
-            );
-            assert_eq!(c.pair_moved[p], r.pair_moved[p], "moved flag of pair {p}");
+            let at = format!("pair {p}, keep_all {keep_all}, all awake {all_awake}");
+            assert!(same(c.pair_history[p], r.pair_history[p]), "δ_t of {at}");
             let (a, b) = (record(&c.pair_records[p]), record(&r.pair_records[p]));
-            assert!(
-                a.iter().zip(&b).all(|(&x, &y)| same(x, y)),
-                "record of pair {p}"
-            );
+            let same_record = a.iter().zip(&b).all(|(&x, &y)| same(x, y));
+            if keep_all || sleeping_side(p) {
+                assert!(same_record, "record of {at}");
+            } else {
+                // Left as it was, unless the pair touches (then it may be
+                // kept: no one reads it).
+                kept_on_both_awake |= a != record(&stale);
+            }
+            if keep_all {
+                assert_eq!(c.pair_moved[p], r.pair_moved[p], "moved flag of {at}");
+            } else {
+                assert!(!c.pair_moved[p], "moved flag of {at} written");
+            }
         }
-        assert!(pair_list
-            .iter()
-            .any(
-                |&p| c0.pair_history[p as usize].to_bits() == (-0.0f64).to_bits()
-                    && c.pair_moved[p as usize]
-            ));
+        assert!(!kept_on_both_awake, "records kept that no one reads");
+        if keep_all {
+            assert!(pair_list
+                .iter()
+                .any(
+                    |&p| c0.pair_history[p as usize].to_bits() == (-0.0f64).to_bits()
+                        && c.pair_moved[p as usize]
+                ));
+        }
         let adjacency = Adjacency::build(n, &r);
         for (i, &is_awake) in awake.iter().enumerate() {
             let f = if is_awake {

@@ -852,21 +852,27 @@ pub(crate) fn kick_masked<const TRACK: bool>(
     while start < n {
         let end = (start + CHUNK).min(n);
         let r = start..end;
-        // The sleeping grains of the chunk, and what they were.
-        let mut sleeping = [0usize; CHUNK];
-        let mut count = 0;
-        for (l, &w) in awake[r.clone()].iter().enumerate() {
-            sleeping[count] = start + l;
-            count += usize::from(!w);
-        }
-        let mut before = [([0.0f64; 3], [false; 2]); CHUNK];
-        for (b, &i) in before.iter_mut().zip(&sleeping[..count]) {
-            *b = ([a.vx[i], a.vy[i], a.omega[i]], [a.held[i], a.quiet[i]]);
-        }
-        kick_arrays::<TRACK>(a.part(r), args);
-        for (b, &i) in before.iter().zip(&sleeping[..count]) {
-            [a.vx[i], a.vy[i], a.omega[i]] = b.0;
-            [a.held[i], a.quiet[i]] = b.1;
+        if awake[r.clone()].iter().all(|&w| w) {
+            // Every grain of the chunk awake (common where the awake grains
+            // lie together): nothing to put back.
+            kick_arrays::<TRACK>(a.part(r), args);
+        } else {
+            // The sleeping grains of the chunk, and what they were.
+            let mut sleeping = [0usize; CHUNK];
+            let mut count = 0;
+            for (l, &w) in awake[r.clone()].iter().enumerate() {
+                sleeping[count] = start + l;
+                count += usize::from(!w);
+            }
+            let mut before = [([0.0f64; 3], [false; 2]); CHUNK];
+            for (b, &i) in before.iter_mut().zip(&sleeping[..count]) {
+                *b = ([a.vx[i], a.vy[i], a.omega[i]], [a.held[i], a.quiet[i]]);
+            }
+            kick_arrays::<TRACK>(a.part(r), args);
+            for (b, &i) in before.iter().zip(&sleeping[..count]) {
+                [a.vx[i], a.vy[i], a.omega[i]] = b.0;
+                [a.held[i], a.quiet[i]] = b.1;
+            }
         }
         for (&w, &held) in awake[start..end].iter().zip(&a.held[start..end]) {
             sliding += usize::from(w & !held);

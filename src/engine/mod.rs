@@ -260,9 +260,12 @@ impl World {
     }
 
     /// The exact state of this run as a snapshot: everything the following
-    /// steps depend on, so that [`World::restore`] continues bit for bit.
+    /// steps depend on, so that [`World::restore`] continues bit for bit,
+    /// with what they do not read cleared ([`ContactList::clear_unread`]).
     pub fn snapshot(&self) -> Vec<u8> {
-        snapshot::encode(&self.state, run_key(&self.settings.config))
+        let mut state = self.state.clone();
+        state.contacts.clear_unread(&state.active.awake);
+        snapshot::encode(&state, run_key(&self.settings.config))
     }
 
     /// Continue the run of `config` on `packing` from a [`World::snapshot`]:
@@ -1249,8 +1252,12 @@ impl World {
             &self.settings.tables,
             &self.state.intruder,
             (&active.awake, &active.awake_list),
-            (&active.pair_list, &active.wall_list),
-            (self.settings.half, self.settings.config.numerics.dt),
+            (&active.pair_list, &active.boundary_list, &active.wall_list),
+            (
+                self.settings.half,
+                self.settings.config.numerics.dt,
+                before_sleep_check,
+            ),
         );
         if before_sleep_check {
             let thresholds = self.settings.config.numerics.sleep;
