@@ -249,8 +249,9 @@ fn every_grain_moving_the_split_step_gives_the_one_thread_bits() {
         w.advance(3000).unwrap();
         (w.snapshot(), w.timings().rebuilds)
     };
-    // The whole snapshot, records included: a checkpoint does not depend
-    // on the thread count either.
+    // The whole snapshot: a checkpoint does not depend on the thread count
+    // either. (With the active set off, every record and moved flag is
+    // one no step reads, so the snapshot holds them cleared.)
     let (reference, rebuilds) = run(1);
     assert!(
         rebuilds >= 2,

@@ -177,9 +177,10 @@ pub struct ActiveSet {
     pub pair_list: Vec<u32>,
     /// The pairs of `pair_list` listed from an awake grain whose partner
     /// slept then: the pairs whose records a sleeping grain may sum between
-    /// two sleep checks (those of two awake grains are read only at a
-    /// sleep check). Sorted like `pair_list`; a partner woken since leaves
-    /// its pairs here, which only keeps a record more.
+    /// two sleep checks (those of two awake grains are read at no time but
+    /// a sleep check's). Sorted like `pair_list`; a partner woken since
+    /// leaves its pairs here, whose records are then cleared at each step
+    /// and read by no one.
     #[serde(skip)]
     pub boundary_list: Vec<u32>,
     /// The wall contacts of awake grains.

@@ -23,9 +23,11 @@ pub struct ContactList {
     pub intruder: Vec<u32>,
     /// δ_t of each grain–intruder pair [m].
     pub intruder_history: Vec<f64>,
-    /// What each grain pair exerted at its last evaluation.
+    /// What each grain pair exerted at its last evaluation, where a step
+    /// reads it (see [`ContactList::clear_unread`] for where none does).
     pub pair_records: Vec<ContactRecord>,
-    /// Whether δ_t of each grain pair changed at its last evaluation.
+    /// Whether δ_t of each grain pair changed at its last evaluation (read
+    /// only by a sleep check, of the pairs its step evaluated).
     pub pair_moved: Vec<bool>,
     /// What each grain–wall contact exerted at its last evaluation.
     pub wall_records: Vec<ContactRecord>,
@@ -242,8 +244,8 @@ mod tests {
         let mut c = ContactList {
             pairs: vec![(0, 1), (0, 2), (1, 2), (2, 3)],
             pair_history: vec![0.5; 4],
-            walls: vec![(0, 1), (3, 2)],
-            wall_history: vec![0.25; 2],
+            walls: vec![(0, 1), (2, 0), (3, 2)],
+            wall_history: vec![0.25; 3],
             ..ContactList::default()
         };
         c.reset_records();
@@ -253,12 +255,12 @@ mod tests {
         c.clear_unread(&[true, true, false, true]);
         let zero = ContactRecord::default();
         assert_eq!(c.pair_records, [zero, record, record, record]);
-        assert_eq!(c.wall_records, [zero, zero]);
+        assert_eq!(c.wall_records, [zero, record, zero]);
         assert!(c.pair_moved.iter().chain(&c.wall_moved).all(|&m| !m));
         // The history is the run's and stays.
         assert_eq!(
             (c.pair_history, c.wall_history),
-            (vec![0.5; 4], vec![0.25; 2])
+            (vec![0.5; 4], vec![0.25; 3])
         );
     }
 }

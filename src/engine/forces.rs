@@ -636,10 +636,11 @@ mod screen {
 /// touched (it sums its records afterwards, see `World::sum_sleeping`).
 /// Every δ_t is kept. With `keep_all` (a step that ends with a sleep
 /// check, which reads them) so is every record and moved flag, as
-/// [`evaluate_pairs`] keeps them; otherwise only the records of the pairs
-/// in `boundary_list` and of touching pairs with a sleeping grain: the
-/// others are read by no one before the next sleep check rewrites them,
-/// and the moved flags by no one but a sleep check. Returns (drag, lift)
+/// [`evaluate_pairs`] keeps them; otherwise only the records of touching
+/// pairs with a sleeping grain, and zeros for the other pairs of
+/// `boundary_list` (which covers every listed pair with a sleeping
+/// grain): the other records are read by no one before the next sleep
+/// check rewrites them, and the moved flags by no one but a sleep check. Returns (drag, lift)
 /// [N] and the largest overlap as [`largest_overlap`] finds it.
 pub(crate) fn evaluate_awake_in_order(
     g: &mut Particles,
@@ -1258,10 +1259,13 @@ mod tests {
             let (i, j) = c0.pairs[p];
             !(awake[i as usize] && awake[j as usize])
         };
+        // Every listed pair with a sleeping grain, and some of two awake
+        // grains, as a partner woken since its listing leaves them.
+        let woken_since = |p: usize| p % 5 == 1;
         let boundary_list: Vec<u32> = pair_list
             .iter()
             .copied()
-            .filter(|&p| sleeping_side(p as usize))
+            .filter(|&p| sleeping_side(p as usize) || woken_since(p as usize))
             .collect();
         let wall_list: Vec<u32> = (0..c0.walls.len() as u32)
             .filter(|&k| awake[c0.walls[k as usize].0 as usize])
@@ -1304,7 +1308,7 @@ mod tests {
         );
         let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || a.is_nan() && b.is_nan();
         let record = |x: &ContactRecord| [x.fx, x.fy, x.arm_i, x.arm_j, x.x];
-        let mut kept_on_both_awake = false;
+        let mut written_on_both_awake = false;
         for &p in &pair_list {
             let p = p as usize;
             let at = format!("pair {p}, keep_all {keep_all}, all awake {all_awake}");
@@ -1314,9 +1318,12 @@ mod tests {
             if keep_all || sleeping_side(p) {
                 assert!(same_record, "record of {at}");
             } else {
-                // Left as it was, unless the pair touches (then it may be
-                // kept: no one reads it).
-                kept_on_both_awake |= a != record(&stale);
+                // Between sleep checks no one reads the record of two awake
+                // grains: left as it was, or cleared if the pair is in the
+                // boundary list.
+                let zero = record(&ContactRecord::default());
+                let cleared = woken_since(p) && a == zero;
+                written_on_both_awake |= a != record(&stale) && !cleared;
             }
             if keep_all {
                 assert_eq!(c.pair_moved[p], r.pair_moved[p], "moved flag of {at}");
@@ -1324,7 +1331,7 @@ mod tests {
                 assert!(!c.pair_moved[p], "moved flag of {at} written");
             }
         }
-        assert!(!kept_on_both_awake, "records kept that no one reads");
+        assert!(!written_on_both_awake, "records kept that no one reads");
         if keep_all {
             assert!(pair_list
                 .iter()
