@@ -226,6 +226,13 @@ pub struct ActiveSetFigures {
     pub identical: bool,
     /// The active set over a longer travel, stretch by stretch.
     pub segments: Vec<TravelSegment>,
+    /// The fraction of awake grains above which the travel woke everyone.
+    pub wake_all_above: f64,
+    /// The fraction of awake grains at most which may stay awake for
+    /// grains to fall asleep.
+    pub sleep_below: f64,
+    /// Times the travel woke everyone.
+    pub wake_alls: u64,
     /// Steps of the scene's full travel.
     pub full_travel_steps: u64,
     /// Wall time of the full travel extrapolated from the last stretch's
@@ -356,6 +363,9 @@ pub fn active_set(
         speedup: all_seconds / active_seconds,
         identical,
         segments,
+        wake_all_above: start.crowding_limits().wake_all_above,
+        sleep_below: start.crowding_limits().sleep_below,
+        wake_alls: w.crowded_wake_count(),
         full_travel_steps,
         full_travel_seconds_estimate: per_step * full_travel_steps as f64,
         approximate,

@@ -38,6 +38,15 @@ fn positive_seconds(s: &str) -> Result<f64, String> {
     number(s, positive, "a positive number of seconds")
 }
 
+/// A fraction of the grains, above 0 and at most 1.
+fn grain_fraction(s: &str) -> Result<f64, String> {
+    number(
+        s,
+        |v| v > 0.0 && v <= 1.0,
+        "a fraction of the grains in (0, 1]",
+    )
+}
+
 /// A whole number of 1 or more; `zero` says why 0 is refused.
 fn nonzero(s: &str, zero: &str) -> Result<NonZeroU64, String> {
     let n: u64 = s
@@ -481,6 +490,15 @@ pub struct BenchArgs {
     /// Also run the paper travel with this wake-force threshold, in N.
     #[arg(long, value_name = "N", default_value_t = 0.0)]
     pub wake_force: f64,
+    /// The paper travel wakes every grain when more than this fraction is
+    /// awake (a campaign's limit by default; 1: never). Exact either way:
+    /// for timing where the rule pays.
+    #[arg(long, value_name = "FRACTION", default_value_t = crate::engine::active::WAKE_ALL_ABOVE, value_parser = grain_fraction)]
+    pub wake_all_above: f64,
+    /// The paper travel lets grains sleep only when at most this fraction
+    /// would stay awake (a campaign's limit by default; 1: whenever they can).
+    #[arg(long, value_name = "FRACTION", default_value_t = crate::engine::active::SLEEP_BELOW, value_parser = grain_fraction)]
+    pub sleep_below: f64,
     /// Steps per repeat on the driven scene.
     #[arg(long, default_value_t = 5000)]
     pub driven_steps: u64,

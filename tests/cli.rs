@@ -119,6 +119,11 @@ fn bad_values_exit_with_code_2_and_name_the_flag() {
         (vec!["sim", "--sleep-spin", "-1"], "--sleep-spin"),
         (vec!["sim", "--wake-force", "nan"], "--wake-force"),
         (vec!["bench", "--segment-mm", "0"], "--segment-mm"),
+        (
+            vec!["bench", "--wake-all-above", "0"],
+            "0 must be a fraction of the grains in (0, 1]",
+        ),
+        (vec!["bench", "--sleep-below", "1.5"], "--sleep-below"),
     ] {
         let out = grainsweep().args(&args).output().unwrap();
         assert_eq!(out.status.code(), Some(2), "{args:?}");

@@ -25,8 +25,10 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
         return Ok(());
     }
     if !args.skip_paper {
-        let world = bench::paper_world(ContactLaw::Cylinder, SleepThresholds::default(), &cache)
-            .context("paper scene")?;
+        let mut world =
+            bench::paper_world(ContactLaw::Cylinder, SleepThresholds::default(), &cache)
+                .context("paper scene")?;
+        world.set_crowding_limits(args.wake_all_above, args.sleep_below);
         let thresholds = SleepThresholds {
             spin: args.sleep_spin,
             wake_force: args.wake_force,
@@ -38,18 +40,16 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
         let approximate = if thresholds.is_exact() {
             None
         } else {
-            Some(bench::paper_world(
-                ContactLaw::Cylinder,
-                thresholds,
-                &cache,
-            )?)
+            let mut w = bench::paper_world(ContactLaw::Cylinder, thresholds, &cache)?;
+            w.set_crowding_limits(args.wake_all_above, args.sleep_below);
+            Some(w)
         };
         let dt = world.config().numerics.dt;
         let v0 = world.config().v0;
         let compare_steps = (args.compare_mm * 1e-3 / v0 / dt).ceil() as u64;
         eprintln!(
-            "paper scene (7924 grains, V0 = 2.7 mm/s, cylinder law): active set against every grain over {} mm ({} steps) x {} repeats, then {} mm of travel",
-            args.compare_mm, compare_steps, args.repeats, args.paper_travel_mm
+            "paper scene (7924 grains, V0 = 2.7 mm/s, cylinder law): active set against every grain over {} mm ({} steps) x {} repeats, then {} mm of travel (everyone woken above {} % awake, sleep below {} %)",
+            args.compare_mm, compare_steps, args.repeats, args.paper_travel_mm, args.wake_all_above * 100.0, args.sleep_below * 100.0
         );
         active = Some(bench::active_set(
             &world,
@@ -157,6 +157,13 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
             "travel mm", "awake %", "wall s", "p-steps/s", "integrated p-steps/s"
         );
         print_segments(&a.segments);
+        println!(
+            "  {:.1} s over the travel; everyone woken {} times (above {} % awake; sleep below {} %)",
+            a.segments.iter().map(|s| s.wall_seconds).sum::<f64>(),
+            a.wake_alls,
+            a.wake_all_above * 100.0,
+            a.sleep_below * 100.0
+        );
         println!(
             "  full travel: {} steps, about {} at the last stretch's pace",
             a.full_travel_steps,

@@ -389,6 +389,11 @@ impl World {
         };
     }
 
+    /// The limits of [`World::set_crowding_limits`].
+    pub fn crowding_limits(&self) -> Crowding {
+        self.settings.crowding
+    }
+
     /// Run the stages of a step on `n` threads (1: on the calling thread),
     /// keeping the split threshold of [`World::set_thread_split`]. The
     /// results do not depend on `n`.
