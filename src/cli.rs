@@ -490,13 +490,16 @@ pub struct BenchArgs {
     /// Also run the paper travel with this wake-force threshold, in N.
     #[arg(long, value_name = "N", default_value_t = 0.0)]
     pub wake_force: f64,
-    /// The paper travel wakes every grain when more than this fraction is
-    /// awake (a campaign's limit by default; 1: never). Exact either way:
-    /// for timing where the rule pays.
+    /// The paper scene's active-set runs (the comparison and the travel)
+    /// wake every grain when more than this fraction is awake (a
+    /// campaign's limit by default; 1: never). With exact sleep thresholds
+    /// (the default) the results are the same either way: for timing
+    /// where the rule pays.
     #[arg(long, value_name = "FRACTION", default_value_t = crate::engine::active::WAKE_ALL_ABOVE, value_parser = grain_fraction)]
     pub wake_all_above: f64,
-    /// The paper travel lets grains sleep only when at most this fraction
-    /// would stay awake (a campaign's limit by default; 1: whenever they can).
+    /// Those runs let grains sleep only when at most this fraction would
+    /// stay awake (a campaign's limit by default; 1: whenever they can); at
+    /// most --wake-all-above.
     #[arg(long, value_name = "FRACTION", default_value_t = crate::engine::active::SLEEP_BELOW, value_parser = grain_fraction)]
     pub sleep_below: f64,
     /// Steps per repeat on the driven scene.

@@ -124,6 +124,10 @@ fn bad_values_exit_with_code_2_and_name_the_flag() {
             "0 must be a fraction of the grains in (0, 1]",
         ),
         (vec!["bench", "--sleep-below", "1.5"], "--sleep-below"),
+        (
+            vec!["bench", "--wake-all-above", "0.2", "--sleep-below", "0.5"],
+            "is above --wake-all-above",
+        ),
     ] {
         let out = grainsweep().args(&args).output().unwrap();
         assert_eq!(out.status.code(), Some(2), "{args:?}");

@@ -10,6 +10,13 @@ use anyhow::{Context, Result};
 use std::path::PathBuf;
 
 pub(super) fn run(args: BenchArgs) -> Result<()> {
+    if args.sleep_below > args.wake_all_above {
+        return Err(UsageError(format!(
+            "--sleep-below {} is above --wake-all-above {}: grains that fall asleep would be woken again at once",
+            args.sleep_below, args.wake_all_above
+        ))
+        .into());
+    }
     let cache = args.cache_dir.clone().unwrap_or_else(default_cache_dir);
     let mut figures = Vec::new();
     let mut active = None;

@@ -640,8 +640,9 @@ mod screen {
 /// pairs with a sleeping grain, and zeros for the other pairs of
 /// `boundary_list` (which covers every listed pair with a sleeping
 /// grain): the other records are read by no one before the next sleep
-/// check rewrites them, and the moved flags by no one but a sleep check. Returns (drag, lift)
-/// [N] and the largest overlap as [`largest_overlap`] finds it.
+/// check rewrites them, and the moved flags by no one but a sleep check.
+/// Returns (drag, lift) [N] and the largest overlap as
+/// [`largest_overlap`] finds it.
 pub(crate) fn evaluate_awake_in_order(
     g: &mut Particles,
     contacts: &mut ContactList,
