@@ -233,6 +233,9 @@ pub struct ActiveSetFigures {
     pub sleep_below: f64,
     /// Times the travel woke everyone.
     pub wake_alls: u64,
+    /// Sleep checks of the travel that let no grain sleep because more
+    /// than `sleep_below` would have stayed awake.
+    pub crowded_sleep_checks: u64,
     /// Steps of the scene's full travel.
     pub full_travel_steps: u64,
     /// Wall time of the full travel extrapolated from the last stretch's
@@ -258,6 +261,10 @@ pub struct ApproximateFigures {
     pub drag_rms_error: f64,
     /// Largest drag difference over the samples [N].
     pub drag_max_error: f64,
+    /// Times this travel woke everyone.
+    pub wake_alls: u64,
+    /// Sleep checks of this travel refused for crowding.
+    pub crowded_sleep_checks: u64,
 }
 
 /// Run `w` with the active set to `travel` [m] in stretches of `segment` [m].
@@ -346,6 +353,8 @@ pub fn active_set(
                 segments: approx_segments,
                 drag_rms_error: (d2 / f2).sqrt(),
                 drag_max_error: max,
+                wake_alls: a.crowded_wake_count(),
+                crowded_sleep_checks: a.crowded_sleep_check_count(),
             })
         }
     };
@@ -366,6 +375,7 @@ pub fn active_set(
         wake_all_above: start.crowding_limits().wake_all_above,
         sleep_below: start.crowding_limits().sleep_below,
         wake_alls: w.crowded_wake_count(),
+        crowded_sleep_checks: w.crowded_sleep_check_count(),
         full_travel_steps,
         full_travel_seconds_estimate: per_step * full_travel_steps as f64,
         approximate,

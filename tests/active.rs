@@ -210,6 +210,10 @@ fn crowding_run(plate_torque: PlateTorque, must_resleep: bool) {
         "{plate_torque}: the wake-all limit was crossed"
     );
     assert!(
+        active.crowded_sleep_check_count() > 0,
+        "{plate_torque}: sleep checks right after the wake-all found too many to stay awake"
+    );
+    assert!(
         slept_after_a_wake_all || !must_resleep,
         "{plate_torque}: grains fell asleep again after a wake-all"
     );

@@ -165,10 +165,11 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
         );
         print_segments(&a.segments);
         println!(
-            "  {:.1} s over the travel; everyone woken {} times (above {} % awake; sleep below {} %)",
+            "  {:.1} s over the travel; everyone woken {} times (above {} % awake); {} sleep checks let no grain sleep (more than {} % would have stayed awake)",
             a.segments.iter().map(|s| s.wall_seconds).sum::<f64>(),
             a.wake_alls,
             a.wake_all_above * 100.0,
+            a.crowded_sleep_checks,
             a.sleep_below * 100.0
         );
         println!(
@@ -178,14 +179,16 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
         );
         if let Some(p) = &a.approximate {
             println!(
-                "  with sleep thresholds spin {} rad/s, wake force {} N: {:.2} s against {:.2} s exact ({:.2}x); drag error over the samples: rms {:.2e} of the rms drag, max {:.2e} N",
+                "  with sleep thresholds spin {} rad/s, wake force {} N: {:.2} s against {:.2} s exact ({:.2}x); drag error over the samples: rms {:.2e} of the rms drag, max {:.2e} N; everyone woken {} times, {} sleep checks refused",
                 p.thresholds.spin,
                 p.thresholds.wake_force,
                 p.approximate_seconds,
                 p.exact_seconds,
                 p.exact_seconds / p.approximate_seconds,
                 p.drag_rms_error,
-                p.drag_max_error
+                p.drag_max_error,
+                p.wake_alls,
+                p.crowded_sleep_checks
             );
             print_segments(&p.segments);
         }

@@ -386,14 +386,15 @@ impl ActiveSet {
     /// was, that is not near the intruder and whose contacts kept their
     /// history (only the first two with a spin threshold), unless more than
     /// `sleep_below` of the grains would stay awake. Returns the grains that
-    /// fell asleep; the lists are rebuilt at the next refresh.
+    /// fell asleep, or `None` if too many would have stayed awake; the lists
+    /// are rebuilt at the next refresh.
     pub fn sleep_quiet_grains(
         &mut self,
         adjacency: &Adjacency,
         contacts: &ContactList,
         thresholds: &SleepThresholds,
         sleep_below: f64,
-    ) -> Vec<usize> {
+    ) -> Option<Vec<usize>> {
         let may_sleep = |b: usize| {
             self.quiet[b]
                 && adjacency.intruder_contact_of(b).is_none()
@@ -415,7 +416,7 @@ impl ActiveSet {
             .collect();
         let staying = self.awake_list.len() - sleepers.len();
         if staying as f64 > sleep_below * self.awake.len() as f64 {
-            return Vec::new();
+            return None;
         }
         for &b in &sleepers {
             self.awake[b] = false;
@@ -423,7 +424,7 @@ impl ActiveSet {
         if !sleepers.is_empty() {
             self.dirty = true;
         }
-        sleepers
+        Some(sleepers)
     }
 }
 

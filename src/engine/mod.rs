@@ -135,6 +135,9 @@ struct Counters {
     wakes: u64,
     /// Times every grain was woken because too many were awake.
     crowded_wakes: u64,
+    /// Sleep checks that put no grain to sleep because too many would
+    /// have stayed awake.
+    crowded_sleep_checks: u64,
     /// Steps and integrated grain-steps taken by this process (a restored
     /// run counts from its restore), for the speed figures.
     steps: u64,
@@ -481,6 +484,12 @@ impl World {
     /// were awake (by this process: a counter, not part of the state).
     pub fn crowded_wake_count(&self) -> u64 {
         self.counters.crowded_wakes
+    }
+
+    /// Sleep checks that let no grain sleep because more than the crowding
+    /// limit would have stayed awake (by this process, as above).
+    pub fn crowded_sleep_check_count(&self) -> u64 {
+        self.counters.crowded_sleep_checks
     }
 
     /// Grain-steps integrated so far.
@@ -1144,6 +1153,10 @@ impl World {
             &thresholds,
             self.settings.crowding.sleep_below,
         );
+        let Some(asleep) = asleep else {
+            self.counters.crowded_sleep_checks += 1;
+            return;
+        };
         let g = &mut self.state.grains;
         let r = &self.state.reference;
         for b in asleep {
