@@ -550,6 +550,27 @@ fn plate_block<const RESET: bool>(
     }
     // The static regime, from (vx, vy), or from rest when the friction
     // stopped a sliding grain: held if |F_c| ≤ μ_s m g.
+    let mut a2 = [0.0; BLOCK];
+    let mut holds = [false; BLOCK];
+    let mut all_settled = true;
+    for l in 0..m {
+        a2[l] = ax[l] * ax[l] + ay[l] * ay[l];
+        holds[l] = a2[l] <= plate(l).static2;
+        all_settled &= holds[l] | keeps_sliding[l];
+    }
+    if all_settled {
+        // Every grain of the block is held or keeps sliding, the common
+        // case on a resting packing: a held grain's velocity is zero
+        // whatever the rest of the rule gives, so its square root and
+        // division are not needed (the loop below gives the same bits).
+        for l in 0..m {
+            let k = keeps_sliding[l];
+            ux[l] = if k { ux[l] } else { 0.0 };
+            uy[l] = if k { uy[l] } else { 0.0 };
+            held[l] = !k & holds[l];
+        }
+        return;
+    }
     for l in 0..m {
         let c = plate(l);
         let (bx, by) = if sliding[l] {
@@ -557,10 +578,8 @@ fn plate_block<const RESET: bool>(
         } else {
             (vx[l], vy[l])
         };
-        let a2 = ax[l] * ax[l] + ay[l] * ay[l];
-        let holds = a2 <= c.static2;
-        let keep = 1.0 - c.static_decel / a2.sqrt();
-        let (sx, sy) = if holds {
+        let keep = 1.0 - c.static_decel / a2[l].sqrt();
+        let (sx, sy) = if holds[l] {
             (0.0, 0.0)
         } else {
             (bx + ax[l] * keep * h, by + ay[l] * keep * h)
@@ -568,7 +587,7 @@ fn plate_block<const RESET: bool>(
         let k = keeps_sliding[l];
         ux[l] = if k { ux[l] } else { sx };
         uy[l] = if k { uy[l] } else { sy };
-        held[l] = !k & holds;
+        held[l] = !k & holds[l];
     }
 }
 
@@ -1148,6 +1167,28 @@ mod tests {
         picked(g, &order)
     }
 
+    /// `g` after whole blocks of its grains that either plate holds (at
+    /// rest under a force below 0.45 g per unit mass), repeated: two blocks
+    /// that skip the static regime's square root, then one in which a
+    /// single grain at rest breaks free (above 0.75 g), which must not.
+    fn with_held_blocks(g: &Grid) -> Grid {
+        let at_rest_under = |i: usize, below: bool, a_limit: f64| {
+            let a = g.fx[i].hypot(g.fy[i]) / g.mass[i];
+            g.vx[i] == 0.0 && g.vy[i] == 0.0 && (a <= a_limit) == below
+        };
+        let held: Vec<usize> = (0..g.vx.len())
+            .filter(|&i| at_rest_under(i, true, 0.45 * 9.81))
+            .collect();
+        let breaks_free = (0..g.vx.len())
+            .find(|&i| at_rest_under(i, false, 0.75 * 9.81))
+            .expect("a grain at rest under a large force");
+        assert!(!held.is_empty());
+        let mut order: Vec<usize> = held.iter().copied().cycle().take(3 * BLOCK).collect();
+        order[2 * BLOCK + 1] = breaks_free;
+        order.extend(0..g.vx.len());
+        picked(g, &order)
+    }
+
     /// The grains `order` of `g` (an index may come more than once).
     fn picked(g: &Grid, order: &[usize]) -> Grid {
         let pick = |v: &[f64]| order.iter().map(|&i| v[i]).collect::<Vec<_>>();
@@ -1229,9 +1270,12 @@ mod tests {
                 for rotation in [[None, None], spin.map(Some), static_spin.map(Some)] {
                     let mixed = grid(&b, &spin[0], h);
                     let sorted = sorted_by_speed(&mixed);
-                    for (g, (sleep_spin, first_half)) in
-                        [(&mixed, (0.0, true)), (&sorted, (1e-3, false))]
-                    {
+                    let held_blocks = with_held_blocks(&mixed);
+                    for (g, (sleep_spin, first_half)) in [
+                        (&mixed, (0.0, true)),
+                        (&sorted, (1e-3, false)),
+                        (&held_blocks, (0.0, false)),
+                    ] {
                         let args = (&translation, &rotation, h, sleep_spin, first_half);
                         let reference = kicked(g, |a| kick_arrays_scalar::<true>(a, args));
                         let dispatched = kicked(g, |a| kick_arrays::<true>(a, args));
@@ -1265,7 +1309,7 @@ mod tests {
                 }
             }
         }
-        assert_eq!(cases, 24);
+        assert_eq!(cases, 36);
     }
 
     #[test]
