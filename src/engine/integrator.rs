@@ -475,6 +475,62 @@ impl KickLanes {
 /// is skipped for a block none of whose grains takes it.
 const BLOCK: usize = 64;
 
+/// The intermediate values of a block of the branch-free kick, kept for
+/// all the blocks of a kick so that no block pays for clearing them: a
+/// block writes each entry it reads first, and reads none past its length.
+#[derive(Clone)]
+struct BlockScratch {
+    ax: [f64; BLOCK],
+    ay: [f64; BLOCK],
+    alpha: [f64; BLOCK],
+    ux: [f64; BLOCK],
+    uy: [f64; BLOCK],
+    omega1: [f64; BLOCK],
+    held1: [bool; BLOCK],
+    spin_vy: [f64; BLOCK],
+    spin_held: [bool; BLOCK],
+    plate: PlateScratch,
+}
+
+/// The intermediate values of [`plate_block`] (see [`BlockScratch`]).
+#[derive(Clone)]
+struct PlateScratch {
+    speed2: [f64; BLOCK],
+    sliding: [bool; BLOCK],
+    keeps_sliding: [bool; BLOCK],
+    a2: [f64; BLOCK],
+    holds: [bool; BLOCK],
+}
+
+impl Default for PlateScratch {
+    fn default() -> Self {
+        PlateScratch {
+            speed2: [0.0; BLOCK],
+            sliding: [false; BLOCK],
+            keeps_sliding: [false; BLOCK],
+            a2: [0.0; BLOCK],
+            holds: [false; BLOCK],
+        }
+    }
+}
+
+impl Default for BlockScratch {
+    fn default() -> Self {
+        BlockScratch {
+            ax: [0.0; BLOCK],
+            ay: [0.0; BLOCK],
+            alpha: [0.0; BLOCK],
+            ux: [0.0; BLOCK],
+            uy: [0.0; BLOCK],
+            omega1: [0.0; BLOCK],
+            held1: [false; BLOCK],
+            spin_vy: [0.0; BLOCK],
+            spin_held: [false; BLOCK],
+            plate: PlateScratch::default(),
+        }
+    }
+}
+
 /// [`half_kick`] for a block of grains (at most [`BLOCK`]) without a branch
 /// per grain: both regimes are computed and the one `half_kick` would take
 /// is selected. Each result is made by the same operations in the same
@@ -492,11 +548,17 @@ fn plate_block<const RESET: bool>(
     h: f64,
     (ux, uy): (&mut [f64; BLOCK], &mut [f64; BLOCK]),
     held: &mut [bool; BLOCK],
+    scratch: &mut PlateScratch,
 ) {
     let m = vx.len().min(BLOCK);
     let (vx, vy, ax, ay) = (&vx[..m], &vy[..m], &ax[..m], &ay[..m]);
-    let mut speed2 = [0.0; BLOCK];
-    let mut sliding = [false; BLOCK];
+    let PlateScratch {
+        speed2,
+        sliding,
+        keeps_sliding,
+        a2,
+        holds,
+    } = scratch;
     let mut any_sliding = false;
     for l in 0..m {
         speed2[l] = vx[l] * vx[l] + vy[l] * vy[l];
@@ -531,9 +593,10 @@ fn plate_block<const RESET: bool>(
     }
     // The `hold` rule. Sliding: friction against u first, and the contact
     // force after, unless friction brought the grain to rest.
-    let mut keeps_sliding = [false; BLOCK];
     let mut all_keep_sliding = any_sliding;
-    if any_sliding {
+    if !any_sliding {
+        keeps_sliding[..m].fill(false);
+    } else {
         for l in 0..m {
             let speed = speed2[l].sqrt();
             let slowed = speed - plate(l).slow_by;
@@ -550,8 +613,6 @@ fn plate_block<const RESET: bool>(
     }
     // The static regime, from (vx, vy), or from rest when the friction
     // stopped a sliding grain: held if |F_c| ≤ μ_s m g.
-    let mut a2 = [0.0; BLOCK];
-    let mut holds = [false; BLOCK];
     let mut all_settled = true;
     for l in 0..m {
         a2[l] = ax[l] * ax[l] + ay[l] * ay[l];
@@ -605,10 +666,10 @@ fn static_spin_block(
     (omega, alpha): (&[f64], &[f64]),
     h: f64,
     omega1: &mut [f64; BLOCK],
+    breaks_free: &mut [bool; BLOCK],
 ) {
     let m = omega.len().min(BLOCK);
     let (omega, alpha) = (&omega[..m], &alpha[..m]);
-    let mut breaks_free = [false; BLOCK];
     let mut any_breaks_free = false;
     for l in 0..m {
         let c = plate(l);
@@ -635,14 +696,26 @@ fn static_spin_block(
 fn kick_block<const TRACK: bool, const RESET: bool, const SPIN: bool, const UNIFORM: bool>(
     k: &KickLanes,
     a: KickArrays,
+    scratch: &mut BlockScratch,
 ) {
     let h = k.h;
+    let BlockScratch {
+        ax,
+        ay,
+        alpha,
+        ux,
+        uy,
+        omega1,
+        held1,
+        spin_vy,
+        spin_held,
+        plate: plate_scratch,
+    } = scratch;
     let m = a.vx.len().min(BLOCK);
     let (vx, vy, omega) = (&mut a.vx[..m], &mut a.vy[..m], &mut a.omega[..m]);
     let (fx, fy, torque) = (&a.fx[..m], &a.fy[..m], &a.torque[..m]);
     let (mass, inertia, species) = (&a.mass[..m], &a.inertia[..m], &a.species[..m]);
     let (held, quiet) = (&mut a.held[..m], &mut a.quiet[..m]);
-    let (mut ax, mut ay, mut alpha) = ([0.0; BLOCK], [0.0; BLOCK], [0.0; BLOCK]);
     for l in 0..m {
         let inv_m = 1.0 / mass[l];
         ax[l] = fx[l] * inv_m;
@@ -658,36 +731,36 @@ fn kick_block<const TRACK: bool, const RESET: bool, const SPIN: bool, const UNIF
             PlateLane::of(&k.translation, species[l])
         }
     };
-    let (mut ux, mut uy, mut held1) = ([0.0; BLOCK], [0.0; BLOCK], [false; BLOCK]);
     plate_block::<RESET>(
         translation,
         (vx, vy),
         (&ax[..m], &ay[..m]),
         h,
-        (&mut ux, &mut uy),
-        &mut held1,
+        (ux, uy),
+        held1,
+        plate_scratch,
     );
-    let mut omega1 = [0.0; BLOCK];
     match (SPIN, &k.rotation) {
         (true, Some(rotation)) if !RESET && k.rotation_static_only() => {
             static_spin_block(
                 |l| PlateLane::of(rotation, species[l]),
                 (omega, &alpha[..m]),
                 h,
-                &mut omega1,
+                omega1,
+                spin_held,
             );
         }
         // Plate torque: the translation rule in one dimension (vy = 0).
         (true, Some(rotation)) => {
-            let zero = [0.0; BLOCK];
-            let (mut spin_vy, mut spin_held) = ([0.0; BLOCK], [false; BLOCK]);
+            const ZERO: [f64; BLOCK] = [0.0; BLOCK];
             plate_block::<RESET>(
                 |l| PlateLane::of(rotation, species[l]),
-                (omega, &zero[..m]),
-                (&alpha[..m], &zero[..m]),
+                (omega, &ZERO[..m]),
+                (&alpha[..m], &ZERO[..m]),
                 h,
-                (&mut omega1, &mut spin_vy),
-                &mut spin_held,
+                (omega1, spin_vy),
+                spin_held,
+                plate_scratch,
             );
         }
         _ => {
@@ -719,7 +792,7 @@ fn kick_block<const TRACK: bool, const RESET: bool, const SPIN: bool, const UNIF
 /// Rust never fuses a multiply and an add, so every version gives the same
 /// bits.
 mod kernels {
-    use super::{kick_block, KickArrays, KickLanes, BLOCK};
+    use super::{kick_block, BlockScratch, KickArrays, KickLanes, BLOCK};
 
     /// Half kick of the grains of `a` (see [`super::kick_arrays`]).
     pub(super) fn kick<const TRACK: bool>(a: KickArrays, k: &KickLanes, reset: bool) {
@@ -800,11 +873,12 @@ mod kernels {
         k: &KickLanes,
     ) {
         let n = a.vx.len();
+        let mut scratch = BlockScratch::default();
         let mut start = 0;
         while start < n {
             let end = (start + BLOCK).min(n);
             let block = a.part(start..end);
-            kick_block::<TRACK, RESET, SPIN, UNIFORM>(k, block);
+            kick_block::<TRACK, RESET, SPIN, UNIFORM>(k, block, &mut scratch);
             start = end;
         }
     }
