@@ -477,28 +477,44 @@ const BLOCK: usize = 64;
 
 /// The intermediate values of a block of the branch-free kick, kept for
 /// all the blocks of a kick so that no block pays for clearing them: a
-/// block writes each entry it reads first, and reads none past its length.
+/// block writes each entry whose value it uses first (a stale entry may be
+/// the unselected side of a select, and is dropped), and reads none past
+/// its length.
 #[derive(Clone)]
 struct BlockScratch {
+    /// Acceleration from the contacts [m/s²].
     ax: [f64; BLOCK],
     ay: [f64; BLOCK],
+    /// Angular acceleration from the contacts [rad/s²].
     alpha: [f64; BLOCK],
+    /// New velocity [m/s].
     ux: [f64; BLOCK],
     uy: [f64; BLOCK],
+    /// New spin [rad/s].
     omega1: [f64; BLOCK],
+    /// Whether the plate holds the grain on translation.
     held1: [bool; BLOCK],
+    /// The spin rule's second component (always 0) [rad/s].
     spin_vy: [f64; BLOCK],
+    /// Whether the plate holds the spin; for `plate_torque = static`,
+    /// whether a spin at rest breaks free.
     spin_held: [bool; BLOCK],
     plate: PlateScratch,
 }
 
-/// The intermediate values of [`plate_block`] (see [`BlockScratch`]).
+/// The intermediate values of [`plate_block`] (see [`BlockScratch`]), for
+/// translation or spin in turn.
 #[derive(Clone)]
 struct PlateScratch {
+    /// Speed squared [m²/s²] (or spin squared [rad²/s²]).
     speed2: [f64; BLOCK],
+    /// Above v′.
     sliding: [bool; BLOCK],
+    /// Sliding, and not brought to rest by friction in this half kick.
     keeps_sliding: [bool; BLOCK],
+    /// Acceleration squared [m²/s⁴] (or [rad²/s⁴]).
     a2: [f64; BLOCK],
+    /// Within what the plate holds: |a| ≤ μ_s g.
     holds: [bool; BLOCK],
 }
 
@@ -1146,8 +1162,9 @@ mod tests {
 
     /// The grains of the branch-free kick test: every combination of
     /// velocities, forces and spins around the edges of the regimes (at
-    /// rest, at and next to v′, a sliding grain that friction stops exactly,
-    /// a force at and next to μ_s m g), both species, and a length that is
+    /// rest, at and next to v′, speeds that friction stops exactly or
+    /// nearly in one half kick (sliding ones where the plate's μ_d g h
+    /// exceeds v′), a force at and next to μ_s m g), both species, and a length that is
     /// no multiple of any vector width.
     struct Grid {
         vx: Vec<f64>,
@@ -1169,7 +1186,8 @@ mod tests {
     fn grid(b: &BasalFriction, spin_b: &BasalFriction, h: f64) -> Grid {
         let mut speeds = vec![0.0, -0.0, 1e-3, -2e-2, 0.3, 1e-12];
         speeds.extend(around(b.v_threshold));
-        // Speeds that friction brings exactly or nearly to rest in one half kick.
+        // Speeds that friction brings exactly or nearly to rest in one half
+        // kick (below v′, so at rest, unless μ_d g h exceeds v′).
         speeds.extend(around(b.dynamic_decel * h));
         let mut accels = vec![0.0, -0.0, 1e3, -40.0, 1e-9];
         accels.extend(around(b.static_decel));
@@ -1241,24 +1259,44 @@ mod tests {
         picked(g, &order)
     }
 
-    /// `g` after whole blocks of its grains that either plate holds (at
-    /// rest under a force below 0.45 g per unit mass), repeated: two blocks
-    /// that skip the static regime's square root, then one in which a
-    /// single grain at rest breaks free (above 0.75 g), which must not.
-    fn with_held_blocks(g: &Grid) -> Grid {
-        let at_rest_under = |i: usize, below: bool, a_limit: f64| {
-            let a = g.fx[i].hypot(g.fy[i]) / g.mass[i];
-            g.vx[i] == 0.0 && g.vy[i] == 0.0 && (a <= a_limit) == below
-        };
+    /// `g` after whole blocks built to take, or to refuse, the shortcut of
+    /// the `hold` rule's static regime on translation (a block whose grains
+    /// are all held or keep sliding skips the square root). Held: grains
+    /// at rest under a force below 0.45 g per unit mass (every test plate
+    /// has μ_s of 0.5 or 0.7); breaking free: above 0.75 g. In turn:
+    /// 1. two blocks of held grains (the shortcut);
+    /// 2. one block of held grains but one that breaks free (not taken);
+    /// 3. held grains every other one keeps sliding (taken: the sliding ones
+    ///    keep their velocity, and are not held whatever their force);
+    /// 4. where the grid has one, held grains but one that slides at a speed
+    ///    friction stops in the half kick, under a force the plate does not
+    ///    hold (not taken: stopped is not settled).
+    fn with_held_blocks(g: &Grid, plate: &BasalFriction, h: f64) -> Grid {
+        let speed = |i: usize| g.vx[i].hypot(g.vy[i]);
+        let accel = |i: usize| g.fx[i].hypot(g.fy[i]) / g.mass[i];
         let held: Vec<usize> = (0..g.vx.len())
-            .filter(|&i| at_rest_under(i, true, 0.45 * 9.81))
+            .filter(|&i| speed(i) == 0.0 && accel(i) <= 0.45 * 9.81)
             .collect();
         let breaks_free = (0..g.vx.len())
-            .find(|&i| at_rest_under(i, false, 0.75 * 9.81))
+            .find(|&i| speed(i) == 0.0 && accel(i) > 0.75 * 9.81)
             .expect("a grain at rest under a large force");
+        let keeps_sliding = (0..g.vx.len())
+            .find(|&i| g.vx[i].abs() >= 1e-2 && g.vy[i] != 0.0)
+            .expect("a fast grain, moving in both directions");
+        let stopped = (0..g.vx.len()).find(|&i| {
+            let v = speed(i);
+            v > plate.v_threshold && v <= plate.dynamic_decel * h && accel(i) > 0.75 * 9.81
+        });
         assert!(!held.is_empty());
-        let mut order: Vec<usize> = held.iter().copied().cycle().take(3 * BLOCK).collect();
+        let blocks = if stopped.is_some() { 5 } else { 4 };
+        let mut order: Vec<usize> = held.iter().copied().cycle().take(blocks * BLOCK).collect();
         order[2 * BLOCK + 1] = breaks_free;
+        for l in (0..BLOCK).step_by(2) {
+            order[3 * BLOCK + l] = keeps_sliding;
+        }
+        if let Some(stopped) = stopped {
+            order[4 * BLOCK + 1] = stopped;
+        }
         order.extend(0..g.vx.len());
         picked(g, &order)
     }
@@ -1340,11 +1378,18 @@ mod tests {
                 dynamic_decel: 0.0,
                 ..s
             });
-            for translation in [[b, b], [b, other]] {
+            // A plate whose friction stops a grain sliding just above v′
+            // within one half kick (μ_d g h > v′).
+            let stopping = BasalFriction {
+                v_threshold: 2e-6,
+                ..b
+            };
+            assert!(stopping.dynamic_decel * h > stopping.v_threshold);
+            for translation in [[b, b], [b, other], [stopping, stopping]] {
                 for rotation in [[None, None], spin.map(Some), static_spin.map(Some)] {
-                    let mixed = grid(&b, &spin[0], h);
+                    let mixed = grid(&translation[0], &spin[0], h);
                     let sorted = sorted_by_speed(&mixed);
-                    let held_blocks = with_held_blocks(&mixed);
+                    let held_blocks = with_held_blocks(&mixed, &translation[0], h);
                     for (g, (sleep_spin, first_half)) in [
                         (&mixed, (0.0, true)),
                         (&sorted, (1e-3, false)),
@@ -1383,7 +1428,7 @@ mod tests {
                 }
             }
         }
-        assert_eq!(cases, 36);
+        assert_eq!(cases, 54);
     }
 
     #[test]
