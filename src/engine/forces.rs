@@ -132,6 +132,47 @@ pub(crate) fn evaluate_pairs(
     });
 }
 
+/// Where grain i lies from grain j: (dx, dy) [m], its square d² [m²] and
+/// the sum of the radii [m].
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Separation {
+    pub(crate) dx: f64,
+    pub(crate) dy: f64,
+    pub(crate) d2: f64,
+    pub(crate) reach: f64,
+}
+
+impl Separation {
+    #[inline(always)]
+    pub(crate) fn of(g: &GrainView, i: usize, j: usize) -> Separation {
+        Separation::in_arrays((g.x, g.y, g.radius), i, j)
+    }
+
+    /// From the centres (x, y) [m] and the radii [m].
+    #[inline(always)]
+    pub(crate) fn in_arrays(
+        (x, y, radius): (&[f64], &[f64], &[f64]),
+        i: usize,
+        j: usize,
+    ) -> Separation {
+        let dx = x[i] - x[j];
+        let dy = y[i] - y[j];
+        Separation {
+            dx,
+            dy,
+            d2: dx * dx + dy * dy,
+            reach: radius[i] + radius[j],
+        }
+    }
+
+    /// The test of every path (the screens' too, so that all find the same
+    /// pairs touching): apart when d² ≥ reach²; a NaN distance is not apart.
+    #[inline(always)]
+    pub(crate) fn apart(&self) -> bool {
+        self.d2 >= self.reach * self.reach
+    }
+}
+
 #[inline(always)]
 pub(crate) fn pair_record(
     g: &GrainView,
@@ -143,14 +184,12 @@ pub(crate) fn pair_record(
 ) -> ContactRecord {
     let n = g.x.len();
     assert!(i < n && j < n, "grain pair ({i}, {j}) of {n} grains");
-    let dx = g.x[i] - g.x[j];
-    let dy = g.y[i] - g.y[j];
-    let reach = g.radius[i] + g.radius[j];
-    let d2 = dx * dx + dy * dy;
-    if d2 >= reach * reach {
+    let s = Separation::of(g, i, j);
+    if s.apart() {
         *history = 0.0;
         return ContactRecord::default();
     }
+    let Separation { dx, dy, d2, reach } = s;
     let d = d2.sqrt();
     let (nx, ny) = (dx / d, dy / d);
     let (tx, ty) = (-ny, nx);
@@ -459,11 +498,7 @@ mod screen {
                 for k in start..end {
                     let p = chunk[k] as usize;
                     let (i, j) = (pairs[p].0 as usize, pairs[p].1 as usize);
-                    // `pair_record`'s own test (NaN is not apart).
-                    let dx = g.x[i] - g.x[j];
-                    let dy = g.y[i] - g.y[j];
-                    let reach = g.radius[i] + g.radius[j];
-                    let apart = dx * dx + dy * dy >= reach * reach;
+                    let apart = super::Separation::of(g, i, j).apart();
                     let h = history[p];
                     history[p] = if apart { 0.0 } else { h };
                     before[k] = h;
@@ -612,11 +647,7 @@ mod screen {
             // Clamped so that the loads need no check (and no branch); a
             // pair out of range fails the assert below.
             let (i, j) = (i.min(n - 1), j.min(n - 1));
-            let dx = x[i] - x[j];
-            let dy = y[i] - y[j];
-            let reach = radius[i] + radius[j];
-            let d2 = dx * dx + dy * dy;
-            let a = d2 >= reach * reach;
+            let a = super::Separation::in_arrays((x, y, radius), i, j).apart();
             apart[k] = a;
             let h = history[k];
             history[k] = if a { 0.0 } else { h };
