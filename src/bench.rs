@@ -231,11 +231,9 @@ pub struct ActiveSetFigures {
     /// The fraction of awake grains at most which may stay awake for
     /// grains to fall asleep.
     pub sleep_below: f64,
-    /// Times the travel woke everyone.
-    pub wake_alls: u64,
-    /// Sleep checks of the travel that let no grain sleep because more
-    /// than `sleep_below` would have stayed awake.
-    pub crowded_sleep_checks: u64,
+    /// What the crowding limits did over the travel.
+    #[serde(flatten)]
+    pub crowding: CrowdingCounts,
     /// Steps of the scene's full travel.
     pub full_travel_steps: u64,
     /// Wall time of the full travel extrapolated from the last stretch's
@@ -261,10 +259,29 @@ pub struct ApproximateFigures {
     pub drag_rms_error: f64,
     /// Largest drag difference over the samples [N].
     pub drag_max_error: f64,
-    /// Times this travel woke everyone.
+    /// What the crowding limits did over this travel.
+    #[serde(flatten)]
+    pub crowding: CrowdingCounts,
+}
+
+/// What the crowding limits of an active-set run did.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct CrowdingCounts {
+    /// Times everyone was woken because too many were awake.
     pub wake_alls: u64,
-    /// Sleep checks of this travel refused for crowding.
+    /// Sleep checks that let no grain sleep because more than the limit
+    /// would have stayed awake.
     pub crowded_sleep_checks: u64,
+}
+
+impl CrowdingCounts {
+    /// The counts of the run of `w` so far.
+    pub fn of(w: &World) -> CrowdingCounts {
+        CrowdingCounts {
+            wake_alls: w.crowded_wake_count(),
+            crowded_sleep_checks: w.crowded_sleep_check_count(),
+        }
+    }
 }
 
 /// Run `w` with the active set to `travel` [m] in stretches of `segment` [m].
@@ -353,8 +370,7 @@ pub fn active_set(
                 segments: approx_segments,
                 drag_rms_error: (d2 / f2).sqrt(),
                 drag_max_error: max,
-                wake_alls: a.crowded_wake_count(),
-                crowded_sleep_checks: a.crowded_sleep_check_count(),
+                crowding: CrowdingCounts::of(&a),
             })
         }
     };
@@ -374,8 +390,7 @@ pub fn active_set(
         segments,
         wake_all_above: start.crowding_limits().wake_all_above,
         sleep_below: start.crowding_limits().sleep_below,
-        wake_alls: w.crowded_wake_count(),
-        crowded_sleep_checks: w.crowded_sleep_check_count(),
+        crowding: CrowdingCounts::of(&w),
         full_travel_steps,
         full_travel_seconds_estimate: per_step * full_travel_steps as f64,
         approximate,

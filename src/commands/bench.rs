@@ -32,10 +32,14 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
         return Ok(());
     }
     if !args.skip_paper {
-        let mut world =
-            bench::paper_world(ContactLaw::Cylinder, SleepThresholds::default(), &cache)
+        // Both runs of the travel under the crowding limits asked for.
+        let paper = |thresholds| -> Result<World> {
+            let mut w = bench::paper_world(ContactLaw::Cylinder, thresholds, &cache)
                 .context("paper scene")?;
-        world.set_crowding_limits(args.wake_all_above, args.sleep_below);
+            w.set_crowding_limits(args.wake_all_above, args.sleep_below);
+            Ok(w)
+        };
+        let world = paper(SleepThresholds::default())?;
         let thresholds = SleepThresholds {
             spin: args.sleep_spin,
             wake_force: args.wake_force,
@@ -47,9 +51,7 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
         let approximate = if thresholds.is_exact() {
             None
         } else {
-            let mut w = bench::paper_world(ContactLaw::Cylinder, thresholds, &cache)?;
-            w.set_crowding_limits(args.wake_all_above, args.sleep_below);
-            Some(w)
+            Some(paper(thresholds)?)
         };
         let dt = world.config().numerics.dt;
         let v0 = world.config().v0;
@@ -167,9 +169,9 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
         println!(
             "  {:.1} s over the travel; everyone woken {} times (above {} % awake); {} sleep checks let no grain sleep (more than {} % would have stayed awake)",
             a.segments.iter().map(|s| s.wall_seconds).sum::<f64>(),
-            a.wake_alls,
+            a.crowding.wake_alls,
             a.wake_all_above * 100.0,
-            a.crowded_sleep_checks,
+            a.crowding.crowded_sleep_checks,
             a.sleep_below * 100.0
         );
         println!(
@@ -187,8 +189,8 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
                 p.exact_seconds / p.approximate_seconds,
                 p.drag_rms_error,
                 p.drag_max_error,
-                p.wake_alls,
-                p.crowded_sleep_checks
+                p.crowding.wake_alls,
+                p.crowding.crowded_sleep_checks
             );
             print_segments(&p.segments);
         }
