@@ -384,6 +384,14 @@ pub struct SimArgs {
     /// The database holding --job.
     #[arg(long, default_value = "grainsweep.sqlite", requires = "job")]
     pub db: PathBuf,
+    /// Start --job from its newest checkpoint in --db (read only), where
+    /// `run` would resume it, instead of from the start: to look at, or
+    /// time, a job where an interrupted run left it.
+    #[arg(long, requires = "job")]
+    pub resume: bool,
+    /// Stop after this many steps (the summary is of the run up to there).
+    #[arg(long, value_name = "STEPS")]
+    pub steps: Option<u64>,
     /// Scene to simulate.
     #[arg(long, value_enum, default_value = "small")]
     pub scene: SceneName,

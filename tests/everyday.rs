@@ -364,6 +364,89 @@ fn a_run_with_unstable_jobs_exits_3_with_the_count() {
 }
 
 #[test]
+fn sim_resume_takes_an_interrupted_job_on_from_its_checkpoint_and_only_reads() {
+    let finished = tempfile::tempdir().unwrap();
+    let (finished_db, out) = run_spec(finished.path(), ONE_JOB);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    let stored: String = Connection::open(&finished_db)
+        .unwrap()
+        .query_row("SELECT summary_json FROM results", [], |r| r.get(0))
+        .unwrap();
+    let stored: serde_json::Value = serde_json::from_str(&stored).unwrap();
+
+    // The same job, interrupted (its own SIGINT at step 12000 of 31250).
+    let dir = tempfile::tempdir().unwrap();
+    let spec = dir.path().join("spec.json");
+    std::fs::write(&spec, ONE_JOB).unwrap();
+    let db = dir.path().join("db.sqlite");
+    let out = Command::cargo_bin("grainsweep")
+        .unwrap()
+        .args(["run", s(&spec), "--db", s(&db), "--jobs", "1"])
+        .env("GRAINSWEEP_FAULT", "interrupt-at-step:12000")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(130), "{}", text(&out.stderr));
+    let (id, step): (String, u64) = Connection::open(&db)
+        .unwrap()
+        .query_row(
+            "SELECT job_id, MAX(step) FROM checkpoints GROUP BY job_id",
+            [],
+            |r| Ok((r.get(0)?, r.get::<_, i64>(1)? as u64)),
+        )
+        .unwrap();
+    assert!((12000..31250).contains(&step), "checkpoint at step {step}");
+    let before = std::fs::read(&db).unwrap();
+    let summary = |args: &[&str]| -> serde_json::Value {
+        let out = grainsweep(args);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        assert!(
+            text(&out.stderr).contains(&format!("from its checkpoint at step {step}")),
+            "{}",
+            text(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+
+    // To the end: the results of the run that was never interrupted.
+    let resumed = summary(&["sim", "--job", &id, "--db", s(&db), "--resume", "--json"]);
+    let clock = |k: &str| k == "wall_seconds" || k.ends_with("_per_second") || k == "stage_seconds";
+    let keys: Vec<&String> = stored.as_object().unwrap().keys().collect();
+    assert!(keys.len() > 20);
+    for k in keys {
+        if !clock(k) {
+            assert_eq!(resumed[k], stored[k], "{k}");
+        }
+    }
+    // --steps: that many steps on from the checkpoint, then the summary.
+    let part = summary(&[
+        "sim",
+        "--job",
+        &id,
+        "--db",
+        s(&db),
+        "--resume",
+        "--steps",
+        "100",
+        "--json",
+    ]);
+    assert_eq!(part["steps"], step + 100);
+    assert_eq!(
+        std::fs::read(&db).unwrap(),
+        before,
+        "sim --resume only reads"
+    );
+
+    // A finished job keeps no checkpoint.
+    let out = grainsweep(&["sim", "--job", &id, "--db", s(&finished_db), "--resume"]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("no usable checkpoint"),
+        "{}",
+        text(&out.stderr)
+    );
+}
+
+#[test]
 fn a_finished_run_exits_0_and_sim_job_reruns_it_exactly() {
     let dir = tempfile::tempdir().unwrap();
     let (db, out) = run_spec(dir.path(), ONE_JOB);

@@ -120,7 +120,10 @@ pub(super) fn run(args: SimArgs) -> Result<()> {
         Some(p) => p,
         None => initial_packing(&config, &cache)?,
     };
-    let mut world = World::new(config, &packing)?;
+    let mut world = match &args.job {
+        Some(id) if args.resume => resumed(id, &args.db, config, &packing)?,
+        _ => World::new(config, &packing)?,
+    };
     world.set_threads(args.threads.get())?;
     world.set_active_set(!args.integrate_all);
     let crit = world.critical_step();
@@ -155,8 +158,11 @@ pub(super) fn run(args: SimArgs) -> Result<()> {
     let t0 = Instant::now();
     let mut last_draw = Instant::now();
     let chunk = 1000;
-    while !world.is_finished() {
-        world.advance(chunk)?;
+    let end = args
+        .steps
+        .map_or(u64::MAX, |n| world.step_index().saturating_add(n));
+    while !world.is_finished() && world.step_index() < end {
+        world.advance(chunk.min(end - world.step_index()))?;
         if last_draw.elapsed() > Duration::from_millis(200) {
             bar.set_position(world.step_index());
             bar.set_message(format!(
@@ -176,6 +182,28 @@ pub(super) fn run(args: SimArgs) -> Result<()> {
         print!("{}", summary_text(&summary));
     }
     Ok(())
+}
+
+/// Job `id` of `db` at its newest usable checkpoint (read only: an
+/// unusable one is passed over, not removed).
+fn resumed(id: &str, db: &std::path::Path, config: SimConfig, packing: &Packing) -> Result<World> {
+    let store = Store::open_read_only(db)?;
+    for (step, bytes, _) in store.checkpoints(id)? {
+        match World::restore(config.clone(), packing, &bytes) {
+            Ok(world) => {
+                eprintln!("job {id}: from its checkpoint at step {step}");
+                return Ok(world);
+            }
+            Err(e) => {
+                eprintln!("job {id}: the checkpoint at step {step} is unusable ({e}); trying an older one")
+            }
+        }
+    }
+    Err(UsageError(format!(
+        "--resume: job '{id}' has no usable checkpoint in {} (only a job that was interrupted, or is running, keeps one)",
+        db.display()
+    ))
+    .into())
 }
 
 /// The initial packing of a configuration, from the cache or built (and cached).
