@@ -72,6 +72,11 @@ pub struct Adjacency {
     wall_start: Vec<u32>,
     wall_items: Vec<u32>,
     intruder_slot: Vec<u32>,
+    /// Per grain, the first grain of the first pair it takes part in, in
+    /// list order (the grain itself when it has no pair, or is the first
+    /// grain of its first pair): no pair of a lower first grain than this
+    /// adds to the grain's force.
+    first_pair_grain: Vec<u32>,
 }
 
 const NO_CONTACT: u32 = u32::MAX;
@@ -118,13 +123,28 @@ impl Adjacency {
         for (k, &i) in contacts.intruder.iter().enumerate() {
             intruder_slot[i as usize] = k as u32;
         }
+        let first_pair_grain = (0..n)
+            .map(|b| {
+                let entries = &pair_items[pair_start[b] as usize..pair_start[b + 1] as usize];
+                entries
+                    .first()
+                    .map_or(b as u32, |&e| contacts.pairs[pair_entry(e).0].0)
+            })
+            .collect();
         Adjacency {
             pair_start,
             pair_items,
             wall_start,
             wall_items,
             intruder_slot,
+            first_pair_grain,
         }
+    }
+
+    /// Per grain, the first grain of the first pair it takes part in (see
+    /// the field).
+    pub fn first_pair_grains(&self) -> &[u32] {
+        &self.first_pair_grain
     }
 
     /// The grain pairs of grain `b`, increasing: pair index × 2, plus 1

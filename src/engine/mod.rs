@@ -717,6 +717,12 @@ impl World {
     fn split_job(&mut self, stage: SplitStage) -> Job {
         let g = &mut self.state.grains;
         let c = &mut self.state.contacts;
+        let first_pair_grain = self.workspace.adjacency.first_pair_grains();
+        assert_eq!(
+            first_pair_grain.len(),
+            g.len(),
+            "adjacency of another grain count"
+        );
         Job {
             stage,
             n: g.len(),
@@ -737,6 +743,7 @@ impl World {
             reference_x: self.state.reference.x.as_ptr(),
             reference_y: self.state.reference.y.as_ptr(),
             pairs: c.pairs.as_ptr(),
+            first_pair_grain: first_pair_grain.as_ptr(),
             pair_history: c.pair_history.as_mut_ptr(),
             pair_count: c.pairs.len(),
             walls: c.walls.as_ptr(),
@@ -808,6 +815,7 @@ impl World {
             dt,
         );
         let outs = crew.run(self.split_job(SplitStage::ContactsInOrder { dt }));
+        crew.balance(&self.state.contacts.pairs, self.state.grains.len(), &outs);
         let mut best = (0.0, 0usize);
         for o in &outs {
             split::note(&mut best, o.pairs_best.0, o.pairs_best.1);

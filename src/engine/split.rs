@@ -127,6 +127,9 @@ pub(super) struct Job {
     pub(super) reference_x: *const f64,
     pub(super) reference_y: *const f64,
     pub(super) pairs: *const (u32, u32),
+    /// Per grain, the first grain of its first pair (see
+    /// [`super::contacts::Adjacency::first_pair_grains`]).
+    pub(super) first_pair_grain: *const u32,
     pub(super) pair_history: *mut f64,
     pub(super) pair_count: usize,
     pub(super) walls: *const (u32, u8),
@@ -158,15 +161,24 @@ pub(super) struct PartOutput {
     pub(super) pairs_best: (f64, usize),
     /// Largest overlap x among the wall contacts and its grain.
     pub(super) walls_best: (f64, usize),
+    /// The part's range of the grain pair list in the contacts stage.
+    pub(super) pair_range: (usize, usize),
+    /// Seconds from the start of the contacts stage until the part was
+    /// ready to add the records it kept (part 0: until it had added all).
+    pub(super) ready_seconds: f64,
 }
 
 /// A touching grain pair's record, kept by a part of [`forces_in_order`]
-/// until its turn to add it.
+/// until its turn to add what it has not added yet.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct HeldRecord {
     i: u32,
     j: u32,
     record: ContactRecord,
+    /// Whether the first grain's share is still to add.
+    add_i: bool,
+    /// Whether the second grain's share is still to add.
+    add_j: bool,
 }
 
 /// The workers of one job and what they share.
@@ -181,10 +193,18 @@ pub(super) struct Crew {
     held: Vec<Mutex<Vec<HeldRecord>>>,
     job: Mutex<Option<Job>>,
     outputs: Vec<Mutex<PartOutput>>,
+    /// Per part and one more, the grain at which the part's range of the
+    /// grain pairs starts in the contacts stage (the last: the grain
+    /// count), or [`UNSET`] before [`Crew::balance`] first set them; the
+    /// leader moves them between stages (the barriers order that).
+    pair_cuts: Vec<AtomicUsize>,
     /// The part that panics in its next stage (for a test of the barrier).
     #[cfg(test)]
     fail_part: Option<usize>,
 }
+
+/// A cut of [`Crew::pair_cuts`] not set yet.
+const UNSET: usize = usize::MAX;
 
 /// `start..end` of part `part` of `parts` of `len` items.
 fn range(len: usize, part: usize, parts: usize) -> (usize, usize) {
@@ -211,6 +231,7 @@ impl Crew {
             outputs: (0..parts)
                 .map(|_| Mutex::new(PartOutput::default()))
                 .collect(),
+            pair_cuts: (0..=parts).map(|_| AtomicUsize::new(UNSET)).collect(),
             #[cfg(test)]
             fail_part: None,
         }
@@ -253,6 +274,58 @@ impl Crew {
             .iter()
             .map(|o| *o.lock().expect("output slot"))
             .collect()
+    }
+
+    /// The first grain of part `part`'s range of the grain pairs (part
+    /// `parts`: the grain count), of `n` grains.
+    fn first_grain(&self, pairs: &[(u32, u32)], n: usize, part: usize) -> usize {
+        match self.pair_cuts[part].load(Ordering::Relaxed) {
+            UNSET => first_grain_of(pairs, n, part, self.parts),
+            grain => grain.min(n),
+        }
+    }
+
+    /// After a contacts stage over `pairs` (of `n` grains) whose parts gave
+    /// `outs`: move the cuts of the pair list half way to where, if each
+    /// part's pairs cost in the next stage what they took in this one,
+    /// the parts would be ready to add at the same time. Their cost differs
+    /// because touching pairs cost much more than apart ones, and where the
+    /// intruder has packed the grains together most listed pairs touch.
+    /// Any cut gives the same bits; only the waiting changes.
+    pub(super) fn balance(&self, pairs: &[(u32, u32)], n: usize, outs: &[PartOutput]) {
+        let total: f64 = outs.iter().map(|o| o.ready_seconds).sum();
+        if !(total > 0.0 && total.is_finite()) || pairs.is_empty() {
+            return;
+        }
+        let parts = self.parts;
+        let mut cuts = vec![0; parts + 1];
+        cuts[parts] = n;
+        for (k, cut) in cuts.iter_mut().enumerate().take(parts).skip(1) {
+            // Where the time spent, taken as even over each part's pairs,
+            // reaches the k-th share.
+            let share = total * k as f64 / parts as f64;
+            let mut spent = 0.0;
+            let mut balanced = pairs.len() as f64;
+            for o in outs {
+                let (a, b) = o.pair_range;
+                if spent + o.ready_seconds >= share {
+                    let within = if o.ready_seconds > 0.0 {
+                        (share - spent) / o.ready_seconds
+                    } else {
+                        0.0
+                    };
+                    balanced = a as f64 + within * (b - a) as f64;
+                    break;
+                }
+                spent += o.ready_seconds;
+            }
+            let now = outs[k].pair_range.0 as f64;
+            let index = (now + 0.5 * (balanced - now)).round() as usize;
+            *cut = pairs.get(index).map_or(n, |p| p.0 as usize);
+        }
+        for (slot, grain) in self.pair_cuts.iter().zip(cuts) {
+            slot.store(grain, Ordering::Relaxed);
+        }
     }
 
     /// Let the workers end (no job: they return).
@@ -315,10 +388,8 @@ unsafe fn run_stage(job: &Job, part: usize, crew: &Crew) -> PartOutput {
 
 /// The grain at which part `part` of `parts` starts (the first of
 /// `0..n`), cutting the pair list, sorted by its first grain, into equal
-/// shares: each part evaluates its pairs and writes one record per
-/// touching pair (the first adds it, the others keep it), so a pair costs
-/// about the same in every part, and what the later parts add after
-/// their wait is only their touching pairs. Any cut gives the same bits.
+/// shares: the first cut of a crew, before [`Crew::balance`] has timed a
+/// stage. Any cut gives the same bits.
 fn first_grain_of(pairs: &[(u32, u32)], n: usize, part: usize, parts: usize) -> usize {
     if part == 0 {
         return 0;
@@ -336,11 +407,15 @@ fn first_grain_of(pairs: &[(u32, u32)], n: usize, part: usize, parts: usize) -> 
 /// contacts of its grains. A grain adds its pairs in list order; its
 /// pairs with a lower first grain come from lower parts and come first in
 /// the list. So part 0 evaluates and adds its pairs at once, into forces
-/// the predict stage zeroed; part t > 0 evaluates its pairs, keeps the records of those that
-/// touch in `held`, waits until part t − 1 has added its pairs, then adds
-/// what it kept in list order. Then
-/// each part adds the wall and intruder contacts of its own grains, which
-/// come after every pair in a grain's order.
+/// the predict stage zeroed. Part t > 0 evaluates its pairs and adds at
+/// once the share of each record that goes to a grain no lower part adds
+/// to (its first pair is one of part t's: most grains of its range); it
+/// keeps the records with a share for the other grains, those near the
+/// cut, in `held`, waits until part t − 1 has added its pairs, then adds
+/// those shares in list order. So each grain adds its records in list
+/// order, and no two parts add to one grain at once. Then each part adds
+/// the wall and intruder contacts of its own grains, which come after every
+/// pair in a grain's order.
 ///
 /// # Safety
 /// As [`run_stage`].
@@ -352,7 +427,7 @@ unsafe fn forces_in_order(
     dt: f64,
 ) -> PartOutput {
     use std::slice::{from_raw_parts, from_raw_parts_mut};
-    let (parts, pairs_summed) = (crew.parts, &crew.pairs_summed);
+    let pairs_summed = &crew.pairs_summed;
     let n = job.n;
     let view = GrainView {
         x: from_raw_parts(job.x, n),
@@ -365,15 +440,19 @@ unsafe fn forces_in_order(
     };
     let tables = &*job.tables;
     let all_pairs = from_raw_parts(job.pairs, job.pair_count);
+    let started = std::time::Instant::now();
     let (first, end) = (
-        first_grain_of(all_pairs, n, part, parts),
-        first_grain_of(all_pairs, n, part + 1, parts),
+        crew.first_grain(all_pairs, n, part),
+        crew.first_grain(all_pairs, n, part + 1),
     );
     let cut = |g: usize| all_pairs.partition_point(|p| (p.0 as usize) < g);
     let (a, b) = (cut(first), cut(end));
     let pairs = &all_pairs[a..b];
+    let mut out = PartOutput {
+        pair_range: (a, b),
+        ..PartOutput::default()
+    };
     let history = from_raw_parts_mut(job.pair_history.add(a), b - a);
-    let mut out = PartOutput::default();
     let mut best = (0.0, 0usize);
     let mut touching = [0u16; SCREEN_CHUNK];
     let mut records = [ContactRecord::default(); SCREEN_CHUNK];
@@ -381,13 +460,19 @@ unsafe fn forces_in_order(
     // orders that before this stage), part 0 adds at once, and part t adds
     // to a grain only after part t − 1 is done with it (the flags), so no
     // two parts touch one element at once.
-    let add = |r: &ContactRecord, i: usize, j: usize| {
+    let add_i = |r: &ContactRecord, i: usize| {
         *job.fx.add(i) += r.fx;
         *job.fy.add(i) += r.fy;
         *job.torque.add(i) -= r.arm_i;
+    };
+    let add_j = |r: &ContactRecord, j: usize| {
         *job.fx.add(j) -= r.fx;
         *job.fy.add(j) -= r.fy;
         *job.torque.add(j) -= r.arm_j;
+    };
+    let add = |r: &ContactRecord, i: usize, j: usize| {
+        add_i(r, i);
+        add_j(r, j);
     };
     if part == 0 {
         // As on one thread: screened, the touching pairs of a chunk
@@ -408,6 +493,7 @@ unsafe fn forces_in_order(
                 }
             }
         }
+        out.ready_seconds = started.elapsed().as_secs_f64();
     } else {
         held.clear();
         held.reserve(b - a);
@@ -422,14 +508,39 @@ unsafe fn forces_in_order(
             for (k, &record) in records.iter().enumerate() {
                 let (i, j) = pairs[contact(k)];
                 note(&mut best, record.x, i as usize);
-                held.push(HeldRecord { i, j, record });
+                if record.x == 0.0 {
+                    continue;
+                }
+                // No lower part adds to a grain whose first pair is one of
+                // this part's (its first grain is in this part's range).
+                let ours = |b: u32| *job.first_pair_grain.add(b as usize) as usize >= first;
+                let (now_i, now_j) = (ours(i), ours(j));
+                if now_i {
+                    add_i(&record, i as usize);
+                }
+                if now_j {
+                    add_j(&record, j as usize);
+                }
+                if !(now_i && now_j) {
+                    held.push(HeldRecord {
+                        i,
+                        j,
+                        record,
+                        add_i: !now_i,
+                        add_j: !now_j,
+                    });
+                }
             }
         }
+        out.ready_seconds = started.elapsed().as_secs_f64();
         crew.barrier
             .spin_until(|| pairs_summed[part - 1].load(Ordering::Acquire));
         for h in held.iter() {
-            if h.record.x != 0.0 {
-                add(&h.record, h.i as usize, h.j as usize);
+            if h.add_i {
+                add_i(&h.record, h.i as usize);
+            }
+            if h.add_j {
+                add_j(&h.record, h.j as usize);
             }
         }
     }
@@ -527,6 +638,7 @@ mod tests {
             reference_x: f,
             reference_y: f,
             pairs: NonNull::<(u32, u32)>::dangling().as_ptr(),
+            first_pair_grain: NonNull::<u32>::dangling().as_ptr(),
             pair_history: f,
             pair_count: 0,
             walls: NonNull::<(u32, u8)>::dangling().as_ptr(),
