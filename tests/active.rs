@@ -267,6 +267,57 @@ fn every_grain_moving_the_split_step_gives_the_one_thread_bits() {
 }
 
 #[test]
+fn any_cut_of_the_pair_list_between_threads_gives_the_one_thread_bits() {
+    // The split step cuts the pair list where the parts' times say, which
+    // changes from run to run; any cut must give the same bits, down to a
+    // part with no pairs or with all of them.
+    let cache = tempfile::tempdir().unwrap();
+    let start = grainsweep::bench::driven_world(
+        grainsweep::engine::contact_law::ContactLaw::Cylinder,
+        cache.path(),
+    )
+    .unwrap();
+    let n = start.grains().len();
+    let run = |threads: usize, cuts: Option<Vec<usize>>| {
+        let mut w = start.clone();
+        w.set_active_set(false);
+        w.set_threads(threads).unwrap();
+        w.set_thread_split(8);
+        w.set_split_cuts(cuts).unwrap();
+        w.advance(1000).unwrap();
+        w.snapshot()
+    };
+    let reference = run(1, None);
+    let cuts = [
+        vec![0, 0, n],
+        vec![0, 1, n],
+        vec![0, n / 3, n],
+        vec![0, n - 1, n],
+        vec![0, n, n],
+        vec![0, 0, 0, n],
+        vec![0, 0, n, n],
+        vec![0, n / 4, n / 2, n],
+        vec![0, n / 2, n / 2 + 1, n],
+        vec![0, n, n, n],
+    ];
+    for c in cuts {
+        let threads = c.len() - 1;
+        assert!(run(threads, Some(c.clone())) == reference, "cuts {c:?}");
+    }
+    // Cuts that are not a partition of the grains are refused.
+    let mut w = start.clone();
+    w.set_threads(2).unwrap();
+    for bad in [
+        vec![0, n],
+        vec![1, 2, n],
+        vec![0, n + 1, n],
+        vec![0, 3, n + 1],
+    ] {
+        assert!(w.set_split_cuts(Some(bad.clone())).is_err(), "{bad:?}");
+    }
+}
+
+#[test]
 fn a_thread_count_changed_between_chunks_keeps_the_one_thread_bits() {
     // What a campaign's job does when it takes idle cores or gives them
     // back (campaign::cores): the threads change between chunks of steps,

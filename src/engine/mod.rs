@@ -106,6 +106,9 @@ struct Settings {
     /// Whether a Δt above the network's critical step stops the run (the
     /// default); off only to measure where the integration really fails.
     network_guard: bool,
+    /// Where a split step cuts the grain pair list, as the first grain of
+    /// each part and the grain count (none: where the parts' times say).
+    split_cuts: Option<Vec<usize>>,
 }
 
 /// What a step works with besides the state: scratch buffers, written
@@ -226,6 +229,7 @@ impl World {
             crowding: Crowding::default(),
             lists_always: false,
             network_guard: true,
+            split_cuts: None,
         };
         let state = State {
             step: 0,
@@ -403,8 +407,17 @@ impl World {
     pub fn set_threads(&mut self, n: usize) -> Result<(), EngineError> {
         let min_items = self.threads.min_items();
         self.threads = Threads::new(n).map_err(|e| EngineError::InvalidConfig(vec![e]))?;
-        // A split threshold set before (`set_thread_split`) stays.
+        // A split threshold set before (`set_thread_split`) stays; cuts
+        // given for another thread count do not.
         self.threads.split_from(min_items);
+        if self
+            .settings
+            .split_cuts
+            .as_ref()
+            .is_some_and(|c| c.len() != self.threads.count() + 1)
+        {
+            self.settings.split_cuts = None;
+        }
         Ok(())
     }
 
@@ -413,6 +426,31 @@ impl World {
     /// only for at least as many grains. The results do not depend on it.
     pub fn set_thread_split(&mut self, min_items: usize) {
         self.threads.split_from(min_items);
+    }
+
+    /// Cut the grain pair list of a split step's contacts stage at these
+    /// grains: the first grain of each of the threads' parts, then the
+    /// grain count (`threads` + 1 entries, not decreasing); `None` (the
+    /// default): where the time each part took says, moved at every step.
+    /// The results do not depend on it; for tests of any cut. A change of
+    /// the thread count drops cuts given for another.
+    pub fn set_split_cuts(&mut self, cuts: Option<Vec<usize>>) -> Result<(), EngineError> {
+        if let Some(c) = &cuts {
+            let n = self.state.grains.len();
+            let parts = self.threads.count();
+            let valid = c.len() == parts + 1
+                && c[0] == 0
+                && c[parts] == n
+                && c.windows(2).all(|w| w[0] <= w[1]);
+            if !valid {
+                return Err(EngineError::InvalidConfig(vec![format!(
+                    "split cuts {c:?}: {} grains from 0 to {n}, not decreasing, for {parts} threads",
+                    parts + 1
+                )]));
+            }
+        }
+        self.settings.split_cuts = cuts;
+        Ok(())
     }
 
     /// Take the awake grains' list path even when every grain is awake
@@ -675,7 +713,7 @@ impl World {
     /// this call, while every grain is awake (those that end with a sleep
     /// check run on this thread); returns when some grain sleeps.
     fn advance_split(&mut self, end: u64) -> Result<(), EngineError> {
-        let crew = Crew::new(self.threads.count());
+        let crew = Crew::new(self.threads.count(), self.settings.split_cuts.as_deref());
         std::thread::scope(|s| {
             for part in 1..crew.parts {
                 let crew = &crew;

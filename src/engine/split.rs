@@ -103,9 +103,10 @@ pub(super) enum SplitStage {
 
 /// The state a stage works on, as raw parts: each worker writes only the
 /// elements of its own range (grains, or contacts), except the force sums
-/// of [`forces_in_order`], which part 0 writes beyond its range at once and
-/// every later part only in the turn the `pairs_summed` flags give it; the
-/// barriers order the stages.
+/// of [`forces_in_order`]: a part writes at once the sums of grains no
+/// lower part adds to (part 0: of every grain it adds to), and the others
+/// only in the turn the `pairs_summed` flags give it; the barriers order
+/// the stages.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Job {
     pub(super) stage: SplitStage,
@@ -147,7 +148,8 @@ pub(super) struct Job {
 
 // Safety: a job's pointers are used only between two barriers, while the
 // leader does not touch the world, each worker on its own elements or (the
-// force sums of `forces_in_order`) in its turn.
+// force sums of `forces_in_order`) on grains no lower part adds to, or in
+// its turn.
 unsafe impl Send for Job {}
 
 /// What one worker found in its range.
@@ -188,8 +190,9 @@ pub(super) struct Crew {
     /// Per part, whether it has added its grain pairs' records this stage
     /// (see [`forces_in_order`]).
     pairs_summed: Vec<AtomicBool>,
-    /// Per part, the records of its touching pairs, in list order, while it
-    /// waits for its turn to add them (each part locks only its own).
+    /// Per part, the records of its touching pairs with a share for a grain
+    /// a lower part adds to, in list order, while it waits for its turn to
+    /// add those shares (each part locks only its own).
     held: Vec<Mutex<Vec<HeldRecord>>>,
     job: Mutex<Option<Job>>,
     outputs: Vec<Mutex<PartOutput>>,
@@ -198,6 +201,8 @@ pub(super) struct Crew {
     /// count), or [`UNSET`] before [`Crew::balance`] first set them; the
     /// leader moves them between stages (the barriers order that).
     pair_cuts: Vec<AtomicUsize>,
+    /// Whether the cuts were given, and stay.
+    fixed_cuts: bool,
     /// The part that panics in its next stage (for a test of the barrier).
     #[cfg(test)]
     fail_part: Option<usize>,
@@ -221,8 +226,18 @@ pub(super) fn note(best: &mut (f64, usize), x: f64, i: usize) {
 }
 
 impl Crew {
-    pub(super) fn new(parts: usize) -> Crew {
+    /// A crew of `parts` parts; with `cuts` (`parts` + 1 grains, from 0 to
+    /// the grain count, not decreasing) the pair list is always cut there
+    /// instead of where [`Crew::balance`] finds (for tests of any cut).
+    pub(super) fn new(parts: usize, cuts: Option<&[usize]>) -> Crew {
+        if let Some(cuts) = cuts {
+            assert!(
+                cuts.len() == parts + 1 && cuts[0] == 0 && cuts.windows(2).all(|w| w[0] <= w[1]),
+                "cuts {cuts:?} for {parts} parts"
+            );
+        }
         Crew {
+            fixed_cuts: cuts.is_some(),
             parts,
             barrier: SpinBarrier::new(parts),
             pairs_summed: (0..parts).map(|_| AtomicBool::new(false)).collect(),
@@ -231,7 +246,9 @@ impl Crew {
             outputs: (0..parts)
                 .map(|_| Mutex::new(PartOutput::default()))
                 .collect(),
-            pair_cuts: (0..=parts).map(|_| AtomicUsize::new(UNSET)).collect(),
+            pair_cuts: (0..=parts)
+                .map(|k| AtomicUsize::new(cuts.map_or(UNSET, |c| c[k])))
+                .collect(),
             #[cfg(test)]
             fail_part: None,
         }
@@ -294,7 +311,7 @@ impl Crew {
     /// Any cut gives the same bits; only the waiting changes.
     pub(super) fn balance(&self, pairs: &[(u32, u32)], n: usize, outs: &[PartOutput]) {
         let total: f64 = outs.iter().map(|o| o.ready_seconds).sum();
-        if !(total > 0.0 && total.is_finite()) || pairs.is_empty() {
+        if self.fixed_cuts || !(total > 0.0 && total.is_finite()) || pairs.is_empty() {
             return;
         }
         let parts = self.parts;
@@ -322,6 +339,10 @@ impl Crew {
             let now = outs[k].pair_range.0 as f64;
             let index = (now + 0.5 * (balanced - now)).round() as usize;
             *cut = pairs.get(index).map_or(n, |p| p.0 as usize);
+        }
+        // Not decreasing, whatever the rounding above.
+        for k in 1..=parts {
+            cuts[k] = cuts[k].max(cuts[k - 1]);
         }
         for (slot, grain) in self.pair_cuts.iter().zip(cuts) {
             slot.store(grain, Ordering::Relaxed);
@@ -457,9 +478,10 @@ unsafe fn forces_in_order(
     let mut touching = [0u16; SCREEN_CHUNK];
     let mut records = [ContactRecord::default(); SCREEN_CHUNK];
     // Forces as raw pointers: the predict stage zeroed them (the barrier
-    // orders that before this stage), part 0 adds at once, and part t adds
-    // to a grain only after part t − 1 is done with it (the flags), so no
-    // two parts touch one element at once.
+    // orders that before this stage). A part adds at once to the grains no
+    // lower part adds to (no higher part adds to them before this part's
+    // flag), and to the others only after part t − 1 is done (the flags,
+    // set in part order), so no two parts touch one element at once.
     let add_i = |r: &ContactRecord, i: usize| {
         *job.fx.add(i) += r.fx;
         *job.fy.add(i) += r.fy;
@@ -659,7 +681,7 @@ mod tests {
     fn a_part_that_panics_ends_the_step_instead_of_hanging_it() {
         // Without the broken barrier the other party would wait for ever.
         for failing in [None, Some(0), Some(1)] {
-            let mut crew = Crew::new(2);
+            let mut crew = Crew::new(2, None);
             crew.fail_part = failing;
             let run = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 std::thread::scope(|s| {
