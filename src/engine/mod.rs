@@ -1701,4 +1701,39 @@ mod tests {
         assert_eq!(w.threads.min_items(), 8);
         assert_eq!(Threads::new(2).unwrap().min_items(), default_split);
     }
+
+    #[test]
+    fn a_snapshot_whose_contact_lists_are_out_of_order_is_refused() {
+        // A row of touching grains, so that there are pairs to reorder.
+        let config = SimConfig::new(Scene::small(), 1e-3, 1);
+        let s = &config.scene;
+        let radii = [s.small_diameter / 2.0, s.large_diameter / 2.0];
+        let x: Vec<f64> = (0..6)
+            .map(|k| 0.01 + k as f64 * 0.9 * s.small_diameter)
+            .collect();
+        let grains = Particles::at_rest(
+            &x,
+            &[0.02; 6],
+            &[0; 6],
+            radii,
+            s.grain_thickness,
+            s.grain_material.density,
+        );
+        let w = World::with_grains(config, grains).unwrap();
+        let key = run_key(w.config());
+        let restore = |state: &State| {
+            snapshot::decode(&snapshot::encode(state, key), key, w.state.grains.clone())
+        };
+        assert!(restore(&w.state).is_ok());
+        assert!(w.state.contacts.pairs.len() >= 2, "pairs to reorder");
+        let mut swapped = w.state.clone();
+        swapped.contacts.pairs.swap(0, 1);
+        let mut reversed = w.state.clone();
+        let (i, j) = reversed.contacts.pairs[0];
+        reversed.contacts.pairs[0] = (j, i);
+        for bad in [swapped, reversed] {
+            let err = restore(&bad).unwrap_err();
+            assert!(err.contains("out of order"), "{err}");
+        }
+    }
 }

@@ -148,6 +148,17 @@ impl State {
         if lengths.iter().any(|(a, b)| a != b) || bad_index {
             return Err("inconsistent contact lists".into());
         }
+        // The split step's order of additions, and which thread may add to
+        // which grain, rest on pairs (i < j) sorted by (i, j), and on wall
+        // and intruder contacts sorted by grain, as the neighbor build makes
+        // them.
+        let pairs_sorted =
+            c.pairs.iter().all(|&(i, j)| i < j) && c.pairs.windows(2).all(|p| p[0] < p[1]);
+        let walls_sorted = c.walls.windows(2).all(|w| w[0] < w[1]);
+        let intruder_sorted = c.intruder.windows(2).all(|w| w[0] < w[1]);
+        if !(pairs_sorted && walls_sorted && intruder_sorted) {
+            return Err("contact lists out of order".into());
+        }
         Ok(())
     }
 
