@@ -267,10 +267,10 @@ fn every_grain_moving_the_split_step_gives_the_one_thread_bits() {
 }
 
 #[test]
-fn any_cut_of_the_pair_list_between_threads_gives_the_one_thread_bits() {
-    // The split step cuts the pair list where the parts' times say, which
-    // changes from run to run; any cut must give the same bits, down to a
-    // part with no pairs or with all of them.
+fn any_cut_of_the_grains_and_the_pair_list_between_threads_gives_the_one_thread_bits() {
+    // The split step cuts the grains and the pair list where the parts'
+    // times say, which changes from run to run; any cut must give the same
+    // bits, down to a part with no grains or pairs or with all of them.
     let cache = tempfile::tempdir().unwrap();
     let start = grainsweep::bench::driven_world(
         grainsweep::engine::contact_law::ContactLaw::Cylinder,

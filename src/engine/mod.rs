@@ -49,7 +49,7 @@ use packing::Packing;
 use parallel::{Slots, Threads};
 use particles::{Intruder, Particles};
 pub use scene::{Coefficients, Numerics, Scene, SimConfig};
-use split::{Crew, Job, SplitStage};
+use split::{Crew, GrainStage, Job, SplitStage};
 use stability::{ChatterCount, NetworkEstimator, NetworkStep};
 use state::{ForceReport, StabilityState, State};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -428,10 +428,11 @@ impl World {
         self.threads.split_from(min_items);
     }
 
-    /// Cut the grain pair list of a split step's contacts stage at these
-    /// grains: the first grain of each of the threads' parts, then the
-    /// grain count (`threads` + 1 entries, not decreasing); `None` (the
-    /// default): where the time each part took says, moved at every step.
+    /// Cut the grains of a split step's stages, and the grain pair list of
+    /// its contacts stage, at these grains: the first grain of each of the
+    /// threads' parts, then the grain count (`threads` + 1 entries, not
+    /// decreasing); `None` (the default): where the time each part took
+    /// says, moved at every step.
     /// The results do not depend on it; for tests of any cut. A change of
     /// the thread count drops cuts given for another.
     pub fn set_split_cuts(&mut self, cuts: Option<Vec<usize>>) -> Result<(), EngineError> {
@@ -817,6 +818,7 @@ impl World {
         self.state.active.integrated += n;
         self.counters.integrated += n;
         let outs = crew.run(self.split_job(SplitStage::Predict { h: 0.5 * dt, dt }));
+        crew.balance_grains(GrainStage::Predict, self.state.grains.len(), &outs);
         let escaped = outs.iter().filter_map(|o| o.escaped).min();
         let max_move2 = outs.iter().fold(0.0f64, |m, o| m.max(o.max_move2));
         self.move_intruder();
@@ -876,7 +878,8 @@ impl World {
     /// [`World::correct`] split (a split step never ends with a sleep check).
     fn correct_split(&mut self, crew: &Crew) {
         let h = 0.5 * self.settings.config.numerics.dt;
-        crew.run(self.split_job(SplitStage::Kick { h }));
+        let outs = crew.run(self.split_job(SplitStage::Kick { h }));
+        crew.balance_grains(GrainStage::Kick, self.state.grains.len(), &outs);
     }
 
     fn rebuild_neighbors(&mut self) {

@@ -85,6 +85,13 @@ impl SpinBarrier {
     }
 }
 
+/// The stages whose parts are ranges of grains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum GrainStage {
+    Predict,
+    Kick,
+}
+
 /// What a stage does.
 #[derive(Debug, Clone, Copy)]
 pub(super) enum SplitStage {
@@ -163,10 +170,12 @@ pub(super) struct PartOutput {
     pub(super) pairs_best: (f64, usize),
     /// Largest overlap x among the wall contacts and its grain.
     pub(super) walls_best: (f64, usize),
-    /// The part's range of the grain pair list in the contacts stage.
-    pub(super) pair_range: (usize, usize),
-    /// Seconds from the start of the contacts stage until the part was
-    /// ready to add the records it kept (part 0: until it had added all).
+    /// The part's range of the stage's items: grains in the predict and
+    /// kick stages, the grain pair list in the contacts stage.
+    pub(super) range: (usize, usize),
+    /// Seconds from the start of the stage until the part was done (in the
+    /// contacts stage: until it was ready to add the records it kept; part
+    /// 0, until it had added all).
     pub(super) ready_seconds: f64,
 }
 
@@ -201,6 +210,13 @@ pub(super) struct Crew {
     /// count), or [`UNSET`] before [`Crew::balance`] first set them; the
     /// leader moves them between stages (the barriers order that).
     pair_cuts: Vec<AtomicUsize>,
+    /// Per part and one more, the grain at which the part's range starts
+    /// in the predict stage, and in the kick stage (as `pair_cuts`): a
+    /// half kick costs more for a grain that slides or breaks free of the
+    /// plate, and those are where the intruder drives the packing, in one
+    /// part's range more than in the other's.
+    predict_cuts: Vec<AtomicUsize>,
+    kick_cuts: Vec<AtomicUsize>,
     /// Whether the cuts were given, and stay.
     fixed_cuts: bool,
     /// The part that panics in its next stage (for a test of the barrier).
@@ -211,9 +227,50 @@ pub(super) struct Crew {
 /// A cut of [`Crew::pair_cuts`] not set yet.
 const UNSET: usize = usize::MAX;
 
-/// `start..end` of part `part` of `parts` of `len` items.
-fn range(len: usize, part: usize, parts: usize) -> (usize, usize) {
-    (len * part / parts, len * (part + 1) / parts)
+/// The inner cuts (parts 1 and up), as indices into a stage's `len`
+/// items, half way from where the parts of `outs` started to where, if
+/// each part's items cost in the next stage what they took in this one
+/// (spread evenly over its range), every part would be done at the same
+/// time; `None` without a usable time.
+fn balanced_cuts(outs: &[PartOutput], len: usize) -> Option<impl Iterator<Item = usize> + '_> {
+    let total: f64 = outs.iter().map(|o| o.ready_seconds).sum();
+    if !(total > 0.0 && total.is_finite()) {
+        return None;
+    }
+    let parts = outs.len();
+    Some((1..parts).map(move |k| {
+        // Where the time spent reaches the k-th share.
+        let share = total * k as f64 / parts as f64;
+        let mut spent = 0.0;
+        let mut balanced = len as f64;
+        for o in outs {
+            let (a, b) = o.range;
+            if spent + o.ready_seconds >= share {
+                let within = if o.ready_seconds > 0.0 {
+                    (share - spent) / o.ready_seconds
+                } else {
+                    0.0
+                };
+                balanced = a as f64 + within * (b - a) as f64;
+                break;
+            }
+            spent += o.ready_seconds;
+        }
+        let now = outs[k].range.0 as f64;
+        (now + 0.5 * (balanced - now)).round() as usize
+    }))
+}
+
+/// Store the inner cuts `inner` (grains) in `slots`, from grain 0 to `n`,
+/// kept not decreasing whatever the rounding.
+fn store_cuts(slots: &[AtomicUsize], inner: impl Iterator<Item = usize>, n: usize) {
+    let mut last = 0;
+    slots[0].store(0, Ordering::Relaxed);
+    for (slot, grain) in slots[1..slots.len() - 1].iter().zip(inner) {
+        last = grain.min(n).max(last);
+        slot.store(last, Ordering::Relaxed);
+    }
+    slots[slots.len() - 1].store(n, Ordering::Relaxed);
 }
 
 /// Note overlap `x` of grain `i` as the one-thread pass does: the first
@@ -227,8 +284,9 @@ pub(super) fn note(best: &mut (f64, usize), x: f64, i: usize) {
 
 impl Crew {
     /// A crew of `parts` parts; with `cuts` (`parts` + 1 grains, from 0 to
-    /// the grain count, not decreasing) the pair list is always cut there
-    /// instead of where [`Crew::balance`] finds (for tests of any cut).
+    /// the grain count, not decreasing) the grains and the pair list are
+    /// always cut there instead of where [`Crew::balance`] finds (for tests
+    /// of any cut).
     pub(super) fn new(parts: usize, cuts: Option<&[usize]>) -> Crew {
         if let Some(cuts) = cuts {
             assert!(
@@ -236,6 +294,11 @@ impl Crew {
                 "cuts {cuts:?} for {parts} parts"
             );
         }
+        let given = || {
+            (0..=parts)
+                .map(|k| AtomicUsize::new(cuts.map_or(UNSET, |c| c[k])))
+                .collect()
+        };
         Crew {
             fixed_cuts: cuts.is_some(),
             parts,
@@ -246,9 +309,9 @@ impl Crew {
             outputs: (0..parts)
                 .map(|_| Mutex::new(PartOutput::default()))
                 .collect(),
-            pair_cuts: (0..=parts)
-                .map(|k| AtomicUsize::new(cuts.map_or(UNSET, |c| c[k])))
-                .collect(),
+            pair_cuts: given(),
+            predict_cuts: given(),
+            kick_cuts: given(),
             #[cfg(test)]
             fail_part: None,
         }
@@ -302,6 +365,24 @@ impl Crew {
         }
     }
 
+    /// The range of grains of part `part` in `stage` (predict or kick), of
+    /// `n` grains: equal shares until [`Crew::balance_grains`] timed one.
+    fn grain_range(&self, stage: GrainStage, n: usize, part: usize) -> (usize, usize) {
+        let cuts = self.grain_cuts(stage);
+        let at = |k: usize| match cuts[k].load(Ordering::Relaxed) {
+            UNSET => n * k / self.parts,
+            grain => grain.min(n),
+        };
+        (at(part), at(part + 1))
+    }
+
+    fn grain_cuts(&self, stage: GrainStage) -> &[AtomicUsize] {
+        match stage {
+            GrainStage::Predict => &self.predict_cuts,
+            GrainStage::Kick => &self.kick_cuts,
+        }
+    }
+
     /// After a contacts stage over `pairs` (of `n` grains) whose parts gave
     /// `outs`: move the cuts of the pair list half way to where, if each
     /// part's pairs cost in the next stage what they took in this one,
@@ -310,42 +391,25 @@ impl Crew {
     /// intruder has packed the grains together most listed pairs touch.
     /// Any cut gives the same bits; only the waiting changes.
     pub(super) fn balance(&self, pairs: &[(u32, u32)], n: usize, outs: &[PartOutput]) {
-        let total: f64 = outs.iter().map(|o| o.ready_seconds).sum();
-        if self.fixed_cuts || !(total > 0.0 && total.is_finite()) || pairs.is_empty() {
+        if self.fixed_cuts || pairs.is_empty() {
             return;
         }
-        let parts = self.parts;
-        let mut cuts = vec![0; parts + 1];
-        cuts[parts] = n;
-        for (k, cut) in cuts.iter_mut().enumerate().take(parts).skip(1) {
-            // Where the time spent, taken as even over each part's pairs,
-            // reaches the k-th share.
-            let share = total * k as f64 / parts as f64;
-            let mut spent = 0.0;
-            let mut balanced = pairs.len() as f64;
-            for o in outs {
-                let (a, b) = o.pair_range;
-                if spent + o.ready_seconds >= share {
-                    let within = if o.ready_seconds > 0.0 {
-                        (share - spent) / o.ready_seconds
-                    } else {
-                        0.0
-                    };
-                    balanced = a as f64 + within * (b - a) as f64;
-                    break;
-                }
-                spent += o.ready_seconds;
-            }
-            let now = outs[k].pair_range.0 as f64;
-            let index = (now + 0.5 * (balanced - now)).round() as usize;
-            *cut = pairs.get(index).map_or(n, |p| p.0 as usize);
+        let Some(indices) = balanced_cuts(outs, pairs.len()) else {
+            return;
+        };
+        let cuts = indices.map(|index| pairs.get(index).map_or(n, |p| p.0 as usize));
+        store_cuts(&self.pair_cuts, cuts, n);
+    }
+
+    /// After a predict or kick stage over `n` grains whose parts gave
+    /// `outs`: move the grain cuts of that stage half way to where the
+    /// parts would be done at the same time (as [`Crew::balance`]).
+    pub(super) fn balance_grains(&self, stage: GrainStage, n: usize, outs: &[PartOutput]) {
+        if self.fixed_cuts || n == 0 {
+            return;
         }
-        // Not decreasing, whatever the rounding above.
-        for k in 1..=parts {
-            cuts[k] = cuts[k].max(cuts[k - 1]);
-        }
-        for (slot, grain) in self.pair_cuts.iter().zip(cuts) {
-            slot.store(grain, Ordering::Relaxed);
+        if let Some(cuts) = balanced_cuts(outs, n) {
+            store_cuts(self.grain_cuts(stage), cuts, n);
         }
     }
 
@@ -366,13 +430,14 @@ unsafe fn run_stage(job: &Job, part: usize, crew: &Crew) -> PartOutput {
     if crew.fail_part == Some(part) {
         panic!("part {part} fails on purpose");
     }
-    let parts = crew.parts;
     use std::slice::{from_raw_parts, from_raw_parts_mut};
     let mut out = PartOutput::default();
     let n = job.n;
     match job.stage {
         SplitStage::Predict { h, dt } => {
-            let (a, b) = range(n, part, parts);
+            let started = std::time::Instant::now();
+            let (a, b) = crew.grain_range(GrainStage::Predict, n, part);
+            out.range = (a, b);
             kick_range(job, a, b, h, true);
             let m = b - a;
             let (x, y) = (
@@ -394,10 +459,14 @@ unsafe fn run_stage(job: &Job, part: usize, crew: &Crew) -> PartOutput {
             from_raw_parts_mut(job.fx.add(a), m).fill(0.0);
             from_raw_parts_mut(job.fy.add(a), m).fill(0.0);
             from_raw_parts_mut(job.torque.add(a), m).fill(0.0);
+            out.ready_seconds = started.elapsed().as_secs_f64();
         }
         SplitStage::Kick { h } => {
-            let (a, b) = range(n, part, parts);
+            let started = std::time::Instant::now();
+            let (a, b) = crew.grain_range(GrainStage::Kick, n, part);
+            out.range = (a, b);
             kick_range(job, a, b, h, false);
+            out.ready_seconds = started.elapsed().as_secs_f64();
         }
         SplitStage::ContactsInOrder { dt } => {
             let mut held = crew.held[part].lock().expect("held records");
@@ -470,7 +539,7 @@ unsafe fn forces_in_order(
     let (a, b) = (cut(first), cut(end));
     let pairs = &all_pairs[a..b];
     let mut out = PartOutput {
-        pair_range: (a, b),
+        range: (a, b),
         ..PartOutput::default()
     };
     let history = from_raw_parts_mut(job.pair_history.add(a), b - a);
