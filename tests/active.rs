@@ -240,11 +240,7 @@ fn every_grain_moving_the_split_step_gives_the_one_thread_bits() {
     // rebuilt on the way. The split steps of 2 and 3 threads must add each
     // grain's records as one thread does.
     let cache = tempfile::tempdir().unwrap();
-    let start = grainsweep::bench::driven_world(
-        grainsweep::engine::contact_law::ContactLaw::Cylinder,
-        cache.path(),
-    )
-    .unwrap();
+    let start = driven_cylinder_world(cache.path());
     let run = |threads: usize| {
         let mut w = start.clone();
         w.set_active_set(false);
@@ -272,11 +268,7 @@ fn any_cut_of_the_grains_and_the_pair_list_between_threads_gives_the_one_thread_
     // times say, which changes from run to run; any cut must give the same
     // bits, down to a part with no grains or pairs or with all of them.
     let cache = tempfile::tempdir().unwrap();
-    let start = grainsweep::bench::driven_world(
-        grainsweep::engine::contact_law::ContactLaw::Cylinder,
-        cache.path(),
-    )
-    .unwrap();
+    let start = driven_cylinder_world(cache.path());
     let n = start.grains().len();
     let run = |threads: usize, cuts: Option<Vec<usize>>| {
         let mut w = start.clone();
@@ -365,4 +357,11 @@ fn a_thread_count_changed_between_chunks_keeps_the_one_thread_bits() {
         "the lists were rebuilt on the way"
     );
     assert!(one.snapshot() == changing.snapshot());
+}
+
+/// The bench's driven scene (every grain moving, no plate friction) under
+/// the cylinder law, its packing cached in `cache`.
+fn driven_cylinder_world(cache: &std::path::Path) -> grainsweep::engine::World {
+    grainsweep::bench::driven_world(grainsweep::engine::contact_law::ContactLaw::Cylinder, cache)
+        .unwrap()
 }

@@ -409,14 +409,7 @@ fn sim_resume_takes_an_interrupted_job_on_from_its_checkpoint_and_only_reads() {
 
     // To the end: the results of the run that was never interrupted.
     let resumed = summary(&["sim", "--job", &id, "--db", s(&db), "--resume", "--json"]);
-    let clock = |k: &str| k == "wall_seconds" || k.ends_with("_per_second") || k == "stage_seconds";
-    let keys: Vec<&String> = stored.as_object().unwrap().keys().collect();
-    assert!(keys.len() > 20);
-    for k in keys {
-        if !clock(k) {
-            assert_eq!(resumed[k], stored[k], "{k}");
-        }
-    }
+    assert_same_results(&resumed, &stored);
     // --steps: that many steps on from the checkpoint, then the summary.
     let part = summary(&[
         "sim",
@@ -463,14 +456,7 @@ fn a_finished_run_exits_0_and_sim_job_reruns_it_exactly() {
     assert!(out.status.success(), "{}", text(&out.stderr));
     let rerun: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let stored: serde_json::Value = serde_json::from_str(&summary).unwrap();
-    let clock = |k: &str| k == "wall_seconds" || k.ends_with("_per_second") || k == "stage_seconds";
-    let keys: Vec<&String> = stored.as_object().unwrap().keys().collect();
-    assert!(keys.len() > 20);
-    for k in keys {
-        if !clock(k) {
-            assert_eq!(rerun[k], stored[k], "{k}");
-        }
-    }
+    assert_same_results(&rerun, &stored);
     assert_eq!(std::fs::read(&db).unwrap(), before, "sim --job only reads");
     let out = grainsweep(&["sim", "--job", "nope", "--db", s(&db)]);
     assert_eq!(out.status.code(), Some(2));
@@ -624,4 +610,17 @@ fn version_names_the_model_and_the_commit() {
     assert!(std::fs::read_to_string(model)
         .unwrap()
         .contains("## Contact law"));
+}
+
+/// Every field of a stored job summary (more than 20) is the same in `got`,
+/// except those that time the run.
+fn assert_same_results(got: &serde_json::Value, stored: &serde_json::Value) {
+    let clock = |k: &str| k == "wall_seconds" || k.ends_with("_per_second") || k == "stage_seconds";
+    let keys: Vec<&String> = stored.as_object().unwrap().keys().collect();
+    assert!(keys.len() > 20);
+    for k in keys {
+        if !clock(k) {
+            assert_eq!(got[k], stored[k], "{k}");
+        }
+    }
 }
