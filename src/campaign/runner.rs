@@ -541,35 +541,48 @@ fn acquire(
         Ok(p) => p,
         Err(msg) => return Ok(Err(format!("initial packing: {msg}"))),
     };
-    let mut world = None;
+    let newest = newest_usable_checkpoint(reader, id, &config, &packing, |step, e| {
+        shared.say(&format!(
+            "job {id}: the checkpoint at step {step} is unusable ({e}); trying an older one"
+        ));
+        lease.delete_checkpoint(step)
+    })?;
     let mut earlier_seconds = 0.0;
-    for (step, bytes, seconds) in reader.checkpoints(id)? {
-        match World::restore(config.clone(), &packing, &bytes) {
-            Ok(w) => {
-                earlier_seconds = seconds;
-                shared.say(&format!(
-                    "job {}: resuming from its checkpoint at step {step}",
-                    shared.label(id, Some(&config))
-                ));
-                world = Some(w);
-                break;
-            }
-            Err(e) => {
-                shared.say(&format!(
-                    "job {id}: the checkpoint at step {step} is unusable ({e}); trying an older one"
-                ));
-                lease.delete_checkpoint(step)?;
-            }
+    let world = match newest {
+        Some((w, step, seconds)) => {
+            earlier_seconds = seconds;
+            shared.say(&format!(
+                "job {}: resuming from its checkpoint at step {step}",
+                shared.label(id, Some(&config))
+            ));
+            w
         }
-    }
-    let world = match world {
-        Some(w) => w,
         None => match World::new(config, &packing) {
             Ok(w) => w,
             Err(e) => return Ok(Err(e.to_string())),
         },
     };
     Ok(Ok((world, earlier_seconds)))
+}
+
+/// Job `id` restored from its newest checkpoint in `store` that restores,
+/// with that checkpoint's step and the wall time of the attempts before
+/// it [s]; `unusable` hears of each newer one that does not restore (and
+/// may remove it). `None`: no usable checkpoint.
+pub fn newest_usable_checkpoint(
+    store: &Store,
+    id: &str,
+    config: &SimConfig,
+    packing: &Packing,
+    mut unusable: impl FnMut(u64, &EngineError) -> Result<(), StoreError>,
+) -> Result<Option<(World, u64, f64)>, StoreError> {
+    for (step, bytes, seconds) in store.checkpoints(id)? {
+        match World::restore(config.clone(), packing, &bytes) {
+            Ok(w) => return Ok(Some((w, step, seconds))),
+            Err(e) => unusable(step, &e)?,
+        }
+    }
+    Ok(None)
 }
 
 /// Step the job in chunks until it is finished, fails, or the run stops;

@@ -1,6 +1,7 @@
 //! `grainsweep sim`: one simulation from flags or a stored job, its summary as text or JSON.
 
 use super::common::{check_db_directory, default_cache_dir, UsageError};
+use crate::campaign::runner::newest_usable_checkpoint;
 use crate::cli::{SceneName, SimArgs};
 use crate::engine::packing::Packing;
 use crate::engine::{packing, EngineError, Scene, SimConfig, Summary, World};
@@ -188,16 +189,13 @@ pub(super) fn run(args: SimArgs) -> Result<()> {
 /// unusable one is passed over, not removed).
 fn resumed(id: &str, db: &std::path::Path, config: SimConfig, packing: &Packing) -> Result<World> {
     let store = Store::open_read_only(db)?;
-    for (step, bytes, _) in store.checkpoints(id)? {
-        match World::restore(config.clone(), packing, &bytes) {
-            Ok(world) => {
-                eprintln!("job {id}: from its checkpoint at step {step}");
-                return Ok(world);
-            }
-            Err(e) => {
-                eprintln!("job {id}: the checkpoint at step {step} is unusable ({e}); trying an older one")
-            }
-        }
+    let newest = newest_usable_checkpoint(&store, id, &config, packing, |step, e| {
+        eprintln!("job {id}: the checkpoint at step {step} is unusable ({e}); trying an older one");
+        Ok(())
+    })?;
+    if let Some((world, step, _)) = newest {
+        eprintln!("job {id}: from its checkpoint at step {step}");
+        return Ok(world);
     }
     Err(UsageError(format!(
         "--resume: job '{id}' has no usable checkpoint in {} (only a job that was interrupted, or is running, keeps one)",
