@@ -50,28 +50,45 @@ impl<'a> GrainView<'a> {
             ..
         } = g;
         let view = GrainView {
-            x: &x[..n],
-            y: &y[..n],
-            vx: &vx[..n],
-            vy: &vy[..n],
-            omega: &omega[..n],
-            radius: &radius[..n],
-            species: &species[..n],
-        };
+            x,
+            y,
+            vx,
+            vy,
+            omega,
+            radius,
+            species,
+        }
+        .cut(n);
         (view, (&mut fx[..n], &mut fy[..n], &mut torque[..n]))
     }
 
     #[inline(always)]
     fn of(g: &'a Particles) -> GrainView<'a> {
-        let n = g.len();
         GrainView {
-            x: &g.x[..n],
-            y: &g.y[..n],
-            vx: &g.vx[..n],
-            vy: &g.vy[..n],
-            omega: &g.omega[..n],
-            radius: &g.radius[..n],
-            species: &g.species[..n],
+            x: &g.x,
+            y: &g.y,
+            vx: &g.vx,
+            vy: &g.vy,
+            omega: &g.omega,
+            radius: &g.radius,
+            species: &g.species,
+        }
+        .cut(g.len())
+    }
+
+    /// This view with every field cut to its first `n` grains: a grain
+    /// checked once against `n` is then in range of each field, with no
+    /// check per field.
+    #[inline(always)]
+    pub(crate) fn cut(&self, n: usize) -> GrainView<'a> {
+        GrainView {
+            x: &self.x[..n],
+            y: &self.y[..n],
+            vx: &self.vx[..n],
+            vy: &self.vy[..n],
+            omega: &self.omega[..n],
+            radius: &self.radius[..n],
+            species: &self.species[..n],
         }
     }
 }
@@ -1142,7 +1159,13 @@ mod tests {
         use crate::engine::contact_law::{contact_force, ContactLaw};
         use crate::engine::variants::CoulombTest;
         use std::cmp::Ordering::Less;
-        let (g, c0, ..) = crowd();
+        let (mut g, c0, ..) = crowd();
+        // Species drawn apart from the radii (the law takes its radii from
+        // the grains and only its constants by species), so that pairs of
+        // each species pair touch: small grains of the crowd never do.
+        for (i, s) in g.species.iter_mut().enumerate() {
+            *s = (((i as u64 * 2_654_435_761) >> 7) & 1) as u8;
+        }
         let view = GrainView::of(&g);
         // The touching pairs, the NaN grain's among them (NaN is not apart).
         let touching: Vec<usize> = (0..c0.pairs.len())
@@ -1158,6 +1181,16 @@ mod tests {
         assert!(touching
             .iter()
             .any(|&p| c0.pairs[p].0 == 777 || c0.pairs[p].1 == 777));
+        // Every species pair, in both orders, among them.
+        for species in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+            assert!(
+                touching.iter().any(|&p| {
+                    let (i, j) = c0.pairs[p];
+                    (g.species[i as usize], g.species[j as usize]) == species
+                }),
+                "no touching pair of species {species:?}"
+            );
+        }
         // Every third δ_t far beyond any Coulomb cap, the others far below
         // it, some of those −0.0.
         let history: Vec<f64> = (0..c0.pairs.len())
@@ -1194,7 +1227,21 @@ mod tests {
                 let mut config = SimConfig::new(Scene::small(), 1e-3, 1);
                 config.numerics.law = law;
                 config.model.coulomb = coulomb;
-                let (tables, _) = contact_tables(&config);
+                let (mut tables, _) = contact_tables(&config);
+                // Each species pair's constants told apart from the others',
+                // (0, 1) from (1, 0) too, so that a lane that took another
+                // pair's constants would not give the same bits.
+                for (k, p) in tables.grain_grain.iter_mut().flatten().enumerate() {
+                    let by = 1.0 + 0.125 * k as f64;
+                    p.x_per_overlap *= by;
+                    p.cylinder_prefactor *= by;
+                    p.hooke_stiffness *= by;
+                    p.hertz_prefactor *= by;
+                    p.normal_damping *= by;
+                    p.tangential_ratio *= by;
+                    p.friction *= by;
+                    p.tangential_damping *= by;
+                }
                 // Groups of four with both a sliding and a sticking pair:
                 // the blend, not only the shortcut when no lane slides.
                 let mixed = touching.chunks_exact(4).any(|four| {

@@ -130,6 +130,8 @@ mod vector {
         /// `!(self <= b)` (true if either is NaN).
         unsafe fn not_le(self, b: Self) -> Self::Mask;
         unsafe fn is_nan(self) -> Self::Mask;
+        /// The lanes whose `flags` byte is not 0.
+        unsafe fn nonzero(flags: [u8; LANES]) -> Self::Mask;
         /// `if mask { yes } else { no }` lane by lane.
         unsafe fn select(mask: Self::Mask, yes: Self, no: Self) -> Self;
         unsafe fn any(mask: Self::Mask) -> bool;
@@ -203,12 +205,60 @@ mod vector {
             unsafe { _mm256_cmp_pd::<_CMP_UNORD_Q>(self.0, self.0) }
         }
         #[inline(always)]
+        unsafe fn nonzero(flags: [u8; LANES]) -> __m256d {
+            unsafe {
+                let bytes = _mm_cvtsi32_si128(i32::from_le_bytes(flags));
+                let zero = _mm256_cmpeq_epi64(_mm256_cvtepu8_epi64(bytes), _mm256_setzero_si256());
+                _mm256_castsi256_pd(_mm256_xor_si256(zero, _mm256_set1_epi64x(-1)))
+            }
+        }
+        #[inline(always)]
         unsafe fn select(mask: __m256d, yes: Self, no: Self) -> Self {
             unsafe { Avx2(_mm256_blendv_pd(no.0, yes.0, mask)) }
         }
         #[inline(always)]
         unsafe fn any(mask: __m256d) -> bool {
             unsafe { _mm256_movemask_pd(mask) != 0 }
+        }
+    }
+
+    /// A constant of the law for each species pair, as lanes: entry
+    /// 2 s_i + s_j holds `tables.grain_grain[s_i][s_j]`'s in every lane.
+    type BySpecies<V> = [V; 4];
+
+    /// The constants of the law a group needs, by species pair, so that a
+    /// group picks its pairs' by blends instead of four loads per constant.
+    struct LawLanes<V> {
+        x_per_overlap: BySpecies<V>,
+        cylinder_prefactor: BySpecies<V>,
+        hooke_stiffness: BySpecies<V>,
+        hertz_prefactor: BySpecies<V>,
+        normal_damping: BySpecies<V>,
+        tangential_ratio: BySpecies<V>,
+        friction: BySpecies<V>,
+        tangential_damping: BySpecies<V>,
+    }
+
+    impl<V: Lanes> LawLanes<V> {
+        /// # Safety
+        /// The CPU has V's features.
+        #[inline(always)]
+        unsafe fn of(tables: &ContactTables) -> LawLanes<V> {
+            let t = &tables.grain_grain;
+            // Safety: this function's contract.
+            let lanes = |f: fn(&PairParams) -> f64| unsafe {
+                [t[0][0], t[0][1], t[1][0], t[1][1]].map(|p| V::splat(f(&p)))
+            };
+            LawLanes {
+                x_per_overlap: lanes(|p| p.x_per_overlap),
+                cylinder_prefactor: lanes(|p| p.cylinder_prefactor),
+                hooke_stiffness: lanes(|p| p.hooke_stiffness),
+                hertz_prefactor: lanes(|p| p.hertz_prefactor),
+                normal_damping: lanes(|p| p.normal_damping),
+                tangential_ratio: lanes(|p| p.tangential_ratio),
+                friction: lanes(|p| p.friction),
+                tangential_damping: lanes(|p| p.tangential_damping),
+            }
         }
     }
 
@@ -225,6 +275,7 @@ mod vector {
     ) {
         debug_assert_eq!(records.len() % LANES, 0);
         let n = g.x.len();
+        let g = &g.cut(n);
         let history = &mut history[..pairs.len()];
         // One law and one Coulomb test for every pair, as `contact_tables`
         // builds them, so a group needs no branch on either.
@@ -238,6 +289,8 @@ mod vector {
                 .all(|p| p.law == law && p.coulomb == coulomb),
             "grain pairs under more than one law"
         );
+        // Safety: the CPU has V's features (this function's contract).
+        let constants = unsafe { LawLanes::<V>::of(tables) };
         for (group, out) in records.chunks_exact_mut(LANES).enumerate() {
             let mut c = [0usize; LANES];
             let (mut i, mut j) = ([0usize; LANES], [0usize; LANES]);
@@ -253,8 +306,24 @@ mod vector {
                 );
                 h[l] = history[c[l]];
             }
+            let (si, sj) = (i.map(|k| g.species[k]), j.map(|k| g.species[k]));
+            // The species index the tables (two of them); one check per group.
+            let any = si.iter().chain(&sj).fold(0u8, |a, &s| a | s);
+            assert!(any < 2, "a species beyond the tables' two");
             // Safety: the CPU has V's features (this function's contract).
-            unsafe { group_of::<V>(g, tables, (law, coulomb), (&i, &j), &mut h, dt, out) };
+            unsafe {
+                let species = (V::nonzero(si), V::nonzero(sj));
+                group_of::<V>(
+                    g,
+                    &constants,
+                    species,
+                    (law, coulomb),
+                    (&i, &j),
+                    &mut h,
+                    dt,
+                    out,
+                )
+            };
             for l in 0..LANES {
                 history[c[l]] = h[l];
             }
@@ -262,24 +331,27 @@ mod vector {
     }
 
     /// One group's records into `out` and their δ_t advanced in `history`:
-    /// `pair_record` and `contact_force`, each branch a blend.
+    /// `pair_record` and `contact_force`, each branch a blend. `species`
+    /// gives the lanes whose first and whose second grain is of species 1.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     unsafe fn group_of<V: Lanes>(
         g: &GrainView,
-        tables: &ContactTables,
+        constants: &LawLanes<V>,
+        species: (V::Mask, V::Mask),
         (law, coulomb): (ContactLaw, CoulombTest),
         (i, j): (&[usize; LANES], &[usize; LANES]),
         history: &mut [f64; LANES],
         dt: f64,
         out: &mut [ContactRecord],
     ) {
-        let mut p = [&tables.grain_grain[0][0]; LANES];
-        for l in 0..LANES {
-            p[l] = &tables.grain_grain[g.species[i[l]] as usize][g.species[j[l]] as usize];
-        }
+        let (si, sj) = species;
         // Safety, for the whole body: the CPU has V's features.
         unsafe {
-            let field = |f: fn(&PairParams) -> f64| V::load(&p.map(f));
+            // tables.grain_grain[s_i][s_j] of each lane's pair.
+            let field = |f: &BySpecies<V>| {
+                V::select(si, V::select(sj, f[3], f[2]), V::select(sj, f[1], f[0]))
+            };
             let at = |v: &[f64], at: &[usize; LANES]| V::at(v, at);
             let splat = |v: f64| V::splat(v);
 
@@ -291,7 +363,7 @@ mod vector {
             let (nx, ny) = (dx.div(d), dy.div(d));
             let (tx, ty) = (ny.neg(), nx);
             let overlap = reach.sub(d);
-            let x_per_overlap = field(|p| p.x_per_overlap);
+            let x_per_overlap = field(&constants.x_per_overlap);
             let dvx = at(g.vx, i).sub(at(g.vx, j));
             let dvy = at(g.vy, i).sub(at(g.vy, j));
             let vn = dvx.mul(nx).add(dvy.mul(ny));
@@ -303,20 +375,20 @@ mod vector {
                     let x = overlap.mul(x_per_overlap);
                     let numerator = splat(P1).mul(x).mul(x).add(splat(P2).mul(x)).add(splat(P3));
                     let denominator = x.mul(x).add(splat(Q1).mul(x)).add(splat(Q2));
-                    field(|p| p.cylinder_prefactor).mul(numerator.div(denominator))
+                    field(&constants.cylinder_prefactor).mul(numerator.div(denominator))
                 }
-                ContactLaw::Hooke => field(|p| p.hooke_stiffness),
-                ContactLaw::Hertz => field(|p| p.hertz_prefactor).mul(overlap.sqrt()),
+                ContactLaw::Hooke => field(&constants.hooke_stiffness),
+                ContactLaw::Hertz => field(&constants.hertz_prefactor).mul(overlap.sqrt()),
             };
             let sqrt_kn = kn.sqrt();
             let normal = kn
                 .mul(overlap)
-                .sub(field(|p| p.normal_damping).mul(sqrt_kn).mul(vn));
-            let kt = field(|p| p.tangential_ratio).mul(kn);
+                .sub(field(&constants.normal_damping).mul(sqrt_kn).mul(vn));
+            let kt = field(&constants.tangential_ratio).mul(kn);
             let delta_t = V::load(history).add(vt.mul(splat(dt)));
-            let cap = field(|p| p.friction).mul(normal.abs());
+            let cap = field(&constants.friction).mul(normal.abs());
             let spring = kt.mul(delta_t);
-            let damping = field(|p| p.tangential_damping).mul(sqrt_kn).mul(vt);
+            let damping = field(&constants.tangential_damping).mul(sqrt_kn).mul(vt);
             // f64::signum: 1 with the sign of v, NaN where v is NaN.
             let signum = |v: V| V::select(v.is_nan(), splat(f64::NAN), v.one_with_sign());
             let kt_positive = kt.gt(splat(0.0));
