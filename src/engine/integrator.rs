@@ -547,6 +547,16 @@ impl Default for BlockScratch {
     }
 }
 
+/// `if pick { yes } else { no }`, bit for bit, as a mask of bits. Written
+/// as a select, a lane that keeps the value already in its place becomes a
+/// store of the other value under a mask (`vmaskmovpd`), which AMD's Zen
+/// runs slowly; as bits, the whole vector is stored.
+#[inline(always)]
+fn chosen(pick: bool, yes: f64, no: f64) -> f64 {
+    let mask = u64::from(pick).wrapping_neg();
+    f64::from_bits((yes.to_bits() & mask) | (no.to_bits() & !mask))
+}
+
 /// [`half_kick`] for a block of grains (at most [`BLOCK`]) without a branch
 /// per grain: both regimes are computed and the one `half_kick` would take
 /// is selected. Each result is made by the same operations in the same
@@ -595,15 +605,18 @@ fn plate_block<const RESET: bool>(
                 let slowed = (speed - plate(l).slow_by).max(0.0);
                 let scale = slowed / speed;
                 let s = sliding[l];
-                ux[l] = if s { vx[l] * scale + ax[l] * h } else { ux[l] };
-                uy[l] = if s { vy[l] * scale + ay[l] * h } else { uy[l] };
+                ux[l] = chosen(s, vx[l] * scale + ax[l] * h, ux[l]);
+                uy[l] = chosen(s, vy[l] * scale + ay[l] * h, uy[l]);
             }
         }
         for l in 0..m {
-            let rests = ux[l] * ux[l] + uy[l] * uy[l] <= plate(l).v2;
-            ux[l] = if rests { 0.0 } else { ux[l] };
-            uy[l] = if rests { 0.0 } else { uy[l] };
-            held[l] = rests;
+            held[l] = ux[l] * ux[l] + uy[l] * uy[l] <= plate(l).v2;
+        }
+        // A loop of its own: in the loop of the test, the compiler makes
+        // the zeroing a masked store again.
+        for l in 0..m {
+            ux[l] = chosen(!held[l], ux[l], 0.0);
+            uy[l] = chosen(!held[l], uy[l], 0.0);
         }
         return;
     }
@@ -642,8 +655,8 @@ fn plate_block<const RESET: bool>(
         // division are not needed (the loop below gives the same bits).
         for l in 0..m {
             let k = keeps_sliding[l];
-            ux[l] = if k { ux[l] } else { 0.0 };
-            uy[l] = if k { uy[l] } else { 0.0 };
+            ux[l] = chosen(k, ux[l], 0.0);
+            uy[l] = chosen(k, uy[l], 0.0);
             held[l] = !k & holds[l];
         }
         return;
@@ -662,8 +675,8 @@ fn plate_block<const RESET: bool>(
             (bx + ax[l] * keep * h, by + ay[l] * keep * h)
         };
         let k = keeps_sliding[l];
-        ux[l] = if k { ux[l] } else { sx };
-        uy[l] = if k { uy[l] } else { sy };
+        ux[l] = chosen(k, ux[l], sx);
+        uy[l] = chosen(k, uy[l], sy);
         held[l] = !k & holds[l];
     }
 }
@@ -700,7 +713,7 @@ fn static_spin_block(
             let c = plate(l);
             let keep = 1.0 - c.static_decel / (alpha[l] * alpha[l]).sqrt();
             let free = omega[l] + alpha[l] * keep * h;
-            omega1[l] = if breaks_free[l] { free } else { omega1[l] };
+            omega1[l] = chosen(breaks_free[l], free, omega1[l]);
         }
     }
 }
