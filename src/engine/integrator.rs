@@ -264,7 +264,7 @@ pub(crate) struct KickArrays<'a> {
     pub(crate) fx: &'a [f64],
     pub(crate) fy: &'a [f64],
     pub(crate) torque: &'a [f64],
-    pub(crate) mass: &'a [f64],
+    pub(crate) inverse_mass: &'a [f64],
     pub(crate) inertia: &'a [f64],
     pub(crate) species: &'a [u8],
     pub(crate) held: &'a mut [bool],
@@ -282,7 +282,7 @@ impl<'a> KickArrays<'a> {
             fx: &self.fx[r.clone()],
             fy: &self.fy[r.clone()],
             torque: &self.torque[r.clone()],
-            mass: &self.mass[r.clone()],
+            inverse_mass: &self.inverse_mass[r.clone()],
             inertia: &self.inertia[r.clone()],
             species: &self.species[r.clone()],
             held: &mut self.held[r.clone()],
@@ -304,7 +304,7 @@ impl<'a> KickArrays<'a> {
             fx: &g.fx,
             fy: &g.fy,
             torque: &g.torque,
-            mass: &g.mass,
+            inverse_mass: &g.inverse_mass,
             inertia: &g.inertia,
             species: &g.species,
             held,
@@ -379,7 +379,7 @@ pub(crate) fn kick_arrays_scalar<const TRACK: bool>(
     let n = a.vx.len();
     let (vx, vy, omega) = (&mut a.vx[..n], &mut a.vy[..n], &mut a.omega[..n]);
     let (fx, fy, torque) = (&a.fx[..n], &a.fy[..n], &a.torque[..n]);
-    let (mass, inertia, species) = (&a.mass[..n], &a.inertia[..n], &a.species[..n]);
+    let (inverse_mass, inertia, species) = (&a.inverse_mass[..n], &a.inertia[..n], &a.species[..n]);
     let held = &mut a.held[..n];
     let quiet = &mut a.quiet[..n];
     for i in 0..n {
@@ -388,7 +388,7 @@ pub(crate) fn kick_arrays_scalar<const TRACK: bool>(
             spin_basal[species[i] as usize].as_ref(),
             (vx[i], vy[i], omega[i]),
             (fx[i], fy[i], torque[i]),
-            (mass[i], inertia[i]),
+            (inverse_mass[i], inertia[i]),
             h,
             spin,
         );
@@ -743,10 +743,10 @@ fn kick_block<const TRACK: bool, const RESET: bool, const SPIN: bool, const UNIF
     let m = a.vx.len().min(BLOCK);
     let (vx, vy, omega) = (&mut a.vx[..m], &mut a.vy[..m], &mut a.omega[..m]);
     let (fx, fy, torque) = (&a.fx[..m], &a.fy[..m], &a.torque[..m]);
-    let (mass, inertia, species) = (&a.mass[..m], &a.inertia[..m], &a.species[..m]);
+    let (inverse_mass, inertia, species) = (&a.inverse_mass[..m], &a.inertia[..m], &a.species[..m]);
     let (held, quiet) = (&mut a.held[..m], &mut a.quiet[..m]);
     for l in 0..m {
-        let inv_m = 1.0 / mass[l];
+        let inv_m = inverse_mass[l];
         ax[l] = fx[l] * inv_m;
         ay[l] = fy[l] * inv_m;
         alpha[l] = torque[l] / inertia[l];
@@ -927,7 +927,7 @@ pub(crate) fn kick_listed<const TRACK: bool>(
     let n = a.vx.len();
     let (vx, vy, omega) = (&mut a.vx[..n], &mut a.vy[..n], &mut a.omega[..n]);
     let (fx, fy, torque) = (&a.fx[..n], &a.fy[..n], &a.torque[..n]);
-    let (mass, inertia, species) = (&a.mass[..n], &a.inertia[..n], &a.species[..n]);
+    let (inverse_mass, inertia, species) = (&a.inverse_mass[..n], &a.inertia[..n], &a.species[..n]);
     let held = &mut a.held[..n];
     let quiet = &mut a.quiet[..n];
     for &i in list {
@@ -937,7 +937,7 @@ pub(crate) fn kick_listed<const TRACK: bool>(
             spin_basal[species[i] as usize].as_ref(),
             (vx[i], vy[i], omega[i]),
             (fx[i], fy[i], torque[i]),
-            (mass[i], inertia[i]),
+            (inverse_mass[i], inertia[i]),
             h,
             spin,
         );
@@ -1080,18 +1080,17 @@ pub(crate) struct KickedGrain {
 }
 
 /// Half kick of length `h` [s] of one grain: velocity and spin (vx, vy, ω),
-/// contact force and torque, (mass, moment of inertia), plate friction `b`.
+/// contact force and torque, (1/mass, moment of inertia), plate friction `b`.
 #[inline(always)]
 pub(crate) fn kick_grain(
     b: &BasalFriction,
     spin_b: Option<&BasalFriction>,
     (vx, vy, omega): (f64, f64, f64),
     (fx, fy, torque): (f64, f64, f64),
-    (mass, inertia): (f64, f64),
+    (inv_m, inertia): (f64, f64),
     h: f64,
     spin: f64,
 ) -> KickedGrain {
-    let inv_m = 1.0 / mass;
     let k = half_kick(b, vx, vy, fx * inv_m, fy * inv_m, h);
     let omega1 = match spin_b {
         None => omega + torque / inertia * h,
@@ -1157,7 +1156,7 @@ mod tests {
                 spin_b,
                 (0.0, 0.0, 0.0),
                 (0.0, 0.0, torque),
-                (m, inertia),
+                (1.0 / m, inertia),
                 h,
                 0.0,
             )
@@ -1340,6 +1339,7 @@ mod tests {
         // flag alone shows.
         let mut held: Vec<bool> = (0..g.vx.len()).map(|i| i % 5 < 2).collect();
         let mut quiet = g.quiet.clone();
+        let inverse_mass: Vec<f64> = g.mass.iter().map(|m| 1.0 / m).collect();
         kick(KickArrays {
             vx: &mut vx,
             vy: &mut vy,
@@ -1347,7 +1347,7 @@ mod tests {
             fx: &g.fx,
             fy: &g.fy,
             torque: &g.torque,
-            mass: &g.mass,
+            inverse_mass: &inverse_mass,
             inertia: &g.inertia,
             species: &g.species,
             held: &mut held,

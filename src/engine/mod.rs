@@ -183,6 +183,7 @@ impl World {
             grains.mass.iter_mut().for_each(|m| *m *= inertia_scale);
             grains.inertia.iter_mut().for_each(|i| *i *= inertia_scale);
         }
+        grains.derive_inverse_mass();
         let half = s.box_side() / 2.0;
         let ri = s.intruder_diameter / 2.0;
         let intruder_mass =
@@ -544,6 +545,8 @@ impl World {
     /// Contact forces, drag and the first sample at the current state, done
     /// once before the first step (and after a state was edited by hand).
     fn prepare(&mut self) -> Result<(), EngineError> {
+        // The masses may have been edited by hand (`grains_mut`).
+        self.state.grains.derive_inverse_mass();
         // The forces evaluated now are those at the end of step `step`.
         self.workspace.sleep_check = self.ends_with_sleep_check(self.state.step);
         self.rebuild_neighbors();
@@ -774,7 +777,7 @@ impl World {
             fy: g.fy.as_mut_ptr(),
             torque: g.torque.as_mut_ptr(),
             radius: g.radius.as_ptr(),
-            mass: g.mass.as_ptr(),
+            inverse_mass: g.inverse_mass.as_ptr(),
             inertia: g.inertia.as_ptr(),
             species: g.species.as_ptr(),
             held: self.state.held.as_mut_ptr(),
@@ -1093,7 +1096,7 @@ impl World {
             return;
         }
         let (fx, fy, torque) = (&g.fx, &g.fy, &g.torque);
-        let (mass, inertia, species) = (&g.mass, &g.inertia, &g.species);
+        let (inverse_mass, inertia, species) = (&g.inverse_mass, &g.inertia, &g.species);
         let vx = Slots::new(&mut g.vx);
         let vy = Slots::new(&mut g.vy);
         let omega = Slots::new(&mut g.omega);
@@ -1107,7 +1110,7 @@ impl World {
                     spin_basal[species[i] as usize].as_ref(),
                     (vx.get(i), vy.get(i), omega.get(i)),
                     (fx[i], fy[i], torque[i]),
-                    (mass[i], inertia[i]),
+                    (inverse_mass[i], inertia[i]),
                     h,
                     spin,
                 );

@@ -36,6 +36,11 @@ pub struct Particles {
     /// Mass m = ρ h π r² [kg].
     #[serde(skip)]
     pub mass: Vec<f64>,
+    /// 1/m [1/kg], what the kicks multiply a force by: derived from
+    /// `mass` (see [`Particles::derive_inverse_mass`]), so that a half kick
+    /// divides only once per grain.
+    #[serde(skip)]
+    pub inverse_mass: Vec<f64>,
     /// Moment of inertia I = ½ m r² [kg m²].
     #[serde(skip)]
     pub inertia: Vec<f64>,
@@ -50,6 +55,7 @@ impl Particles {
     pub fn take_properties(&mut self, from: Particles) {
         self.radius = from.radius;
         self.mass = from.mass;
+        self.inverse_mass = from.inverse_mass;
         self.inertia = from.inertia;
         self.species = from.species;
     }
@@ -77,7 +83,7 @@ impl Particles {
             .zip(&radius)
             .map(|(m, r)| 0.5 * m * r * r)
             .collect();
-        Particles {
+        let mut grains = Particles {
             x: x.to_vec(),
             y: y.to_vec(),
             vx: vec![0.0; n],
@@ -88,9 +94,17 @@ impl Particles {
             torque: vec![0.0; n],
             radius,
             mass,
+            inverse_mass: vec![],
             inertia,
             species: species.to_vec(),
-        }
+        };
+        grains.derive_inverse_mass();
+        grains
+    }
+
+    /// Set `inverse_mass` from `mass`, after the masses were made or changed.
+    pub fn derive_inverse_mass(&mut self) {
+        self.inverse_mass = self.mass.iter().map(|m| 1.0 / m).collect();
     }
 
     /// Number of grains.

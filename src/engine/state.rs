@@ -118,6 +118,7 @@ impl State {
             g.torque.len(),
             g.radius.len(),
             g.mass.len(),
+            g.inverse_mass.len(),
             g.inertia.len(),
             g.species.len(),
             self.held.len(),
