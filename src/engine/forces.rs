@@ -1162,7 +1162,9 @@ mod tests {
         let (mut g, c0, ..) = crowd();
         // Species drawn apart from the radii (the law takes its radii from
         // the grains and only its constants by species), so that pairs of
-        // each species pair touch: small grains of the crowd never do.
+        // each species pair touch: the crowd's grains are 1.02 large
+        // diameters apart, so only two large grains touch, and every
+        // touching pair would be (1, 1).
         for (i, s) in g.species.iter_mut().enumerate() {
             *s = (((i as u64 * 2_654_435_761) >> 7) & 1) as u8;
         }

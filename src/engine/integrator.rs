@@ -612,8 +612,9 @@ fn plate_block<const RESET: bool>(
         for l in 0..m {
             held[l] = ux[l] * ux[l] + uy[l] * uy[l] <= plate(l).v2;
         }
-        // A loop of its own: in the loop of the test, the compiler makes
-        // the zeroing a masked store again.
+        // A loop of its own: in the loop that computes `held`, the
+        // compiler makes the zeroing a masked store again (whatever the
+        // order of `chosen`'s arguments).
         for l in 0..m {
             ux[l] = chosen(!held[l], ux[l], 0.0);
             uy[l] = chosen(!held[l], uy[l], 0.0);
@@ -1230,7 +1231,7 @@ mod tests {
                         let omega = spins[k % spins.len()];
                         let alpha = alphas[(k / spins.len()) % alphas.len()];
                         // Mass 1 kg keeps a = F exactly at the edges; mass 3
-                        // kg tests the division.
+                        // kg tests an inexact 1/m.
                         let mass = if k.is_multiple_of(3) { 3.0 } else { 1.0 };
                         let inertia = if k.is_multiple_of(2) { 1.0 } else { 0.7 };
                         g.vx.push(vx);

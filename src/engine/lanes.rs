@@ -223,11 +223,14 @@ mod vector {
     }
 
     /// A constant of the law for each species pair, as lanes: entry
-    /// 2 s_i + s_j holds `tables.grain_grain[s_i][s_j]`'s in every lane.
+    /// 2 s_i + s_j holds that constant of `tables.grain_grain[s_i][s_j]`
+    /// in every lane.
     type BySpecies<V> = [V; 4];
 
     /// The constants of the law a group needs, by species pair, so that a
-    /// group picks its pairs' by blends instead of four loads per constant.
+    /// group picks its pairs' by blends instead of four loads per constant
+    /// (every f64 constant of [`PairParams`]: one added there belongs here
+    /// too, and in the test of the lanes, which sets each pair's apart).
     struct LawLanes<V> {
         x_per_overlap: BySpecies<V>,
         cylinder_prefactor: BySpecies<V>,
@@ -308,8 +311,8 @@ mod vector {
             }
             let (si, sj) = (i.map(|k| g.species[k]), j.map(|k| g.species[k]));
             // The species index the tables (two of them); one check per group.
-            let any = si.iter().chain(&sj).fold(0u8, |a, &s| a | s);
-            assert!(any < 2, "a species beyond the tables' two");
+            let every = si.iter().chain(&sj).fold(0u8, |a, &s| a | s);
+            assert!(every < 2, "a species beyond the tables' two");
             // Safety: the CPU has V's features (this function's contract).
             unsafe {
                 let species = (V::nonzero(si), V::nonzero(sj));

@@ -362,8 +362,8 @@ impl World {
     }
 
     /// The grains, to edit by hand before the first step (for tests and
-    /// special scenes): forces and the first sample are evaluated at the
-    /// first step.
+    /// special scenes): forces, the first sample and 1/m are evaluated at
+    /// the first step, so a mass edited later is not taken.
     pub fn grains_mut(&mut self) -> &mut Particles {
         &mut self.state.grains
     }
@@ -757,6 +757,12 @@ impl World {
 
     /// The raw parts of the world for `stage` of a split step.
     fn split_job(&mut self, stage: SplitStage) -> Job {
+        // The workers take each array as a pointer and the grain count.
+        let n = self.state.grains.len();
+        assert!(
+            self.state.grain_arrays_have(n) && self.state.active.quiet.len() == n,
+            "grain arrays of another length than {n} grains"
+        );
         let g = &mut self.state.grains;
         let c = &mut self.state.contacts;
         let first_pair_grain = self.workspace.adjacency.first_pair_grains();

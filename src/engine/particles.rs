@@ -9,9 +9,9 @@ pub const LARGE: u8 = 1;
 
 /// The grains, one `Vec` per field, indexed by a dense grain index that is
 /// also the grain's stable id (grains are never reordered). Only the
-/// kinematics and forces are serialised: radius, mass, inertia and species
-/// follow from the packing and the settings and are given back on restore
-/// (see [`Particles::take_properties`]).
+/// kinematics and forces are serialised: radius, mass, 1/m, inertia and
+/// species follow from the packing and the settings and are given back on
+/// restore (see [`Particles::take_properties`]).
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
 pub struct Particles {
     /// Centre x [m].
@@ -50,7 +50,7 @@ pub struct Particles {
 }
 
 impl Particles {
-    /// Take radius, mass, inertia and species from `from` (the same grains
+    /// Take radius, mass, 1/m, inertia and species from `from` (the same grains
     /// built afresh), which a serialised state leaves out.
     pub fn take_properties(&mut self, from: Particles) {
         self.radius = from.radius;

@@ -67,7 +67,7 @@ impl Default for StabilityState {
 pub struct State {
     /// Steps taken.
     pub step: u64,
-    /// The grains (their radius, mass, inertia and species are kept with
+    /// The grains (their radius, mass, 1/m, inertia and species are kept with
     /// them, as one struct of arrays, but are not serialised: they follow
     /// from the packing and the settings).
     pub grains: Particles,
@@ -103,11 +103,10 @@ pub struct State {
 }
 
 impl State {
-    /// Fail unless this state fits a run of `n` grains: array lengths and
-    /// contact indices (a guard behind the checksum and the run's key).
-    pub fn check(&self, n: usize) -> Result<(), String> {
+    /// Whether every per-grain array of this state holds `n` grains.
+    pub(crate) fn grain_arrays_have(&self, n: usize) -> bool {
         let g = &self.grains;
-        let grain_arrays = [
+        [
             g.x.len(),
             g.y.len(),
             g.vx.len(),
@@ -125,8 +124,15 @@ impl State {
             self.active.awake.len(),
             self.reference.x.len(),
             self.reference.y.len(),
-        ];
-        if grain_arrays.iter().any(|&len| len != n) {
+        ]
+        .iter()
+        .all(|&len| len == n)
+    }
+
+    /// Fail unless this state fits a run of `n` grains: array lengths and
+    /// contact indices (a guard behind the checksum and the run's key).
+    pub fn check(&self, n: usize) -> Result<(), String> {
+        if !self.grain_arrays_have(n) {
             return Err(format!("grain arrays of another length than {n} grains"));
         }
         let c = &self.contacts;
