@@ -338,7 +338,7 @@ pub fn active_set(
             let t0 = Instant::now();
             w.advance(compare_steps)?;
             walls.push(t0.elapsed().as_secs_f64());
-            ends.push(w.state().motion_bytes());
+            ends.push(w.motion_bytes());
         }
         identical &= ends[0] == ends[1];
     }

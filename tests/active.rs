@@ -35,7 +35,7 @@ fn sleeping_grains_change_nothing_over_a_long_travel() {
     );
     assert!(active.wake_count() > 100, "{} wakes", active.wake_count());
     assert_eq!(all.summary(1.0).awake_fraction, 1.0);
-    assert!(all.state().motion_bytes() == active.state().motion_bytes());
+    assert!(all.motion_bytes() == active.motion_bytes());
 }
 
 #[test]
@@ -71,7 +71,7 @@ fn an_avalanche_far_from_the_intruder_wakes_the_grains_it_reaches() {
             w.advance(1000).unwrap();
         }
         most_awake = most_awake.max(active.awake_count());
-        assert!(all.state().motion_bytes() == active.state().motion_bytes());
+        assert!(all.motion_bytes() == active.motion_bytes());
     }
     assert!(
         active.wake_count() - wakes_before > 10,
@@ -96,7 +96,7 @@ fn thread_count_changes_nothing() {
         assert_eq!(w.thread_count(), threads);
         w.advance(u64::MAX).unwrap();
         assert!(!active || w.summary(1.0).awake_fraction < 1.0);
-        w.state().motion_bytes()
+        w.motion_bytes()
     };
     let reference = run(1, false);
     // Every grain integrated on 2 and 3 threads: the split steps of
@@ -138,8 +138,8 @@ fn production_crowding_limits_and_the_list_path_change_nothing() {
     );
     // Two builds come with the start; the others happened on the way.
     assert!(s.neighbor_rebuilds > 3, "{} rebuilds", s.neighbor_rebuilds);
-    assert!(all.state().motion_bytes() == active.state().motion_bytes());
-    assert!(all.state().motion_bytes() == lists.state().motion_bytes());
+    assert!(all.motion_bytes() == active.motion_bytes());
+    assert!(all.motion_bytes() == lists.motion_bytes());
 }
 
 /// Grains of `w` kicked at 5 cm/s in spread directions, as many as wake
@@ -217,7 +217,7 @@ fn crowding_run(plate_torque: PlateTorque, must_resleep: bool) {
         slept_after_a_wake_all || !must_resleep,
         "{plate_torque}: grains fell asleep again after a wake-all"
     );
-    assert!(all.state().motion_bytes() == active.state().motion_bytes());
+    assert!(all.motion_bytes() == active.motion_bytes());
 
     // The same run checkpointed after the kick and resumed on two threads.
     let mut first = World::new(config.clone(), &pk).unwrap();

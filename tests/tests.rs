@@ -15,5 +15,6 @@ mod packing;
 mod physics;
 mod report;
 mod scaling;
+mod short_list;
 mod stability;
 mod variants;

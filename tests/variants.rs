@@ -322,10 +322,7 @@ fn the_active_set_is_exact_under_every_variant() {
             "{name}: {} wakes",
             active.wake_count()
         );
-        assert!(
-            all.state().motion_bytes() == active.state().motion_bytes(),
-            "{name}"
-        );
+        assert!(all.motion_bytes() == active.motion_bytes(), "{name}");
     }
 }
 
@@ -346,7 +343,7 @@ fn threads_change_nothing_under_every_variant() {
             w.set_thread_split(8);
             assert_eq!(w.thread_count(), threads);
             w.advance(u64::MAX).unwrap();
-            w.state().motion_bytes()
+            w.motion_bytes()
         };
         let one = run(1);
         assert!(run(2) == one, "{name}: 2 threads");

@@ -52,6 +52,15 @@ pub struct ContactRecord {
     pub x: f64,
 }
 
+impl ContactRecord {
+    /// Whether every field is +0.0 (the record of a pair apart).
+    pub fn is_zero(&self) -> bool {
+        [self.fx, self.fy, self.arm_i, self.arm_j, self.x]
+            .iter()
+            .all(|v| v.to_bits() == 0)
+    }
+}
+
 /// Force sums of one grain [N, N, N m].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GrainForce {
@@ -168,23 +177,34 @@ impl Adjacency {
     }
 }
 
-/// Carry the history of `old` keys over to `new` keys (both sorted): a key
-/// found in both keeps its δ_t, a new key starts at 0. A key that left the
-/// candidates was apart by more than the skin, so its history was 0 anyway.
-fn carry_over<K: Ord + Copy>(old: &[K], old_history: &[f64], new: &[K]) -> Vec<f64> {
-    let mut history = Vec::with_capacity(new.len());
+/// For each of the sorted `new` keys, the index of the same key among the
+/// sorted `old` keys, if it is there.
+pub(crate) fn matches<K: Ord + Copy>(old: &[K], new: &[K]) -> Vec<Option<usize>> {
+    let mut found = Vec::with_capacity(new.len());
     let mut k = 0;
     for key in new {
         while k < old.len() && old[k] < *key {
             k += 1;
         }
-        history.push(if k < old.len() && old[k] == *key {
-            old_history[k]
-        } else {
-            0.0
-        });
+        found.push((k < old.len() && old[k] == *key).then_some(k));
     }
-    history
+    found
+}
+
+/// The values of `old` for the keys `matched` found (see [`matches`]), and
+/// `absent` for the others.
+pub(crate) fn carried<T: Copy>(old: &[T], matched: &[Option<usize>], absent: T) -> Vec<T> {
+    matched
+        .iter()
+        .map(|m| m.map_or(absent, |k| old[k]))
+        .collect()
+}
+
+/// Carry the history of `old` keys over to `new` keys (both sorted): a key
+/// found in both keeps its δ_t, a new key starts at 0. A key that left the
+/// candidates was apart by more than the skin, so its history was 0 anyway.
+fn carry_over<K: Ord + Copy>(old: &[K], old_history: &[f64], new: &[K]) -> Vec<f64> {
+    carried(old_history, &matches(old, new), 0.0)
 }
 
 impl ContactList {
@@ -220,6 +240,26 @@ impl ContactList {
         }
         self.pair_moved.fill(false);
         self.wall_moved.fill(false);
+    }
+
+    /// Whether grain pair `p` is as a pair apart since its last evaluation
+    /// leaves it: δ_t and its record all zero bits. Such a pair adds
+    /// nothing to any sum, and evaluated apart again it stays so.
+    pub fn pair_is_inert(&self, p: usize) -> bool {
+        self.pair_history[p].to_bits() == 0 && self.pair_records[p].is_zero()
+    }
+
+    /// Replace the grain pairs by `pairs` (sorted): a pair in both keeps
+    /// its δ_t, record and moved flag; a new pair starts inert (δ_t and
+    /// record zero, not moved), as a pair apart since it was last listed
+    /// is. Returns, for each new pair, its index among the old ones.
+    pub fn carry_pairs(&mut self, pairs: Vec<(u32, u32)>) -> Vec<Option<usize>> {
+        let matched = matches(&self.pairs, &pairs);
+        self.pair_history = carried(&self.pair_history, &matched, 0.0);
+        self.pair_records = carried(&self.pair_records, &matched, ContactRecord::default());
+        self.pair_moved = carried(&self.pair_moved, &matched, false);
+        self.pairs = pairs;
+        matched
     }
 
     /// Forget what the contacts exerted: every record must be evaluated again.

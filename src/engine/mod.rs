@@ -42,7 +42,7 @@ use integrator::{
     critical_step, drift_every_grain, drift_listed, drift_masked, kick_every_grain, kick_grain,
     kick_listed, kick_masked, CriticalStep, Instability, InstabilityKind, KickArrays,
 };
-use neighbors::{BuildReference, Candidates, Moving, NeighborGrid};
+use neighbors::{BuildReference, Candidates, InnerList, Moving, NeighborGrid};
 use observe::{NetworkStats, Observations, RunFacts, Sample, Stage};
 pub use observe::{StageTimings, Summary};
 use packing::Packing;
@@ -117,7 +117,11 @@ struct Settings {
 #[derive(Debug, Clone, Default)]
 struct Workspace {
     grid: NeighborGrid,
+    /// The candidates of the last grid build; the contact lists hold the
+    /// grain pairs of `inner` among them, and every wall and intruder
+    /// candidate.
     candidates: Candidates,
+    inner: InnerList,
     /// Each grain's contacts, from the contact lists.
     adjacency: Adjacency,
     woken: Vec<bool>,
@@ -252,6 +256,7 @@ impl World {
         };
         let workspace = Workspace {
             grid,
+            inner: InnerList::new(settings.config.numerics.skin),
             woken: vec![false; n],
             ..Workspace::default()
         };
@@ -271,9 +276,33 @@ impl World {
     /// steps depend on, so that [`World::restore`] continues bit for bit,
     /// with what they do not read cleared ([`ContactList::clear_unread`]).
     pub fn snapshot(&self) -> Vec<u8> {
-        let mut state = self.state.clone();
+        let mut state = self.state_with_candidates();
         state.contacts.clear_unread(&state.active.awake);
         snapshot::encode(&state, run_key(&self.settings.config))
+    }
+
+    /// The motion of the run as bytes (see [`State::motion_bytes`]), with
+    /// every candidate pair listed: equal for runs that cut their short
+    /// pair lists at other steps.
+    pub fn motion_bytes(&self) -> Vec<u8> {
+        self.state_with_candidates().motion_bytes()
+    }
+
+    /// The state with every candidate pair of the last grid build in the
+    /// contact list, as if the pairs were never cut short: a pair not in
+    /// the short list is inert (see [`InnerList`]), and is listed as such.
+    /// Its bytes depend on the run alone, not on where the short lists
+    /// were cut.
+    fn state_with_candidates(&self) -> State {
+        let mut state = self.state.clone();
+        let short = state.contacts.pairs.len();
+        let matched = state
+            .contacts
+            .carry_pairs(self.workspace.candidates.pairs.clone());
+        let chatter = &mut state.stability.chatter;
+        chatter.carry_pairs(short, &matched);
+        chatter.forget_closed_window();
+        state
     }
 
     /// Continue the run of `config` on `packing` from a [`World::snapshot`]:
@@ -290,8 +319,15 @@ impl World {
         let fresh = std::mem::take(&mut w.state.grains);
         w.state = snapshot::decode(bytes, run_key(&w.settings.config), fresh)
             .map_err(EngineError::Checkpoint)?;
-        let n = w.state.grains.len();
-        w.workspace.adjacency = Adjacency::build(n, &w.state.contacts);
+        // A snapshot lists every candidate of the grid build it was made
+        // after; the short list is cut from them here.
+        let c = &w.state.contacts;
+        w.workspace.candidates = Candidates {
+            pairs: c.pairs.clone(),
+            walls: c.walls.clone(),
+            intruder: c.intruder.clone(),
+        };
+        w.cut_inner();
         Ok(w)
     }
 
@@ -648,33 +684,66 @@ impl World {
         i.x = i.start_x + self.settings.config.v0 * (self.state.step as f64 * dt);
     }
 
-    /// Rebuild the neighbor lists if some body may have closed the skin.
+    /// Rebuild the neighbor lists if some body may have closed the skin,
+    /// or cut the short pair list again if some grain may have closed its.
     fn update_neighbors(&mut self) {
-        let everyone = self.plain_path();
+        let n = self.state.grains.len();
+        if self.workspace.inner.reference.x.len() != n {
+            return self.rebuild_neighbors();
+        }
         let (x, y) = (&self.state.grains.x, &self.state.grains.y);
-        let skin = self.settings.config.numerics.skin;
-        let rebuild = if everyone {
-            self.state
-                .reference
-                .needs_rebuild(x, y, self.state.intruder.x, skin)
+        let inner = &self.workspace.inner;
+        let moved2 = if self.plain_path() {
+            inner.reference.largest_move2(x, y, 0, n)
         } else {
-            let active = &self.state.active;
-            let moving = if active.awake_masks_pay() {
-                Moving::Flagged(&active.awake)
-            } else {
-                Moving::Listed(&active.awake_list)
-            };
-            self.state.reference.needs_rebuild_among(
-                x,
-                y,
-                moving,
-                self.state.sleeping_displacement,
-                self.state.intruder.x,
-                skin,
-            )
+            inner.reference.largest_move2_among(x, y, self.moving())
         };
+        let moved = moved2.sqrt().max(inner.sleeping_displacement);
+        self.update_lists(moved);
+    }
+
+    /// The grains that may have moved since the last step, on the lists.
+    fn moving(&self) -> Moving<'_> {
+        let active = &self.state.active;
+        if active.awake_masks_pay() {
+            Moving::Flagged(&active.awake)
+        } else {
+            Moving::Listed(&active.awake_list)
+        }
+    }
+
+    /// Rebuild the neighbor lists where the skin may have been closed (the
+    /// test of [`BuildReference::rebuild_due`], on the displacement since
+    /// the grid build, whenever the grains' displacement since the last
+    /// cut, `moved` [m], does not settle it), else cut the short pair list
+    /// again if some grain moved half its skin.
+    fn update_lists(&mut self, moved: f64) {
+        let skin = self.settings.config.numerics.skin;
+        let (x, y) = (&self.state.grains.x, &self.state.grains.y);
+        let reference = &self.state.reference;
+        let intruder_x = self.state.intruder.x;
+        let inner = &self.workspace.inner;
+        let settled = inner.candidates_hold(moved, (intruder_x - reference.intruder_x).abs(), skin);
+        self.counters.timings.full_checks += u64::from(!settled);
+        let rebuild = reference.x.len() != x.len()
+            || (!settled
+                && if self.plain_path() {
+                    reference.needs_rebuild(x, y, intruder_x, skin)
+                } else {
+                    reference.needs_rebuild_among(
+                        x,
+                        y,
+                        self.moving(),
+                        self.state.sleeping_displacement,
+                        intruder_x,
+                        skin,
+                    )
+                });
         if rebuild {
             self.rebuild_neighbors();
+        } else if inner.due(moved) {
+            self.workspace.inner.adapt(self.state.step, skin);
+            self.cut_inner();
         }
     }
 
@@ -748,7 +817,11 @@ impl World {
     /// path, forces ready, and no sleep check at its end (which needs what
     /// the one-thread pass notes about each grain).
     fn split_step_possible(&mut self) -> bool {
-        if !self.state.forces_ready || self.state.reference.x.len() != self.state.grains.len() {
+        let n = self.state.grains.len();
+        if !self.state.forces_ready
+            || self.state.reference.x.len() != n
+            || self.workspace.inner.reference.x.len() != n
+        {
             return false;
         }
         self.update_active_lists();
@@ -788,8 +861,8 @@ impl World {
             species: g.species.as_ptr(),
             held: self.state.held.as_mut_ptr(),
             quiet: self.state.active.quiet.as_mut_ptr(),
-            reference_x: self.state.reference.x.as_ptr(),
-            reference_y: self.state.reference.y.as_ptr(),
+            reference_x: self.workspace.inner.reference.x.as_ptr(),
+            reference_y: self.workspace.inner.reference.y.as_ptr(),
             pairs: c.pairs.as_ptr(),
             first_pair_grain: first_pair_grain.as_ptr(),
             pair_history: c.pair_history.as_mut_ptr(),
@@ -820,7 +893,7 @@ impl World {
     }
 
     /// [`World::predict`] split: returns the largest squared displacement
-    /// since the last neighbor build [m²].
+    /// since the last cut of the short pair list [m²].
     fn predict_split(&mut self, crew: &Crew) -> Result<f64, EngineError> {
         let dt = self.settings.config.numerics.dt;
         let n = self.state.grains.len() as u64;
@@ -839,14 +912,7 @@ impl World {
 
     /// [`World::update_neighbors`] from the displacement the split predict found.
     fn update_neighbors_split(&mut self, max_move2: f64) {
-        let skin = self.settings.config.numerics.skin;
-        if self
-            .state
-            .reference
-            .rebuild_due(max_move2, self.state.intruder.x, skin)
-        {
-            self.rebuild_neighbors();
-        }
+        self.update_lists(max_move2.sqrt());
     }
 
     /// [`World::compute_forces`] split: the intruder's contacts on this
@@ -905,10 +971,26 @@ impl World {
             ),
             &mut self.workspace.candidates,
         );
-        self.state.contacts.rebuild(&self.workspace.candidates);
+        let fresh = &self.workspace.candidates;
+        let c = &self.state.contacts;
+        let chatter = &self.state.stability.chatter;
+        let pairs =
+            self.workspace
+                .inner
+                .select(&fresh.pairs, (&g.x, &g.y, &g.radius), &c.pairs, |k| {
+                    !(c.pair_is_inert(k) && chatter.pair_is_quiet(k))
+                });
+        self.state.contacts.rebuild(&Candidates {
+            pairs,
+            walls: fresh.walls.clone(),
+            intruder: fresh.intruder.clone(),
+        });
         self.state
             .reference
             .record(&g.x, &g.y, self.state.intruder.x);
+        self.workspace
+            .inner
+            .record((&g.x, &g.y), self.state.step, 0.0);
         self.state.rebuilds += 1;
         self.workspace.adjacency = Adjacency::build(g.len(), &self.state.contacts);
         if self.settings.active_set && self.state.active.awake_count() < g.len() {
@@ -921,6 +1003,38 @@ impl World {
             .refresh(&self.workspace.adjacency, &self.state.contacts);
         self.state.sleeping_displacement = 0.0;
         self.refresh_stability();
+    }
+
+    /// Cut the short pair list again from the candidates, at the grains'
+    /// positions now: what each pair kept carries over, the chatter window
+    /// follows the pairs, and the lists that index pairs are remade. No
+    /// record is evaluated again: the pairs left out are inert, and add
+    /// nothing (see [`InnerList`]).
+    fn cut_inner(&mut self) {
+        let g = &self.state.grains;
+        let c = &self.state.contacts;
+        let chatter = &self.state.stability.chatter;
+        let pairs = self.workspace.inner.select(
+            &self.workspace.candidates.pairs,
+            (&g.x, &g.y, &g.radius),
+            &c.pairs,
+            |k| !(c.pair_is_inert(k) && chatter.pair_is_quiet(k)),
+        );
+        let short = c.pairs.len();
+        let matched = self.state.contacts.carry_pairs(pairs);
+        self.state.stability.chatter.carry_pairs(short, &matched);
+        let n = g.len();
+        self.workspace.adjacency = Adjacency::build(n, &self.state.contacts);
+        self.state.active.mark_lists_stale();
+        self.state
+            .active
+            .refresh(&self.workspace.adjacency, &self.state.contacts);
+        let g = &self.state.grains;
+        let offset = self.state.reference.largest_move2(&g.x, &g.y, 0, n).sqrt();
+        self.workspace
+            .inner
+            .record((&g.x, &g.y), self.state.step, offset);
+        self.counters.timings.cuts += 1;
     }
 
     /// The critical step of the contact network as it is now, and the
@@ -965,6 +1079,18 @@ impl World {
             .initial
             .as_ref()
             .expect("estimated when the world was built")
+    }
+
+    /// Hold the short pair list's skin at `skin` [m] (at most the
+    /// candidates' skin), cutting the list again now, or let it follow how
+    /// long its cuts last (`None`, the default). A matter of speed only:
+    /// for tests and benchmarks.
+    pub fn set_short_list_skin(&mut self, skin: Option<f64>) {
+        let outer = self.settings.config.numerics.skin;
+        let inner = &mut self.workspace.inner;
+        inner.fixed = skin.is_some();
+        inner.skin = skin.map_or(outer * InnerList::START, |s| s.clamp(0.0, outer));
+        self.cut_inner();
     }
 
     /// Whether a Δt above the contact network's critical step stops the
@@ -1217,9 +1343,13 @@ impl World {
         };
         let g = &mut self.state.grains;
         let r = &self.state.reference;
+        let inner = &mut self.workspace.inner;
+        let ri = &inner.reference;
         for b in asleep {
             let d = ((g.x[b] - r.x[b]).powi(2) + (g.y[b] - r.y[b]).powi(2)).sqrt();
             self.state.sleeping_displacement = self.state.sleeping_displacement.max(d);
+            let d = ((g.x[b] - ri.x[b]).powi(2) + (g.y[b] - ri.y[b]).powi(2)).sqrt();
+            inner.sleeping_displacement = inner.sleeping_displacement.max(d);
             if thresholds.spin > 0.0 {
                 g.omega[b] = 0.0;
             }

@@ -160,6 +160,134 @@ impl NeighborGrid {
     }
 }
 
+/// The short list of grain pairs the steps screen, cut from the candidates
+/// of the last grid build: the pairs closer than contact plus a skin much
+/// shorter than the candidates' (and those of the list before that may
+/// still matter, see [`InnerList::select`]). Late in a run most candidate
+/// pairs are apart by more than a few tens of µm, and screening them each
+/// step is most of the contact stage; the short list is rebuilt from the
+/// candidates, without the grid, when some grain has moved half its skin.
+/// Which pairs it holds is a matter of speed only: a pair it leaves out is
+/// apart at every step until it is listed again, and adds nothing.
+#[derive(Debug, Clone, Default)]
+pub struct InnerList {
+    /// Positions at the last cut (`intruder_x` unused: the intruder's
+    /// contacts are those of the candidates) [m].
+    pub reference: BuildReference,
+    /// Skin of the short list [m], between [`InnerList::SHORTEST`] and
+    /// [`InnerList::LONGEST`] times the candidates' skin.
+    pub skin: f64,
+    /// Largest displacement of a grain between the grid build and the last
+    /// cut [m]: with the displacement since the cut, it bounds the
+    /// displacement since the grid build.
+    pub outer_offset: f64,
+    /// Largest displacement since the last cut [m] of the grains that fell
+    /// asleep since (they have not moved since they fell asleep).
+    pub sleeping_displacement: f64,
+    /// Step of the last cut.
+    pub cut_at: u64,
+    /// Whether the skin stays as set instead of following the grains.
+    pub fixed: bool,
+}
+
+impl InnerList {
+    /// The skin a run starts with, as a share of the candidates' skin.
+    pub const START: f64 = 1.0 / 16.0;
+    /// The shortest skin, as a share of the candidates' skin.
+    pub const SHORTEST: f64 = 1.0 / 128.0;
+    /// The longest skin, as a share of the candidates' skin (every candidate).
+    pub const LONGEST: f64 = 1.0;
+    /// A cut that lasted fewer steps than this doubles the skin, one that
+    /// lasted more than [`InnerList::HALVE_AFTER`] halves it: cuts cost
+    /// about as much as a few hundred steps' screening of the pairs they
+    /// leave out.
+    pub const DOUBLE_BELOW: u64 = 64;
+    /// See [`InnerList::DOUBLE_BELOW`].
+    pub const HALVE_AFTER: u64 = 512;
+
+    /// A short list for candidates of skin `outer_skin` [m], not cut yet.
+    pub fn new(outer_skin: f64) -> InnerList {
+        InnerList {
+            skin: outer_skin * InnerList::START,
+            ..InnerList::default()
+        }
+    }
+
+    /// The sorted candidate pairs (`outer`, sorted) the short list must
+    /// hold until some grain has moved half its skin from (`x`, `y`): those
+    /// closer than contact plus the skin, and those of the list it replaces
+    /// (`current`, sorted) for which `matters(index in current)`: a pair that
+    /// is not inert may still add to a sum or be read at the next step.
+    pub fn select(
+        &self,
+        outer: &[(u32, u32)],
+        (x, y, radius): (&[f64], &[f64], &[f64]),
+        current: &[(u32, u32)],
+        matters: impl Fn(usize) -> bool,
+    ) -> Vec<(u32, u32)> {
+        // A margin far above round-off and far below any grain's step.
+        let skin = self.skin * (1.0 + 1e-9);
+        let mut k = 0;
+        let mut out = Vec::with_capacity(outer.len() / 2);
+        for &(i, j) in outer {
+            while k < current.len() && current[k] < (i, j) {
+                k += 1;
+            }
+            let listed = k < current.len() && current[k] == (i, j);
+            let (a, b) = (i as usize, j as usize);
+            let (dx, dy) = (x[a] - x[b], y[a] - y[b]);
+            let reach = radius[a] + radius[b] + skin;
+            // A NaN distance is near (the guards report it).
+            let d2 = dx * dx + dy * dy;
+            let near = d2 < reach * reach || d2.is_nan();
+            if near || (listed && matters(k)) {
+                out.push((i, j));
+            }
+        }
+        out
+    }
+
+    /// Record a cut at step `step` from positions (`x`, `y`), `outer_offset`
+    /// [m] from the grid build.
+    pub fn record(&mut self, (x, y): (&[f64], &[f64]), step: u64, outer_offset: f64) {
+        self.reference.record(x, y, 0.0);
+        self.outer_offset = outer_offset;
+        self.sleeping_displacement = 0.0;
+        self.cut_at = step;
+    }
+
+    /// Whether the list must be cut again when the grains moved at most
+    /// `moved` [m] since the last cut (a NaN forces a cut).
+    pub fn due(&self, moved: f64) -> bool {
+        2.0 * moved > self.skin || moved.is_nan()
+    }
+
+    /// Whether the candidates are surely still valid, when the grains moved
+    /// at most `moved` [m] since the last cut and the intruder
+    /// `intruder_moved` [m] since the grid build: the displacement since
+    /// the build is at most `outer_offset + moved` (with a margin for
+    /// round-off), and that passes the test of
+    /// [`BuildReference::rebuild_due`]. If not, that test decides.
+    pub fn candidates_hold(&self, moved: f64, intruder_moved: f64, outer_skin: f64) -> bool {
+        let bound = (self.outer_offset + moved) * (1.0 + 1e-9);
+        2.0 * bound <= outer_skin && bound + intruder_moved <= outer_skin
+    }
+
+    /// After a cut at step `step` that the grains' motion made due: a skin
+    /// that lasted too few steps doubles, one that lasted many halves.
+    pub fn adapt(&mut self, step: u64, outer_skin: f64) {
+        if self.fixed {
+            return;
+        }
+        let lasted = step.saturating_sub(self.cut_at);
+        if lasted < InnerList::DOUBLE_BELOW {
+            self.skin = (2.0 * self.skin).min(outer_skin * InnerList::LONGEST);
+        } else if lasted > InnerList::HALVE_AFTER {
+            self.skin = (0.5 * self.skin).max(outer_skin * InnerList::SHORTEST);
+        }
+    }
+}
+
 /// The largest squared displacement [m²] of grains at (`x`, `y`) from
 /// (`rx`, `ry`) (slices of one length), NaN displacements ignored as
 /// `f64::max` ignores them. The squares are never −0.0, so the largest is
@@ -265,7 +393,16 @@ impl BuildReference {
         if self.x.len() != x.len() {
             return true;
         }
-        let max2 = match moving {
+        let max2 = self.largest_move2_among(x, y, moving);
+        let grain = max2.sqrt().max(still);
+        let intruder = (intruder_x - self.intruder_x).abs();
+        !(2.0 * grain <= skin && grain + intruder <= skin)
+    }
+
+    /// The largest squared displacement [m²] since the build among the
+    /// grains of `moving`.
+    pub fn largest_move2_among(&self, x: &[f64], y: &[f64], moving: Moving) -> f64 {
+        match moving {
             Moving::Listed(list) => {
                 let mut max2: f64 = 0.0;
                 for &i in list {
@@ -280,9 +417,63 @@ impl BuildReference {
                 let flags = &flags[..x.len()];
                 largest_squared_move_where((x, y), (&self.x, &self.y), |i| flags[i])
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_short_list_holds_the_near_pairs_and_the_listed_ones_that_matter() {
+        let inner = InnerList {
+            skin: 1e-4,
+            ..InnerList::default()
         };
-        let grain = max2.sqrt().max(still);
-        let intruder = (intruder_x - self.intruder_x).abs();
-        !(2.0 * grain <= skin && grain + intruder <= skin)
+        // Grains of radius 1 mm on a line: gaps 0.05 mm (0–1), 0.5 mm
+        // (1–2), 0.15 mm (2–3).
+        let x = [0.0, 2.05e-3, 4.55e-3, 6.7e-3];
+        let (y, radius) = ([0.0; 4], [1e-3; 4]);
+        let outer = [(0, 1), (1, 2), (2, 3)];
+        let select = |current: &[(u32, u32)], matters: &dyn Fn(usize) -> bool| {
+            inner.select(&outer, (&x, &y, &radius), current, matters)
+        };
+        assert_eq!(select(&[], &|_| true), vec![(0, 1)]);
+        // (2, 3) is listed and matters: it stays although it is far.
+        let current = [(0, 1), (2, 3)];
+        assert_eq!(select(&current, &|k| k == 1), vec![(0, 1), (2, 3)]);
+        assert_eq!(select(&current, &|_| false), vec![(0, 1)]);
+    }
+
+    #[test]
+    fn the_candidates_hold_only_while_the_bound_passes_the_grid_builds_test() {
+        let mut inner = InnerList {
+            skin: 1e-4,
+            outer_offset: 1e-4,
+            ..InnerList::default()
+        };
+        let skin = 5e-4;
+        // 0.1 + 0.1 mm of 0.25 mm alone, and of 0.5 mm with the intruder's 0.3 mm.
+        assert!(inner.candidates_hold(1e-4, 0.0, skin));
+        assert!(inner.candidates_hold(1e-4, 2.99e-4, skin));
+        assert!(!inner.candidates_hold(1e-4, 3.01e-4, skin));
+        assert!(!inner.candidates_hold(1.51e-4, 0.0, skin));
+        assert!(!inner.candidates_hold(f64::NAN, 0.0, skin));
+        assert!(!inner.due(5e-5) && inner.due(5.01e-5) && inner.due(f64::NAN));
+        // Cuts that last few steps lengthen the skin, long ones shorten it,
+        // within its bounds; a fixed skin stays.
+        inner.cut_at = 100;
+        inner.adapt(100 + InnerList::DOUBLE_BELOW - 1, skin);
+        assert_eq!(inner.skin, 2e-4);
+        inner.adapt(100 + InnerList::HALVE_AFTER + 1, skin);
+        assert_eq!(inner.skin, 1e-4);
+        for _ in 0..4 {
+            inner.adapt(100, skin);
+        }
+        assert_eq!(inner.skin, skin * InnerList::LONGEST);
+        inner.fixed = true;
+        inner.adapt(u64::MAX, skin);
+        assert_eq!(inner.skin, skin);
     }
 }

@@ -241,6 +241,15 @@ pub struct StageTimings {
     pub observe: f64,
     /// Number of neighbor-list rebuilds.
     pub rebuilds: u64,
+    /// Cuts of the short pair list without a grid build, by this process
+    /// (0 in summaries stored before the short list).
+    #[serde(default)]
+    pub cuts: u64,
+    /// Steps of this process at which the displacement since the grid
+    /// build was sought grain by grain (the bound from the short list's
+    /// did not settle whether to rebuild).
+    #[serde(default)]
+    pub full_checks: u64,
 }
 
 /// The stages of a step, as [`StageTimings`] counts them.

@@ -490,6 +490,58 @@ impl ChatterGuard {
         self.seen = 0;
     }
 
+    /// Whether grain pair `p` of the contact list holds nothing of an open
+    /// window: no window is open, or the pair's δ_t has not been above the
+    /// floor in it (the state of a pair that was not listed).
+    pub fn pair_is_quiet(&self, p: usize) -> bool {
+        self.seen == 0
+            || (self.sign.get(p) == Some(&0)
+                && self.flips.get(p) == Some(&0)
+                && self.absent.get(p) == Some(&true))
+    }
+
+    /// Follow the grain pairs of the contact list to a new list: `matched`
+    /// gives each new pair's index among the `pair_count` old ones (see
+    /// `contacts::matches`); a new pair gets the state of a pair not
+    /// listed (below the floor since the window opened). Only an open
+    /// window is carried: a closed one is made anew when the next opens.
+    pub fn carry_pairs(&mut self, pair_count: usize, matched: &[Option<usize>]) {
+        if self.seen == 0 {
+            return;
+        }
+        fn follow<T: Copy>(
+            v: &mut Vec<T>,
+            pair_count: usize,
+            matched: &[Option<usize>],
+            absent: T,
+        ) {
+            let mut moved = super::contacts::carried(&v[..pair_count], matched, absent);
+            moved.extend_from_slice(&v[pair_count..]);
+            *v = moved;
+        }
+        let total = self.sign.len();
+        follow(&mut self.sign, pair_count, matched, 0);
+        follow(&mut self.flips, pair_count, matched, 0);
+        follow(&mut self.absent, pair_count, matched, true);
+        if self.present.len() == total {
+            follow(&mut self.present, pair_count, matched, false);
+        } else {
+            self.present.clear();
+        }
+    }
+
+    /// Drop what a closed window left: it is read by no one (the next
+    /// window starts afresh), and what it held depends on how the contact
+    /// lists were cut then, not on the run alone.
+    pub fn forget_closed_window(&mut self) {
+        if self.seen == 0 {
+            self.sign.clear();
+            self.flips.clear();
+            self.absent.clear();
+            self.present.clear();
+        }
+    }
+
     /// Follow the window at step `step` (after its force evaluation);
     /// returns the count when a window closes. `changing`, if given, holds
     /// every grain pair and wall contact that can have changed since the

@@ -172,8 +172,9 @@ impl State {
     /// The motion of the run as bytes: step, grains, held flags, intruder,
     /// tangential histories, observations and the intruder's work; not who
     /// sleeps nor the bookkeeping of the active set. Equal for a run with
-    /// and without the active set when it is exact.
-    pub fn motion_bytes(&self) -> Vec<u8> {
+    /// and without the active set when it is exact, once every candidate
+    /// pair is listed (`World::motion_bytes`).
+    pub(crate) fn motion_bytes(&self) -> Vec<u8> {
         let c = &self.contacts;
         let motion = (
             self.step,
