@@ -310,6 +310,18 @@ impl ActiveSet {
         if !self.dirty {
             return;
         }
+        self.clear_lists(contacts);
+        if self.awake.iter().all(|&a| a) {
+            self.list_every_grain(contacts);
+        } else {
+            self.list_each_awake(adjacency, contacts);
+        }
+        self.pairs_unsorted = false;
+        self.dirty = false;
+    }
+
+    /// Empty work lists for `contacts`, no grain summed, no pair listed.
+    fn clear_lists(&mut self, contacts: &ContactList) {
         for &b in &self.summed_list {
             self.summed[b as usize] = false;
         }
@@ -322,6 +334,24 @@ impl ActiveSet {
         self.pair_list.clear();
         self.boundary_list.clear();
         self.wall_list.clear();
+    }
+
+    /// The work lists when every grain is awake: every grain, pair and wall
+    /// contact, in list order. What [`ActiveSet::list_each_awake`] gives
+    /// then, without its walk and sorts (the lists are remade at every cut
+    /// of the pair list, and late in a run every grain is awake).
+    fn list_every_grain(&mut self, contacts: &ContactList) {
+        let n = self.awake.len() as u32;
+        self.awake_list.extend(0..n);
+        self.summed.fill(true);
+        self.summed_list.extend(0..n);
+        self.pair_listed.fill(true);
+        self.pair_list.extend(0..contacts.pairs.len() as u32);
+        self.wall_list.extend(0..contacts.walls.len() as u32);
+    }
+
+    /// The work lists from each awake grain's contacts.
+    fn list_each_awake(&mut self, adjacency: &Adjacency, contacts: &ContactList) {
         for b in 0..self.awake.len() {
             if self.awake[b] {
                 self.list_awake(b, adjacency, contacts);
@@ -330,8 +360,6 @@ impl ActiveSet {
         self.pair_list.sort_unstable();
         self.boundary_list.sort_unstable();
         self.summed_list.sort_unstable();
-        self.pairs_unsorted = false;
-        self.dirty = false;
     }
 
     /// Add awake grain `b`'s work to the lists.
@@ -430,7 +458,41 @@ impl ActiveSet {
 
 #[cfg(test)]
 mod tests {
-    use super::AwakeCensus;
+    use super::{ActiveSet, AwakeCensus};
+    use crate::engine::contacts::{Adjacency, ContactList};
+
+    #[test]
+    fn the_lists_of_every_grain_are_those_of_the_walk_over_each() {
+        // Grain 4 has no contact, grain 0 two walls.
+        let mut contacts = ContactList {
+            pairs: vec![(0, 1), (0, 3), (1, 2), (2, 3), (3, 5)],
+            pair_history: vec![0.0; 5],
+            walls: vec![(0, 0), (0, 2), (2, 1), (5, 3)],
+            wall_history: vec![0.0; 4],
+            intruder: vec![1],
+            intruder_history: vec![0.0],
+            ..ContactList::default()
+        };
+        contacts.reset_records();
+        let adjacency = Adjacency::build(6, &contacts);
+        let lists = |every: bool| {
+            let mut a = ActiveSet::new(6);
+            a.clear_lists(&contacts);
+            if every {
+                a.list_every_grain(&contacts);
+            } else {
+                a.list_each_awake(&adjacency, &contacts);
+            }
+            (
+                a.awake_list,
+                (a.summed, a.summed_list),
+                (a.pair_listed, a.pair_list, a.boundary_list),
+                a.wall_list,
+            )
+        };
+        assert_eq!(lists(true), lists(false));
+        assert_eq!(lists(true).2 .1, vec![0, 1, 2, 3, 4]);
+    }
 
     #[test]
     fn the_census_counts_only_awake_grains_by_what_the_plate_does() {
