@@ -6,9 +6,10 @@
 use crate::active::small_world;
 use grainsweep::engine::{Scene, SimConfig, World};
 
-/// A short skin [m]: far below a grain's motion over the run, so that the
-/// list is cut every few steps, inside chatter windows and sleep checks.
-const SHORT: f64 = 2e-6;
+/// A short skin [m] (about the shortest a run takes, 1/128 of the grid's):
+/// far below a grain's motion over the run, so that the list is cut every
+/// few steps, inside chatter windows and sleep checks.
+const SHORT: f64 = 4e-6;
 
 #[test]
 fn a_short_pair_list_cut_at_any_step_gives_the_bits_of_every_candidate() {

@@ -1,6 +1,7 @@
-//! The persistent contact lists: every candidate pair with its tangential
-//! history δ_t, carried across neighbor-list rebuilds by matching the pair's
-//! grain ids. Lists are kept sorted, so the order of force evaluation, and
+//! The persistent contact lists: the grain pairs a step screens (the short
+//! list cut from the neighbor build's candidates, `neighbors::InnerList`),
+//! every wall and intruder candidate, each with its tangential history δ_t,
+//! carried across rebuilds and cuts by matching the pair's grain ids. Lists are kept sorted, so the order of force evaluation, and
 //! with it every result, is fixed. Also what a contact exerted (its record)
 //! and, per grain, the contacts it takes part in (the adjacency). A leaf:
 //! the force, active-set and stability code build on it.
@@ -8,7 +9,8 @@
 use super::neighbors::Candidates;
 use serde::{Deserialize, Serialize};
 
-/// Candidate contacts and their tangential displacement δ_t [m] (0 while apart).
+/// The contacts a step screens and their tangential displacement δ_t [m]
+/// (0 while apart).
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct ContactList {
     /// Grain pairs (i < j), sorted.
@@ -208,7 +210,9 @@ fn carry_over<K: Ord + Copy>(old: &[K], old_history: &[f64], new: &[K]) -> Vec<f
 }
 
 impl ContactList {
-    /// Replace the lists by `fresh` candidates, keeping the history of pairs in both.
+    /// Replace the lists by `fresh` ones (the grain pairs of the short list
+    /// cut from a build's candidates, its wall and intruder candidates),
+    /// keeping the history of contacts in both; every record is reset.
     pub fn rebuild(&mut self, fresh: &Candidates) {
         self.pair_history = carry_over(&self.pairs, &self.pair_history, &fresh.pairs);
         self.pairs.clone_from(&fresh.pairs);
@@ -244,7 +248,10 @@ impl ContactList {
 
     /// Whether grain pair `p` is as a pair apart since its last evaluation
     /// leaves it: δ_t and its record all zero bits. Such a pair adds
-    /// nothing to any sum, and evaluated apart again it stays so.
+    /// nothing to any sum, and evaluated apart again it stays so. (On the
+    /// plain path the records of pairs of two awake grains are written only
+    /// at sleep checks: a stale record keeps a pair listed a little longer,
+    /// which costs time, not bits.)
     pub fn pair_is_inert(&self, p: usize) -> bool {
         self.pair_history[p].to_bits() == 0 && self.pair_records[p].is_zero()
     }

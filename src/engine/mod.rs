@@ -688,11 +688,13 @@ impl World {
     /// or cut the short pair list again if some grain may have closed its.
     fn update_neighbors(&mut self) {
         let n = self.state.grains.len();
-        if self.workspace.inner.reference.x.len() != n {
-            return self.rebuild_neighbors();
-        }
-        let (x, y) = (&self.state.grains.x, &self.state.grains.y);
         let inner = &self.workspace.inner;
+        assert_eq!(
+            inner.reference.x.len(),
+            n,
+            "a short list cut for {n} grains"
+        );
+        let (x, y) = (&self.state.grains.x, &self.state.grains.y);
         let moved2 = if self.plain_path() {
             inner.reference.largest_move2(x, y, 0, n)
         } else {
@@ -713,9 +715,10 @@ impl World {
     }
 
     /// Rebuild the neighbor lists where the skin may have been closed (the
-    /// test of [`BuildReference::rebuild_due`], on the displacement since
-    /// the grid build, whenever the grains' displacement since the last
-    /// cut, `moved` [m], does not settle it), else cut the short pair list
+    /// test of [`BuildReference::needs_rebuild`], or on the lists
+    /// [`BuildReference::needs_rebuild_among`], whenever the grains'
+    /// displacement since the last cut, `moved` [m], does not settle it,
+    /// see [`InnerList::candidates_hold`]), else cut the short pair list
     /// again if some grain moved half its skin.
     fn update_lists(&mut self, moved: f64) {
         let skin = self.settings.config.numerics.skin;
@@ -1030,7 +1033,11 @@ impl World {
             .active
             .refresh(&self.workspace.adjacency, &self.state.contacts);
         let g = &self.state.grains;
-        let offset = self.state.reference.largest_move2(&g.x, &g.y, 0, n).sqrt();
+        // The lists' test of the build counts the displacement a grain had
+        // when it fell asleep since the build, even if it woke and came
+        // back since: the offset must bound that too.
+        let offset = (self.state.reference.largest_move2(&g.x, &g.y, 0, n).sqrt())
+            .max(self.state.sleeping_displacement);
         self.workspace
             .inner
             .record((&g.x, &g.y), self.state.step, offset);
@@ -1081,15 +1088,18 @@ impl World {
             .expect("estimated when the world was built")
     }
 
-    /// Hold the short pair list's skin at `skin` [m] (at most the
-    /// candidates' skin), cutting the list again now, or let it follow how
-    /// long its cuts last (`None`, the default). A matter of speed only:
-    /// for tests and benchmarks.
+    /// Hold the short pair list's skin at `skin` [m] (taken into the
+    /// bounds of [`InnerList::skin`]; NaN is the shortest), cutting the
+    /// list again now, or let it follow how long its cuts last (`None`,
+    /// the default). A matter of speed only: for tests and benchmarks.
     pub fn set_short_list_skin(&mut self, skin: Option<f64>) {
         let outer = self.settings.config.numerics.skin;
         let inner = &mut self.workspace.inner;
         inner.fixed = skin.is_some();
-        inner.skin = skin.map_or(outer * InnerList::START, |s| s.clamp(0.0, outer));
+        let shortest = outer * InnerList::SHORTEST;
+        inner.skin = skin.map_or(outer * InnerList::START, |s| {
+            s.max(shortest).min(outer * InnerList::LONGEST)
+        });
         self.cut_inner();
     }
 

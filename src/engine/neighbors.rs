@@ -177,12 +177,14 @@ pub struct InnerList {
     /// Skin of the short list [m], between [`InnerList::SHORTEST`] and
     /// [`InnerList::LONGEST`] times the candidates' skin.
     pub skin: f64,
-    /// Largest displacement of a grain between the grid build and the last
-    /// cut [m]: with the displacement since the cut, it bounds the
-    /// displacement since the grid build.
-    pub outer_offset: f64,
+    /// Largest displacement since the grid build at the last cut [m] (of
+    /// a grain, or as the list path's test of the build counts it, see
+    /// `World::cut_inner`): with the displacement since the cut, it bounds
+    /// what that test measures.
+    pub offset_from_build: f64,
     /// Largest displacement since the last cut [m] of the grains that fell
-    /// asleep since (they have not moved since they fell asleep).
+    /// asleep since, at the time they fell asleep (they do not move while
+    /// asleep; one that woke since is counted among the moving grains too).
     pub sleeping_displacement: f64,
     /// Step of the last cut.
     pub cut_at: u64,
@@ -247,11 +249,11 @@ impl InnerList {
         out
     }
 
-    /// Record a cut at step `step` from positions (`x`, `y`), `outer_offset`
-    /// [m] from the grid build.
-    pub fn record(&mut self, (x, y): (&[f64], &[f64]), step: u64, outer_offset: f64) {
+    /// Record a cut at step `step` from positions (`x`, `y`),
+    /// `offset_from_build` [m] from the grid build.
+    pub fn record(&mut self, (x, y): (&[f64], &[f64]), step: u64, offset_from_build: f64) {
         self.reference.record(x, y, 0.0);
-        self.outer_offset = outer_offset;
+        self.offset_from_build = offset_from_build;
         self.sleeping_displacement = 0.0;
         self.cut_at = step;
     }
@@ -264,12 +266,12 @@ impl InnerList {
 
     /// Whether the candidates are surely still valid, when the grains moved
     /// at most `moved` [m] since the last cut and the intruder
-    /// `intruder_moved` [m] since the grid build: the displacement since
-    /// the build is at most `outer_offset + moved` (with a margin for
-    /// round-off), and that passes the test of
-    /// [`BuildReference::rebuild_due`]. If not, that test decides.
+    /// `intruder_moved` [m] since the grid build: what the build's test
+    /// measures is at most `offset_from_build + moved` (with a margin for
+    /// round-off), and that passes the test (of
+    /// [`BuildReference::rebuild_due`]). If not, the test itself decides.
     pub fn candidates_hold(&self, moved: f64, intruder_moved: f64, outer_skin: f64) -> bool {
-        let bound = (self.outer_offset + moved) * (1.0 + 1e-9);
+        let bound = (self.offset_from_build + moved) * (1.0 + 1e-9);
         2.0 * bound <= outer_skin && bound + intruder_moved <= outer_skin
     }
 
@@ -450,7 +452,7 @@ mod tests {
     fn the_candidates_hold_only_while_the_bound_passes_the_grid_builds_test() {
         let mut inner = InnerList {
             skin: 1e-4,
-            outer_offset: 1e-4,
+            offset_from_build: 1e-4,
             ..InnerList::default()
         };
         let skin = 5e-4;

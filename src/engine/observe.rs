@@ -241,8 +241,9 @@ pub struct StageTimings {
     pub observe: f64,
     /// Number of neighbor-list rebuilds.
     pub rebuilds: u64,
-    /// Cuts of the short pair list without a grid build, by this process
-    /// (0 in summaries stored before the short list).
+    /// Cuts of the short pair list by this process, besides those of its
+    /// grid builds (at a restore too; 0 in summaries stored before the
+    /// short list).
     #[serde(default)]
     pub cuts: u64,
     /// Steps of this process at which the displacement since the grid
