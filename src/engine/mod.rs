@@ -974,15 +974,8 @@ impl World {
             ),
             &mut self.workspace.candidates,
         );
+        let pairs = self.short_pairs();
         let fresh = &self.workspace.candidates;
-        let c = &self.state.contacts;
-        let chatter = &self.state.stability.chatter;
-        let pairs =
-            self.workspace
-                .inner
-                .select(&fresh.pairs, (&g.x, &g.y, &g.radius), &c.pairs, |k| {
-                    !(c.pair_is_inert(k) && chatter.pair_is_quiet(k))
-                });
         self.state.contacts.rebuild(&Candidates {
             pairs,
             walls: fresh.walls.clone(),
@@ -1014,16 +1007,9 @@ impl World {
     /// record is evaluated again: the pairs left out are inert, and add
     /// nothing (see [`InnerList`]).
     fn cut_inner(&mut self) {
+        let pairs = self.short_pairs();
         let g = &self.state.grains;
-        let c = &self.state.contacts;
-        let chatter = &self.state.stability.chatter;
-        let pairs = self.workspace.inner.select(
-            &self.workspace.candidates.pairs,
-            (&g.x, &g.y, &g.radius),
-            &c.pairs,
-            |k| !(c.pair_is_inert(k) && chatter.pair_is_quiet(k)),
-        );
-        let short = c.pairs.len();
+        let short = self.state.contacts.pairs.len();
         let matched = self.state.contacts.carry_pairs(pairs);
         self.state.stability.chatter.carry_pairs(short, &matched);
         let n = g.len();
@@ -1042,6 +1028,22 @@ impl World {
             .inner
             .record((&g.x, &g.y), self.state.step, offset);
         self.counters.timings.cuts += 1;
+    }
+
+    /// The grain pairs of the short list cut now from the candidates (see
+    /// [`InnerList::select`]): those near at the grains' positions now, and
+    /// those of the list now that are not inert or hold something of an
+    /// open chatter window.
+    fn short_pairs(&self) -> Vec<(u32, u32)> {
+        let g = &self.state.grains;
+        let c = &self.state.contacts;
+        let chatter = &self.state.stability.chatter;
+        self.workspace.inner.select(
+            &self.workspace.candidates.pairs,
+            (&g.x, &g.y, &g.radius),
+            &c.pairs,
+            |k| !(c.pair_is_inert(k) && chatter.pair_is_quiet(k)),
+        )
     }
 
     /// The critical step of the contact network as it is now, and the
