@@ -1,10 +1,11 @@
 //! The persistent contact lists: the grain pairs a step screens (the short
 //! list cut from the neighbor build's candidates, `neighbors::InnerList`),
 //! every wall and intruder candidate, each with its tangential history δ_t,
-//! carried across rebuilds and cuts by matching the pair's grain ids. Lists are kept sorted, so the order of force evaluation, and
-//! with it every result, is fixed. Also what a contact exerted (its record)
-//! and, per grain, the contacts it takes part in (the adjacency). A leaf:
-//! the force, active-set and stability code build on it.
+//! carried across rebuilds and cuts by matching the pair's grain ids.
+//! Lists are kept sorted, so the order of force evaluation, and with it
+//! every result, is fixed. Also what a contact exerted (its record) and,
+//! per grain, the contacts it takes part in (the adjacency). A leaf: the
+//! force, active-set and stability code build on it.
 
 use super::neighbors::Candidates;
 use serde::{Deserialize, Serialize};
