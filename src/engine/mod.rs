@@ -1890,4 +1890,123 @@ mod tests {
             assert!(err.contains("out of order"), "{err}");
         }
     }
+
+    /// A grain that slid on the plate and fell asleep, two at rest, and the
+    /// intruder crossing open plate toward them: the grains stay still, so
+    /// the grid builds come from the intruder's travel and the sleeper's
+    /// displacement at the build's test (which meets only the intruder's
+    /// here), on the lists. The short list is cut only at the start (its
+    /// skin longer than the slide), so the sleeper slept since that cut.
+    fn a_slide_to_sleep() -> World {
+        let side = 0.08;
+        let scene = Scene {
+            n_small: 3,
+            n_large: 0,
+            intruder_start_x: -side / 2.0 + 0.012,
+            intruder_end_x: -side / 2.0 + 0.022,
+            ..Scene::paper()
+        }
+        .with_box_side(side);
+        let mut config = SimConfig::new(scene, 0.01, 1);
+        config.travel = 0.0008;
+        let s = &config.scene;
+        let mut grains = Particles::at_rest(
+            &[0.0, 0.02, 0.02],
+            &[0.0, 0.02, -0.02],
+            &[0; 3],
+            [s.small_diameter / 2.0, s.large_diameter / 2.0],
+            s.grain_thickness,
+            s.grain_material.density,
+        );
+        grains.vx[0] = 0.034;
+        let mut w = World::with_grains(config, grains).unwrap();
+        w.set_crowding_limits(1.0, 1.0);
+        w.set_short_list_skin(Some(w.settings.config.numerics.skin));
+        w
+    }
+
+    /// Whether the grid build's own test on the lists, on the state as it
+    /// is between steps (the largest displacement since the build of the
+    /// grains that may move, or of a grain when it fell asleep, with the
+    /// intruder's), calls for a build.
+    fn grid_test_calls_for_a_build(w: &World) -> bool {
+        let g = &w.state.grains;
+        w.state.reference.needs_rebuild_among(
+            &g.x,
+            &g.y,
+            w.moving(),
+            w.state.sleeping_displacement,
+            w.state.intruder.x,
+            w.settings.config.numerics.skin,
+        )
+    }
+
+    /// Steps `w` to the end of its travel, checking after each step that
+    /// the short list's bound let no build pass that the grid's own test
+    /// calls for; returns the intruder's travel at the first build [m].
+    fn no_build_is_skipped(w: &mut World) -> f64 {
+        let mut first_build = f64::NAN;
+        while w.state.step < w.settings.total_steps {
+            let builds = w.state.rebuilds;
+            w.step().unwrap();
+            assert!(
+                !grid_test_calls_for_a_build(w),
+                "a build skipped at step {}",
+                w.state.step
+            );
+            if w.state.rebuilds > builds && first_build.is_nan() {
+                first_build = w.state.intruder.x - w.state.intruder.start_x;
+            }
+        }
+        first_build
+    }
+
+    /// Steps `w` until grain 0 has slid to rest and fallen asleep, with the
+    /// others; returns its displacement then [m].
+    fn slide_until_asleep(w: &mut World) -> f64 {
+        w.step().unwrap();
+        let builds = w.state.rebuilds;
+        while w.state.active.awake_count() > 0 {
+            w.step().unwrap();
+        }
+        assert_eq!(w.state.rebuilds, builds, "no build during the slide");
+        let g = &w.state.grains;
+        let r = &w.state.reference;
+        ((g.x[0] - r.x[0]).powi(2) + (g.y[0] - r.y[0]).powi(2)).sqrt()
+    }
+
+    #[test]
+    fn a_grain_asleep_since_the_cut_counts_in_the_bound_until_the_next() {
+        let mut w = a_slide_to_sleep();
+        let slide = slide_until_asleep(&mut w);
+        let skin = w.settings.config.numerics.skin;
+        assert!(slide > 0.1 * skin && slide < 0.5 * skin, "slide {slide}");
+        assert_eq!(w.timings().cuts, 1, "cut at the start only");
+        let first_build = no_build_is_skipped(&mut w);
+        // The sleeper, not the intruder alone, called the build.
+        assert!(
+            first_build < skin - 0.5 * slide,
+            "first build at {first_build}"
+        );
+    }
+
+    #[test]
+    fn a_grain_asleep_since_the_build_counts_in_the_bound_of_the_next_cut() {
+        let mut w = a_slide_to_sleep();
+        let slide = slide_until_asleep(&mut w);
+        let skin = w.settings.config.numerics.skin;
+        // Put the sleeper back where it was at the build, as if it had woken
+        // and come back since it fell asleep: the build's test on the lists
+        // still counts the displacement it had then, and the next cut's
+        // bound must too.
+        let r = &w.state.reference;
+        w.state.grains.x[0] = r.x[0];
+        w.state.grains.y[0] = r.y[0];
+        w.cut_inner();
+        let first_build = no_build_is_skipped(&mut w);
+        assert!(
+            first_build < skin - 0.5 * slide,
+            "first build at {first_build}"
+        );
+    }
 }
