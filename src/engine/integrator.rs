@@ -239,6 +239,38 @@ pub(crate) fn drift_arrays(
     dt: f64,
     half: f64,
 ) -> Option<usize> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // Safety: the CPU has AVX2.
+        return unsafe { drift_arrays_avx2(x, y, vx, vy, dt, half) };
+    }
+    drift_arrays_any(x, y, vx, vy, dt, half)
+}
+
+/// [`drift_arrays`] compiled for AVX2: the same operations (a product and
+/// a sum, never fused), so the same bits, four grains a vector.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn drift_arrays_avx2(
+    x: &mut [f64],
+    y: &mut [f64],
+    vx: &[f64],
+    vy: &[f64],
+    dt: f64,
+    half: f64,
+) -> Option<usize> {
+    drift_arrays_any(x, y, vx, vy, dt, half)
+}
+
+#[inline(always)]
+fn drift_arrays_any(
+    x: &mut [f64],
+    y: &mut [f64],
+    vx: &[f64],
+    vy: &[f64],
+    dt: f64,
+    half: f64,
+) -> Option<usize> {
     let n = x.len();
     let (x, y, vx, vy) = (&mut x[..n], &mut y[..n], &vx[..n], &vy[..n]);
     let mut inside = true;
@@ -1126,6 +1158,32 @@ mod tests {
     use crate::engine::scene::{Scene, SimConfig};
     use crate::engine::tables::{grain_mass, plate_torque};
     use crate::engine::variants;
+
+    #[test]
+    fn the_vector_version_of_the_drift_gives_the_same_bits_and_escape() {
+        let half = 1e-3;
+        for n in [0usize, 1, 3, 4, 5, 13, 64] {
+            for escape_at in [None, Some(n / 3), Some(n.saturating_sub(1))] {
+                let x0: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin() * 9e-4).collect();
+                let y0: Vec<f64> = (0..n).map(|i| (i as f64 * 0.11).cos() * 9e-4).collect();
+                let vx: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).cos() * 3e-3).collect();
+                let mut vy: Vec<f64> = (0..n).map(|i| (i as f64 * 0.3).sin() * 3e-3).collect();
+                if let Some(k) = escape_at.filter(|&k| k < n) {
+                    vy[k] = 1e3;
+                }
+                let dt = 3.2e-6;
+                let (mut xa, mut ya) = (x0.clone(), y0.clone());
+                let any = drift_arrays_any(&mut xa, &mut ya, &vx, &vy, dt, half);
+                let (mut xb, mut yb) = (x0.clone(), y0.clone());
+                let dispatched = drift_arrays(&mut xb, &mut yb, &vx, &vy, dt, half);
+                assert_eq!(dispatched, any);
+                assert_eq!(any, escape_at.filter(|&k| k < n), "{n} grains");
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!((bits(&xb), bits(&yb)), (bits(&xa), bits(&ya)));
+                assert!(n == 0 || xa != x0, "the grains drifted");
+            }
+        }
+    }
 
     #[test]
     fn plate_torque_holds_a_spin_below_its_static_bound_and_not_above() {

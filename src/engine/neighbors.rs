@@ -296,6 +296,19 @@ impl InnerList {
 /// the same whatever the order it is sought in: here in eight lanes, which
 /// the compiler keeps in vector registers.
 pub fn largest_squared_move(at: (&[f64], &[f64]), reference: (&[f64], &[f64])) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // Safety: the CPU has AVX2.
+        return unsafe { largest_squared_move_avx2(at, reference) };
+    }
+    largest_squared_move_where(at, reference, |_| true)
+}
+
+/// [`largest_squared_move`] compiled for AVX2: four grains a lane instead
+/// of two, and the same largest (a maximum is exact).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn largest_squared_move_avx2(at: (&[f64], &[f64]), reference: (&[f64], &[f64])) -> f64 {
     largest_squared_move_where(at, reference, |_| true)
 }
 
@@ -320,9 +333,27 @@ fn largest_squared_move_where(
     };
     let mut lanes = [0.0f64; LANES];
     let whole = n - n % LANES;
+    // Fixed-size windows: one bounds check a window, so the lanes vectorise.
+    let window = |v: &[f64], start: usize| -> [f64; LANES] {
+        v[start..start + LANES]
+            .try_into()
+            .expect("a window of LANES")
+    };
     for start in (0..whole).step_by(LANES) {
+        let (wx, wy, wrx, wry) = (
+            window(x, start),
+            window(y, start),
+            window(rx, start),
+            window(ry, start),
+        );
         for (l, lane) in lanes.iter_mut().enumerate() {
-            *lane = larger(*lane, square(start + l));
+            let (dx, dy) = (wx[l] - wrx[l], wy[l] - wry[l]);
+            let square = if counts(start + l) {
+                dx * dx + dy * dy
+            } else {
+                0.0
+            };
+            *lane = larger(*lane, square);
         }
     }
     let mut max2 = lanes.into_iter().fold(0.0, larger);
@@ -426,6 +457,40 @@ impl BuildReference {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_vector_version_of_the_largest_move_finds_the_same_square() {
+        // Lengths that are and are not whole windows, with the largest
+        // move at each end and a NaN among the grains.
+        for n in [0usize, 1, 7, 8, 9, 17, 100] {
+            for nan_at in [None, Some(n / 2)] {
+                let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.37).sin() * 1e-3).collect();
+                let mut y: Vec<f64> = (0..n).map(|i| (i as f64 * 0.11).cos() * 1e-3).collect();
+                let (rx, ry) = (vec![0.0; n], vec![0.0; n]);
+                if let Some(k) = nan_at.filter(|&k| k < n) {
+                    y[k] = f64::NAN;
+                }
+                let plain = largest_squared_move_where((&x, &y), (&rx, &ry), |_| true);
+                #[cfg(target_arch = "x86_64")]
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // Safety: the CPU has AVX2.
+                    let vector = unsafe { largest_squared_move_avx2((&x, &y), (&rx, &ry)) };
+                    assert_eq!(
+                        vector.to_bits(),
+                        plain.to_bits(),
+                        "{n} grains, NaN at {nan_at:?}"
+                    );
+                }
+                assert_eq!(
+                    largest_squared_move((&x, &y), (&rx, &ry)).to_bits(),
+                    plain.to_bits()
+                );
+                if n > 0 && nan_at.is_none() {
+                    assert!(plain > 0.0, "the largest of non-zero moves is not zero");
+                }
+            }
+        }
+    }
 
     #[test]
     fn the_short_list_holds_the_near_pairs_and_the_listed_ones_that_matter() {
