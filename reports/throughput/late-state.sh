@@ -10,8 +10,9 @@
 # DB holds the job of campaigns/paper-one-job.json with a checkpoint: run
 # `grainsweep run campaigns/paper-one-job.json --db DB` and stop it with
 # Ctrl-C once it is past the travel wanted (about 25 min for 108 mm on two
-# cores); the rows of late-state.csv are from its checkpoint at step
-# 12 546 000 (108.4 mm). `sim --resume` only reads DB.
+# cores); a row's build is named with the step of the checkpoint it ran
+# from (BUILD@STEP), the rows without a step are from step 12 546 000
+# (108.4 mm). `sim --resume` only reads DB.
 set -e
 db=$1 steps=$2 threads=$3 rounds=$4
 shift 4
