@@ -439,8 +439,9 @@ pub(crate) const SCREEN_CHUNK: usize = 512;
 
 /// Which candidate pairs touch, without a branch per pair: a loop the
 /// compiler may vectorise, and for AVX2 the same loop written out with
-/// intrinsics, chosen at run time where the CPU has AVX2. The test is `pair_record`'s own (the same operations, so the
-/// same bits and the same answer, NaN included).
+/// intrinsics, chosen at run time where the CPU has AVX2. The test is
+/// `pair_record`'s own (the same operations, so the same bits and the same
+/// answer, NaN included).
 mod screen {
     use super::GrainView;
 
