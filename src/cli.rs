@@ -468,6 +468,8 @@ pub enum MovingPath {
     Two,
     /// The awake grains' lists, one thread.
     Lists,
+    /// The awake grains' lists, two threads.
+    ListsTwo,
     /// Two one-thread jobs side by side (what two cores give for work that
     /// shares nothing).
     SideBySide,

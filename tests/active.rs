@@ -310,6 +310,50 @@ fn any_cut_of_the_grains_and_the_pair_list_between_threads_gives_the_one_thread_
 }
 
 #[test]
+fn any_cut_of_the_awake_lists_between_threads_gives_the_one_thread_bits() {
+    // While some grains sleep, the split step cuts the awake list and the
+    // listed pairs; any cut must give the one-thread bits, with sleeping
+    // grains on either side of it, records kept for them, and wakes.
+    let cache = tempfile::tempdir().unwrap();
+    let mut config = SimConfig::new(Scene::small(), 0.015, 5);
+    config.travel = 0.0012;
+    let start = small_world(&config, cache.path());
+    let n = start.grains().len();
+    let run = |threads: usize, cuts: Option<Vec<usize>>| {
+        let mut w = start.clone();
+        // Sleep whenever possible, and split even short lists.
+        w.set_crowding_limits(1.0, 1.0);
+        w.set_threads(threads).unwrap();
+        w.set_thread_split(8);
+        w.set_split_cuts(cuts).unwrap();
+        w.advance(u64::MAX).unwrap();
+        let s = w.summary(1.0);
+        assert!(s.awake_fraction < 0.9, "awake {}", s.awake_fraction);
+        (w.snapshot(), w.wake_count())
+    };
+    let (reference, wakes) = run(1, None);
+    assert!(wakes > 10, "{wakes} wakes");
+    for c in [
+        vec![0, 0, n],
+        vec![0, 1, n],
+        vec![0, n / 5, n],
+        vec![0, n / 2, n],
+        vec![0, n - 1, n],
+        vec![0, n, n],
+        vec![0, n / 4, n / 2, n],
+        vec![0, 0, n / 3, n],
+        vec![0, n / 2, n, n],
+    ] {
+        let threads = c.len() - 1;
+        assert!(run(threads, Some(c.clone())).0 == reference, "cuts {c:?}");
+    }
+    // Cuts found by timing the parts.
+    for threads in [2, 3] {
+        assert!(run(threads, None).0 == reference, "{threads} threads");
+    }
+}
+
+#[test]
 fn a_thread_count_changed_between_chunks_keeps_the_one_thread_bits() {
     // What a campaign's job does when it takes idle cores or gives them
     // back (campaign::cores): the threads change between chunks of steps,

@@ -88,6 +88,7 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
                 MovingPath::Plain,
                 MovingPath::Two,
                 MovingPath::Lists,
+                MovingPath::ListsTwo,
                 MovingPath::SideBySide,
             ],
             &args,
@@ -243,6 +244,12 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
             "  cost per integrated grain, awake grains' lists / plain loops: {:.2}x",
             plain / lists
         );
+        if let Some(two) = paper("paper-lists", 2) {
+            println!(
+                "  paper-lists on 2 threads / on 1 thread: {:.2}x",
+                two / lists
+            );
+        }
     }
     if let Some(p) = &peer {
         let show = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.3e}"));
@@ -272,6 +279,7 @@ fn moving_path_name(path: MovingPath) -> &'static str {
         MovingPath::Plain => "1 thread",
         MovingPath::Two => "2 threads",
         MovingPath::Lists => "1 thread, awake grains' lists",
+        MovingPath::ListsTwo => "2 threads, awake grains' lists",
         MovingPath::SideBySide => "two 1-thread jobs side by side",
     }
 }
@@ -295,6 +303,7 @@ fn measure_moving(
         let (threads, lists) = match path {
             MovingPath::Two => (2, false),
             MovingPath::Lists => (1, true),
+            MovingPath::ListsTwo => (2, true),
             MovingPath::Plain | MovingPath::SideBySide => (1, false),
         };
         let mut w = moving.clone();
@@ -302,7 +311,7 @@ fn measure_moving(
         w.set_threads(threads)?;
         w.set_lists_always(lists);
         let (name, layout) = match path {
-            MovingPath::Lists => ("paper-lists", bench::Layout::OneJob),
+            MovingPath::Lists | MovingPath::ListsTwo => ("paper-lists", bench::Layout::OneJob),
             MovingPath::SideBySide => ("paper-2-jobs", bench::Layout::TwoJobsSideBySide),
             MovingPath::Plain | MovingPath::Two => ("paper-moving", bench::Layout::OneJob),
         };

@@ -9,10 +9,18 @@ use super::contact_law::{contact_force, PairParams};
 use super::contacts::{pair_entry, Adjacency, ContactList, ContactRecord, GrainForce};
 use super::lanes;
 use super::neighbors::{wall_distance, WALL_NORMALS};
-use super::parallel::{Slots, Threads};
 use super::particles::{Intruder, Particles};
 use super::tables::ContactTables;
-pub(crate) use screen::touching_pairs;
+pub(crate) use screen::{touching_listed, touching_pairs};
+
+/// Note overlap `x` of grain `i` into the largest so far, `best`, as every
+/// pass notes them: the first largest wins, and a NaN always wins.
+#[inline(always)]
+pub(crate) fn note_overlap(best: &mut (f64, usize), x: f64, i: usize) {
+    if x.is_nan() || x > best.0 {
+        *best = (x, i);
+    }
+}
 
 /// The grain state a contact reads, as slices of one length (the grain
 /// count), so that one check of a grain index covers every array.
@@ -96,39 +104,31 @@ impl<'a> GrainView<'a> {
 /// Evaluate the contacts `list` (indices into one contact list) with
 /// `evaluate(k, δ_t)`, which returns contact k's record and advances its
 /// δ_t: each contact's record, δ_t, and whether δ_t changed.
+#[cfg(test)]
 fn evaluate_listed(
     list: &[u32],
     (history, records, moved): (&mut [f64], &mut [ContactRecord], &mut [bool]),
-    threads: &Threads,
-    evaluate: impl Fn(usize, &mut f64) -> ContactRecord + Sync + Send,
+    evaluate: impl Fn(usize, &mut f64) -> ContactRecord,
 ) {
-    let history = Slots::new(history);
-    let records = Slots::new(records);
-    let moved = Slots::new(moved);
-    threads.for_ranges(list.len(), |start, end| {
-        for &k in &list[start..end] {
-            let k = k as usize;
-            // Safety: `list` holds each contact once; only this item touches slot k.
-            let before = unsafe { history.get(k) };
-            let mut h = before;
-            let record = evaluate(k, &mut h);
-            unsafe {
-                history.set(k, h);
-                records.set(k, record);
-                moved.set(k, h.to_bits() != before.to_bits());
-            }
-        }
-    });
+    for &k in list {
+        let k = k as usize;
+        let before = history[k];
+        let mut h = before;
+        records[k] = evaluate(k, &mut h);
+        history[k] = h;
+        moved[k] = h.to_bits() != before.to_bits();
+    }
 }
 
-/// Evaluate the grain pairs `list` (indices into `contacts.pairs`).
+/// Evaluate the grain pairs `list` (indices into `contacts.pairs`): the
+/// first pass of the two-pass sums the one-pass ones are tested against.
+#[cfg(test)]
 pub(crate) fn evaluate_pairs(
     g: &Particles,
     contacts: &mut ContactList,
     tables: &ContactTables,
     list: &[u32],
     dt: f64,
-    threads: &Threads,
 ) {
     let pairs = &contacts.pairs;
     let slots = (
@@ -137,7 +137,7 @@ pub(crate) fn evaluate_pairs(
         &mut contacts.pair_moved[..],
     );
     let view = GrainView::of(g);
-    evaluate_listed(list, slots, threads, |p, h| {
+    evaluate_listed(list, slots, |p, h| {
         pair_record(
             &view,
             tables,
@@ -225,7 +225,9 @@ pub(crate) fn pair_record(
     }
 }
 
-/// Evaluate the grain–wall contacts `list` (indices into `contacts.walls`).
+/// Evaluate the grain–wall contacts `list` (indices into `contacts.walls`),
+/// as [`evaluate_pairs`].
+#[cfg(test)]
 pub(crate) fn evaluate_walls(
     g: &Particles,
     contacts: &mut ContactList,
@@ -233,7 +235,6 @@ pub(crate) fn evaluate_walls(
     half: f64,
     list: &[u32],
     dt: f64,
-    threads: &Threads,
 ) {
     let walls = &contacts.walls;
     let slots = (
@@ -242,7 +243,7 @@ pub(crate) fn evaluate_walls(
         &mut contacts.wall_moved[..],
     );
     let view = GrainView::of(g);
-    evaluate_listed(list, slots, threads, |k, h| {
+    evaluate_listed(list, slots, |k, h| {
         wall_record(
             &view,
             tables,
@@ -686,11 +687,6 @@ pub(crate) fn evaluate_awake_in_order(
     debug_assert!(pair_list.windows(2).all(|w| w[0] < w[1]));
     debug_assert!(boundary_list.windows(2).all(|w| w[0] < w[1]));
     let mut best = (0.0, 0usize);
-    let mut note = |x: f64, i: usize| {
-        if x.is_nan() || x > best.0 {
-            best = (x, i);
-        }
-    };
     let n = g.len();
     let awake = &awake[..n];
     for &b in awake_list {
@@ -737,7 +733,7 @@ pub(crate) fn evaluate_awake_in_order(
                 if keep_all || !(awake_i && awake_j) {
                     kept[p] = *r;
                 }
-                note(r.x, i);
+                note_overlap(&mut best, r.x, i);
                 if r.x == 0.0 {
                     // Touching with an overlap that rounds to zero: left out
                     // on every path alike.
@@ -762,6 +758,35 @@ pub(crate) fn evaluate_awake_in_order(
                 }
             }
         }
+    }
+    let drag_lift = add_awake_walls_and_intruder(
+        g,
+        contacts,
+        tables,
+        intruder,
+        (awake, wall_list),
+        (half, dt),
+        &mut best,
+    );
+    (drag_lift, best)
+}
+
+/// The wall contacts of `wall_list` and the intruder's contacts evaluated,
+/// after the listed grain pairs, and added to the awake grains' (`awake`)
+/// sums, their overlaps noted into `best`: the end of
+/// [`evaluate_awake_in_order`], also that of the split steps on the lists.
+/// Returns (drag, lift) [N].
+pub(crate) fn add_awake_walls_and_intruder(
+    g: &mut Particles,
+    contacts: &mut ContactList,
+    tables: &ContactTables,
+    intruder: &Intruder,
+    (awake, wall_list): (&[bool], &[u32]),
+    (half, dt): (f64, f64),
+    best: &mut (f64, usize),
+) -> (f64, f64) {
+    {
+        let (view, (fx, fy, torque)) = GrainView::with_forces(g);
         for &k in wall_list {
             let k = k as usize;
             let (i, w) = (contacts.walls[k].0 as usize, contacts.walls[k].1 as usize);
@@ -771,7 +796,7 @@ pub(crate) fn evaluate_awake_in_order(
             contacts.wall_history[k] = h;
             contacts.wall_moved[k] = h.to_bits() != before.to_bits();
             contacts.wall_records[k] = r;
-            note(r.x, i);
+            note_overlap(best, r.x, i);
             if r.x == 0.0 {
                 continue;
             }
@@ -783,7 +808,7 @@ pub(crate) fn evaluate_awake_in_order(
     let (drag, lift) = evaluate_intruder(g, contacts, tables, intruder, dt);
     for (k, &i) in contacts.intruder.iter().enumerate() {
         let (i, r) = (i as usize, &contacts.intruder_records[k]);
-        note(r.x, i);
+        note_overlap(best, r.x, i);
         // No grain near the intruder sleeps; were one to, it would sum its
         // records with the sleeping grains, as before.
         if awake[i] {
@@ -792,7 +817,7 @@ pub(crate) fn evaluate_awake_in_order(
             g.torque[i] -= r.arm_i;
         }
     }
-    ((drag, lift), best)
+    (drag, lift)
 }
 
 /// The force sums of grain `b` from the current records, added in the
@@ -859,7 +884,9 @@ pub(crate) fn sum_records(
 }
 
 /// The largest dimensionless overlap among the records of `pairs`, `walls`
-/// and all intruder contacts, and its grain; a NaN wins.
+/// and all intruder contacts, and its grain; a NaN wins (the reference of
+/// the one-pass sums' largest).
+#[cfg(test)]
 pub fn largest_overlap(contacts: &ContactList, pairs: &[u32], walls: &[u32]) -> (f64, usize) {
     let mut best = (0.0, 0usize);
     let mut note = |x: f64, i: u32| {
@@ -1359,9 +1386,8 @@ mod tests {
         // Each listed contact evaluated into its record, then each awake
         // grain summing its records in list order.
         let mut r = c0.clone();
-        let one = Threads::new(1).unwrap();
-        evaluate_pairs(&g0, &mut r, &tables, &pair_list, dt, &one);
-        evaluate_walls(&g0, &mut r, &tables, half, &wall_list, dt, &one);
+        evaluate_pairs(&g0, &mut r, &tables, &pair_list, dt);
+        evaluate_walls(&g0, &mut r, &tables, half, &wall_list, dt);
         let drag_lift = evaluate_intruder(&g0, &mut r, &tables, &intruder, dt);
         assert_eq!(format!("{:?}", out.0), format!("{drag_lift:?}"));
         assert_eq!(

@@ -39,20 +39,19 @@ use contact_law::FIT_X_MAX;
 use contacts::{Adjacency, ContactList, GrainForce};
 pub use error::EngineError;
 use integrator::{
-    critical_step, drift_every_grain, drift_listed, drift_masked, kick_every_grain, kick_grain,
-    kick_listed, kick_masked, CriticalStep, Instability, InstabilityKind, KickArrays,
+    critical_step, drift_every_grain, drift_listed, drift_masked, kick_every_grain, kick_listed,
+    kick_masked, CriticalStep, Instability, InstabilityKind, KickArrays,
 };
 use neighbors::{BuildReference, Candidates, InnerList, Moving, NeighborGrid};
 use observe::{NetworkStats, Observations, RunFacts, Sample, Stage};
 pub use observe::{StageTimings, Summary};
 use packing::Packing;
-use parallel::{Slots, Threads};
+use parallel::Threads;
 use particles::{Intruder, Particles};
 pub use scene::{Coefficients, Numerics, Scene, SimConfig};
-use split::{Crew, GrainStage, Job, SplitStage};
+use split::{Crew, GrainStage, Job, SplitStage, SplitWay};
 use stability::{ChatterCount, NetworkEstimator, NetworkStep};
 use state::{ForceReport, StabilityState, State};
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 use tables::{contact_tables, plate_torque, ContactTables};
 
@@ -458,9 +457,9 @@ impl World {
         Ok(())
     }
 
-    /// Spread the work over the threads only for lists of at least
-    /// `min_items` items (default 4096), and steps with every grain awake
-    /// only for at least as many grains. The results do not depend on it.
+    /// Split a step over the threads only when it integrates at least
+    /// `min_items` grains (default 1024): every grain, or while some
+    /// sleep, the awake ones. The results do not depend on it.
     pub fn set_thread_split(&mut self, min_items: usize) {
         self.threads.split_from(min_items);
     }
@@ -468,8 +467,9 @@ impl World {
     /// Cut the grains of a split step's stages, and the grain pair list of
     /// its contacts stage, at these grains: the first grain of each of the
     /// threads' parts, then the grain count (`threads` + 1 entries, not
-    /// decreasing); `None` (the default): where the time each part took
-    /// says, moved at every step.
+    /// decreasing); while some grains sleep, the awake list in the same
+    /// shares, and the listed pairs at the same grains; `None` (the
+    /// default): where the time each part took says, moved at every step.
     /// The results do not depend on it; for tests of any cut. A change of
     /// the thread count drops cuts given for another.
     pub fn set_split_cuts(&mut self, cuts: Option<Vec<usize>>) -> Result<(), EngineError> {
@@ -500,15 +500,6 @@ impl World {
     /// Whether this step runs the plain loops over every grain.
     fn plain_path(&self) -> bool {
         !self.settings.lists_always && self.state.active.awake_list.len() == self.state.grains.len()
-    }
-
-    /// Whether the awake grains' lists run in one pass on this thread: on
-    /// one thread, or when too few grains are awake to be worth splitting
-    /// (the result is the same bits either way).
-    fn lists_on_this_thread(&self) -> bool {
-        !self
-            .threads
-            .worth_splitting(self.state.active.awake_list.len())
     }
 
     /// Threads a step runs on.
@@ -776,7 +767,7 @@ impl World {
             .total_steps
             .min(self.state.step.saturating_add(max_steps));
         while self.state.step < end {
-            if self.threads.worth_splitting(self.state.grains.len()) && self.split_step_possible() {
+            if self.threads.count() > 1 && self.split_way().is_some() {
                 self.advance_split(end)?;
             } else {
                 self.step()?;
@@ -786,8 +777,9 @@ impl World {
     }
 
     /// Steps up to `end` on this job's threads, with workers that live for
-    /// this call, while every grain is awake (those that end with a sleep
-    /// check run on this thread); returns when some grain sleeps.
+    /// this call, while enough grains are awake to split a step (those
+    /// that end with a sleep check run on this thread); returns when too
+    /// few are.
     fn advance_split(&mut self, end: u64) -> Result<(), EngineError> {
         let crew = Crew::new(self.threads.count(), self.settings.split_cuts.as_deref());
         std::thread::scope(|s| {
@@ -800,13 +792,12 @@ impl World {
             let _break = crew.break_on_unwind();
             let result = (|| {
                 while self.state.step < end {
-                    if self.split_step_possible() {
-                        self.step_split(&crew)?;
-                    } else if self.plain_path() {
+                    match self.split_way() {
+                        Some(SplitWay::Plain) => self.step_split(&crew)?,
+                        Some(SplitWay::Listed) => self.step_listed_split(&crew)?,
                         // A step that ends with a sleep check.
-                        self.step()?;
-                    } else {
-                        break;
+                        None if self.worth_splitting_now() => self.step()?,
+                        None => break,
                     }
                 }
                 Ok(())
@@ -816,19 +807,38 @@ impl World {
         })
     }
 
-    /// Whether the next step can run split: every grain awake on the plain
-    /// path, forces ready, and no sleep check at its end (which needs what
-    /// the one-thread pass notes about each grain).
-    fn split_step_possible(&mut self) -> bool {
+    /// How the next step can run split, if it can: forces ready, enough
+    /// grains awake (every grain: the plain path, else the lists), and no
+    /// sleep check at its end (which needs what the one-thread pass notes
+    /// about each grain). Brings the active set's lists up to date.
+    fn split_way(&mut self) -> Option<SplitWay> {
         let n = self.state.grains.len();
         if !self.state.forces_ready
             || self.state.reference.x.len() != n
             || self.workspace.inner.reference.x.len() != n
         {
-            return false;
+            return None;
         }
         self.update_active_lists();
-        self.plain_path() && !self.ends_with_sleep_check(self.state.step + 1)
+        if !self.worth_splitting_now() || self.ends_with_sleep_check(self.state.step + 1) {
+            return None;
+        }
+        Some(if self.plain_path() {
+            SplitWay::Plain
+        } else {
+            SplitWay::Listed
+        })
+    }
+
+    /// Whether the grains the step integrates, as the lists stand, are
+    /// enough to split it.
+    fn worth_splitting_now(&self) -> bool {
+        let integrated = if self.plain_path() {
+            self.state.grains.len()
+        } else {
+            self.state.active.awake_list.len()
+        };
+        self.threads.worth_splitting(integrated)
     }
 
     /// The raw parts of the world for `stage` of a split step.
@@ -841,6 +851,11 @@ impl World {
         );
         let g = &mut self.state.grains;
         let c = &mut self.state.contacts;
+        let active = &mut self.state.active;
+        assert!(
+            active.awake.len() == n && c.pair_records.len() == c.pairs.len(),
+            "active set or records of another length"
+        );
         let first_pair_grain = self.workspace.adjacency.first_pair_grains();
         assert_eq!(
             first_pair_grain.len(),
@@ -863,7 +878,7 @@ impl World {
             inertia: g.inertia.as_ptr(),
             species: g.species.as_ptr(),
             held: self.state.held.as_mut_ptr(),
-            quiet: self.state.active.quiet.as_mut_ptr(),
+            quiet: active.quiet.as_mut_ptr(),
             reference_x: self.workspace.inner.reference.x.as_ptr(),
             reference_y: self.workspace.inner.reference.y.as_ptr(),
             pairs: c.pairs.as_ptr(),
@@ -876,6 +891,14 @@ impl World {
             intruder: c.intruder.as_ptr(),
             intruder_records: c.intruder_records.as_ptr(),
             intruder_count: c.intruder_records.len(),
+            awake: active.awake.as_ptr(),
+            awake_list: active.awake_list.as_ptr(),
+            awake_count: active.awake_list.len(),
+            pair_list: active.pair_list.as_ptr(),
+            pair_list_count: active.pair_list.len(),
+            boundary_list: active.boundary_list.as_ptr(),
+            boundary_count: active.boundary_list.len(),
+            pair_records: c.pair_records.as_mut_ptr(),
             tables: &self.settings.tables,
             basal: self.settings.basal,
             spin_basal: self.settings.spin_basal,
@@ -936,14 +959,14 @@ impl World {
         crew.balance(&self.state.contacts.pairs, self.state.grains.len(), &outs);
         let mut best = (0.0, 0usize);
         for o in &outs {
-            split::note(&mut best, o.pairs_best.0, o.pairs_best.1);
+            forces::note_overlap(&mut best, o.pairs_best.0, o.pairs_best.1);
         }
         for o in &outs {
-            split::note(&mut best, o.walls_best.0, o.walls_best.1);
+            forces::note_overlap(&mut best, o.walls_best.0, o.walls_best.1);
         }
         let c = &self.state.contacts;
         for (k, &i) in c.intruder.iter().enumerate() {
-            split::note(&mut best, c.intruder_records[k].x, i as usize);
+            forces::note_overlap(&mut best, c.intruder_records[k].x, i as usize);
         }
         self.take_force_report(ForceReport {
             drag,
@@ -958,6 +981,110 @@ impl World {
         let h = 0.5 * self.settings.config.numerics.dt;
         let outs = crew.run(self.split_job(SplitStage::Kick { h }));
         crew.balance_grains(GrainStage::Kick, self.state.grains.len(), &outs);
+    }
+
+    /// One step split over the crew while some grains sleep: the stages of
+    /// [`World::step`] on the awake grains' lists, in the same order, with
+    /// the same results. What runs on the leader between the parts' stages:
+    /// the neighbor lists' update, the wall and intruder contacts, the
+    /// sleeping grains' sums and wakes. A stage that finds every grain
+    /// awake, or too few, after a build in the step runs on this thread.
+    fn step_listed_split(&mut self, crew: &Crew) -> Result<(), EngineError> {
+        self.begin_step();
+        let moved2 = self.timed(Stage::Predict, |w| w.predict_listed_split(crew))?;
+        self.timed(Stage::Neighbors, |w| {
+            w.update_listed_neighbors_split(moved2)
+        });
+        self.timed(Stage::Forces, |w| w.compute_forces_listed_split(crew))?;
+        self.timed(Stage::Kick, |w| w.correct_listed_split(crew));
+        self.timed(Stage::Observe, World::observe_and_guard)
+    }
+
+    /// [`World::predict`] on the lists, split: returns the largest squared
+    /// displacement of an awake grain since the last cut of the short pair
+    /// list [m²].
+    fn predict_listed_split(&mut self, crew: &Crew) -> Result<f64, EngineError> {
+        let dt = self.settings.config.numerics.dt;
+        let awake = self.state.active.awake_list.len();
+        self.state.active.integrated += awake as u64;
+        self.counters.integrated += awake as u64;
+        let outs = crew.run(self.split_job(SplitStage::ListedPredict { h: 0.5 * dt, dt }));
+        crew.balance_grains(GrainStage::ListedPredict, awake, &outs);
+        self.state.active.sliding = outs.iter().map(|o| o.sliding).sum();
+        let escaped = outs.iter().filter_map(|o| o.escaped).min();
+        let moved2 = outs.iter().fold(0.0f64, |m, o| m.max(o.max_move2));
+        self.move_intruder();
+        match escaped {
+            Some(i) => Err(self.escape(i)),
+            None => Ok(moved2),
+        }
+    }
+
+    /// [`World::update_neighbors`] on the lists from the displacement the
+    /// split predict found.
+    fn update_listed_neighbors_split(&mut self, moved2: f64) {
+        let moved = moved2
+            .sqrt()
+            .max(self.workspace.inner.sleeping_displacement);
+        self.update_lists(moved);
+    }
+
+    /// [`World::compute_forces`] on the lists, split: the awake grains'
+    /// forces zeroed and the intruder's, walls' and sleeping grains' part
+    /// on this thread, the listed pairs over the crew.
+    fn compute_forces_listed_split(&mut self, crew: &Crew) -> Result<(), EngineError> {
+        self.state
+            .active
+            .refresh(&self.workspace.adjacency, &self.state.contacts);
+        if !self.worth_splitting_now() || self.plain_path() {
+            return self.compute_forces();
+        }
+        let (half, dt) = (self.settings.half, self.settings.config.numerics.dt);
+        self.state.active.sort_pair_list();
+        let g = &mut self.state.grains;
+        for &b in &self.state.active.awake_list {
+            let b = b as usize;
+            g.fx[b] = 0.0;
+            g.fy[b] = 0.0;
+            g.torque[b] = 0.0;
+        }
+        let outs = crew.run(self.split_job(SplitStage::ListedPairs { dt }));
+        let active = &self.state.active;
+        let lists = (&self.state.contacts.pairs[..], &active.pair_list[..]);
+        crew.balance_listed_pairs(lists, self.state.grains.len(), &outs);
+        let mut best = (0.0, 0usize);
+        for o in &outs {
+            forces::note_overlap(&mut best, o.pairs_best.0, o.pairs_best.1);
+        }
+        let (drag, lift) = forces::add_awake_walls_and_intruder(
+            &mut self.state.grains,
+            &mut self.state.contacts,
+            &self.settings.tables,
+            &self.state.intruder,
+            (&active.awake, &active.wall_list),
+            (half, dt),
+            &mut best,
+        );
+        self.sum_sleeping();
+        self.take_force_report(ForceReport {
+            drag,
+            lift,
+            max_x: best.0,
+            max_x_grain: best.1,
+        })
+    }
+
+    /// [`World::correct`] on the lists, split (a split step never ends
+    /// with a sleep check).
+    fn correct_listed_split(&mut self, crew: &Crew) {
+        if !self.worth_splitting_now() || self.plain_path() {
+            return self.correct();
+        }
+        let h = 0.5 * self.settings.config.numerics.dt;
+        let outs = crew.run(self.split_job(SplitStage::ListedKick { h }));
+        let awake = self.state.active.awake_list.len();
+        crew.balance_grains(GrainStage::ListedKick, awake, &outs);
+        self.state.active.sliding = outs.iter().map(|o| o.sliding).sum();
     }
 
     fn rebuild_neighbors(&mut self) {
@@ -1208,13 +1335,13 @@ impl World {
         let basal = self.settings.basal;
         let spin_basal = self.settings.spin_basal;
         let plain = self.plain_path();
-        let on_this_thread = self.lists_on_this_thread();
         let g = &mut self.state.grains;
         let list = &self.state.active.awake_list;
+        // On this thread: on several, `advance` runs the steps split (see
+        // `split`).
         if plain {
-            // Every grain: plain loops on this thread (on several threads,
-            // `advance` runs such steps split, see `split`); whether grains
-            // are quiet is only needed before a sleep check.
+            // Every grain: plain loops; whether grains are quiet is only
+            // needed before a sleep check.
             let track = self.workspace.sleep_check;
             let quiet = &mut self.state.active.quiet;
             let args = (&basal, &spin_basal, h, spin, first_half);
@@ -1225,46 +1352,17 @@ impl World {
             }
             return;
         }
-        if on_this_thread {
-            // Only a sleep check reads which grains are quiet (see above).
-            let masked = self.state.active.awake_masks_pay();
-            let awake = &self.state.active.awake;
-            let arrays = KickArrays::of(g, &mut self.state.held, &mut self.state.active.quiet);
-            let args = (&basal, &spin_basal, h, spin, first_half);
-            self.state.active.sliding = match (masked, self.workspace.sleep_check) {
-                (true, true) => kick_masked::<true>(arrays, awake, args),
-                (true, false) => kick_masked::<false>(arrays, awake, args),
-                (false, true) => kick_listed::<true>(arrays, list, args),
-                (false, false) => kick_listed::<false>(arrays, list, args),
-            };
-            return;
-        }
-        let (fx, fy, torque) = (&g.fx, &g.fy, &g.torque);
-        let (inverse_mass, inertia, species) = (&g.inverse_mass, &g.inertia, &g.species);
-        let vx = Slots::new(&mut g.vx);
-        let vy = Slots::new(&mut g.vy);
-        let omega = Slots::new(&mut g.omega);
-        let held = Slots::new(&mut self.state.held);
-        let quiet = Slots::new(&mut self.state.active.quiet);
-        self.threads.for_each_grain(list, |i| {
-            // Safety: the awake list holds each grain once.
-            unsafe {
-                let k = kick_grain(
-                    &basal[species[i] as usize],
-                    spin_basal[species[i] as usize].as_ref(),
-                    (vx.get(i), vy.get(i), omega.get(i)),
-                    (fx[i], fy[i], torque[i]),
-                    (inverse_mass[i], inertia[i]),
-                    h,
-                    spin,
-                );
-                vx.set(i, k.vx);
-                vy.set(i, k.vy);
-                omega.set(i, k.omega);
-                held.set(i, k.held);
-                quiet.set(i, k.same && (first_half || quiet.get(i)));
-            }
-        });
+        // Only a sleep check reads which grains are quiet (see above).
+        let masked = self.state.active.awake_masks_pay();
+        let awake = &self.state.active.awake;
+        let arrays = KickArrays::of(g, &mut self.state.held, &mut self.state.active.quiet);
+        let args = (&basal, &spin_basal, h, spin, first_half);
+        self.state.active.sliding = match (masked, self.workspace.sleep_check) {
+            (true, true) => kick_masked::<true>(arrays, awake, args),
+            (true, false) => kick_masked::<false>(arrays, awake, args),
+            (false, true) => kick_listed::<true>(arrays, list, args),
+            (false, false) => kick_listed::<false>(arrays, list, args),
+        };
     }
 
     /// Drift the awake grains by Δt [s]; returns the lowest grain that left
@@ -1272,7 +1370,6 @@ impl World {
     fn drift(&mut self, dt: f64) -> Option<usize> {
         let half = self.settings.half;
         let plain = self.plain_path();
-        let on_this_thread = self.lists_on_this_thread();
         let g = &mut self.state.grains;
         if plain {
             // Every grain: a plain loop on this thread (see `kick`); whether grains are
@@ -1298,46 +1395,21 @@ impl World {
             return bad;
         }
         let list = &self.state.active.awake_list;
-        if on_this_thread {
-            let masked = self.state.active.awake_masks_pay();
-            let quiet = &mut self.state.active.quiet;
-            if masked {
-                let awake = &self.state.active.awake;
-                return if self.workspace.sleep_check {
-                    drift_masked::<true>(g, quiet, awake, dt, half)
-                } else {
-                    drift_masked::<false>(g, quiet, awake, dt, half)
-                };
-            }
+        let masked = self.state.active.awake_masks_pay();
+        let quiet = &mut self.state.active.quiet;
+        if masked {
+            let awake = &self.state.active.awake;
             return if self.workspace.sleep_check {
-                drift_listed::<true>(g, quiet, list, dt, half)
+                drift_masked::<true>(g, quiet, awake, dt, half)
             } else {
-                drift_listed::<false>(g, quiet, list, dt, half)
+                drift_masked::<false>(g, quiet, awake, dt, half)
             };
         }
-        let (vx, vy) = (&g.vx, &g.vy);
-        let x = Slots::new(&mut g.x);
-        let y = Slots::new(&mut g.y);
-        let quiet = Slots::new(&mut self.state.active.quiet);
-        let bad = AtomicUsize::new(usize::MAX);
-        self.threads.for_each_grain(list, |i| {
-            // Safety: the awake list holds each grain once.
-            let (x0, y0) = unsafe { (x.get(i), y.get(i)) };
-            let (x1, y1) = (x0 + vx[i] * dt, y0 + vy[i] * dt);
-            unsafe {
-                x.set(i, x1);
-                y.set(i, y1);
-                if x1.to_bits() != x0.to_bits() || y1.to_bits() != y0.to_bits() {
-                    quiet.set(i, false);
-                }
-            }
-            // Written so that NaN fails the test too.
-            if !(x1.abs() < half && y1.abs() < half) {
-                bad.fetch_min(i, Ordering::Relaxed);
-            }
-        });
-        let bad = bad.into_inner();
-        (bad != usize::MAX).then_some(bad)
+        if self.workspace.sleep_check {
+            drift_listed::<true>(g, quiet, list, dt, half)
+        } else {
+            drift_listed::<false>(g, quiet, list, dt, half)
+        }
     }
 
     /// Put quiet grains to sleep (see [`ActiveSet::sleep_quiet_grains`]).
@@ -1377,16 +1449,8 @@ impl World {
             .refresh(&self.workspace.adjacency, &self.state.contacts);
         let ((drag, lift), (max_x, max_x_grain)) = if self.plain_path() {
             self.evaluate_everything_in_order()
-        } else if self.lists_on_this_thread() {
-            self.evaluate_awake_contacts_in_order()
         } else {
-            let forces = self.evaluate_awake_contacts();
-            let overlap = forces::largest_overlap(
-                &self.state.contacts,
-                &self.state.active.pair_list,
-                &self.state.active.wall_list,
-            );
-            (forces, overlap)
+            self.evaluate_awake_contacts_in_order()
         };
         let report = ForceReport {
             drag,
@@ -1534,81 +1598,6 @@ impl World {
                 self.counters.wakes += 1;
             }
         }
-    }
-
-    /// The contacts of awake grains evaluated (on the job's threads), then
-    /// summed by every grain that touches an awake one.
-    fn evaluate_awake_contacts(&mut self) -> (f64, f64) {
-        let dt = self.settings.config.numerics.dt;
-        forces::evaluate_pairs(
-            &self.state.grains,
-            &mut self.state.contacts,
-            &self.settings.tables,
-            &self.state.active.pair_list,
-            dt,
-            &self.threads,
-        );
-        forces::evaluate_walls(
-            &self.state.grains,
-            &mut self.state.contacts,
-            &self.settings.tables,
-            self.settings.half,
-            &self.state.active.wall_list,
-            dt,
-            &self.threads,
-        );
-        let (drag, lift) = forces::evaluate_intruder(
-            &self.state.grains,
-            &mut self.state.contacts,
-            &self.settings.tables,
-            &self.state.intruder,
-            dt,
-        );
-        self.sum_forces();
-        (drag, lift)
-    }
-
-    /// Each grain that touches an awake grain sums its contact records; a
-    /// sleeping one whose sum changed wakes now.
-    fn sum_forces(&mut self) {
-        let thresholds = self.settings.config.numerics.sleep;
-        let g = &mut self.state.grains;
-        let radius = &g.radius;
-        let fx = Slots::new(&mut g.fx);
-        let fy = Slots::new(&mut g.fy);
-        let torque = Slots::new(&mut g.torque);
-        let woken = Slots::new(&mut self.workspace.woken);
-        let quiet = Slots::new(&mut self.state.active.quiet);
-        let (contacts, adjacency) = (&self.state.contacts, &self.workspace.adjacency);
-        let (list, awake) = (&self.state.active.summed_list, &self.state.active.awake);
-        self.threads.for_ranges(list.len(), |start, end| {
-            for &b in &list[start..end] {
-                let b = b as usize;
-                let new = forces::sum_grain(contacts, adjacency, b);
-                // Safety: the summed list holds each grain once.
-                unsafe {
-                    let old = GrainForce {
-                        fx: fx.get(b),
-                        fy: fy.get(b),
-                        torque: torque.get(b),
-                    };
-                    let changed = thresholds.force_changed(&old, &new, radius[b]);
-                    if awake[b] {
-                        if changed {
-                            quiet.set(b, false);
-                        }
-                    } else if changed {
-                        woken.set(b, true);
-                    } else {
-                        continue;
-                    }
-                    fx.set(b, new.fx);
-                    fy.set(b, new.fy);
-                    torque.set(b, new.torque);
-                }
-            }
-        });
-        self.wake_the_woken();
     }
 
     /// An upper bound of the elastic energy stored in the contacts [J]

@@ -1,8 +1,11 @@
-//! One job on several threads when every grain is awake: persistent
-//! workers that live for one call of `World::advance`, and a step cut into
-//! three stages (kick and drift, contacts and force sums, kick), each split
-//! into ranges of grains, with the workers meeting at a barrier before and
-//! after each. No pool is woken per stage.
+//! One job on several threads: persistent workers that live for one call
+//! of `World::advance`, and a step cut into three stages (kick and drift,
+//! contacts and force sums, kick), each split into parts, with the workers
+//! meeting at a barrier before and after each. No pool is woken per stage.
+//! When every grain is awake the parts are ranges of grains; while some
+//! sleep, they are ranges of the awake grains' lists (the `Listed` stages),
+//! and what touches the few wall and intruder contacts or the sleeping
+//! grains runs on the leader between the stages.
 //!
 //! The result is bitwise that of one thread: each grain adds its contacts
 //! in the order of the contact lists (grain pairs, walls, the intruder),
@@ -13,8 +16,9 @@
 
 use super::basal::BasalFriction;
 use super::contacts::ContactRecord;
-use super::forces::{touching_pairs, wall_record, GrainView, SCREEN_CHUNK};
-use super::integrator::{drift_arrays, kick_arrays, KickArrays};
+use super::forces::{note_overlap as note, touching_listed, touching_pairs, wall_record};
+use super::forces::{GrainView, SCREEN_CHUNK};
+use super::integrator::{drift_arrays, kick_arrays, kick_grain, KickArrays};
 use super::lanes::touching_records;
 use super::neighbors::largest_squared_move;
 use super::tables::ContactTables;
@@ -85,11 +89,21 @@ impl SpinBarrier {
     }
 }
 
-/// The stages whose parts are ranges of grains.
+/// How a step is split: over ranges of every grain, or while some grains
+/// sleep, of the awake grains' lists.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum SplitWay {
+    Plain,
+    Listed,
+}
+
+/// The stages whose parts are ranges of grains, or of the awake list.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum GrainStage {
     Predict,
     Kick,
+    ListedPredict,
+    ListedKick,
 }
 
 /// What a stage does.
@@ -106,11 +120,21 @@ pub(super) enum SplitStage {
     ContactsInOrder { dt: f64 },
     /// Second half kick of length h [s].
     Kick { h: f64 },
+    /// Some grains asleep: [`SplitStage::Predict`] for the part's share of
+    /// the awake list, without zeroing forces (a build in the step may
+    /// wake grains, whose forces must be zeroed too: the leader does it).
+    ListedPredict { h: f64, dt: f64 },
+    /// The listed grain pairs' records, and the awake grains' sums of
+    /// them, in list order (see [`listed_pairs_in_order`]), time step dt [s].
+    ListedPairs { dt: f64 },
+    /// [`SplitStage::Kick`] for the part's share of the awake list.
+    ListedKick { h: f64 },
 }
 
 /// The state a stage works on, as raw parts: each worker writes only the
-/// elements of its own range (grains, or contacts), except the force sums
-/// of [`forces_in_order`]: a part writes at once the sums of grains no
+/// elements of its own range (grains, its share of the awake list, or
+/// contacts), except the force sums of [`forces_in_order`] and
+/// [`listed_pairs_in_order`]: a part writes at once the sums of grains no
 /// lower part adds to (part 0: of every grain it adds to), and the others
 /// only in the turn the `pairs_summed` flags give it; the barriers order
 /// the stages.
@@ -146,6 +170,19 @@ pub(super) struct Job {
     pub(super) intruder: *const u32,
     pub(super) intruder_records: *const ContactRecord,
     pub(super) intruder_count: usize,
+    /// Whether each grain is awake.
+    pub(super) awake: *const bool,
+    /// The awake grains, each once.
+    pub(super) awake_list: *const u32,
+    pub(super) awake_count: usize,
+    /// The grain pairs of awake grains, in list order.
+    pub(super) pair_list: *const u32,
+    pub(super) pair_list_count: usize,
+    /// The listed pairs with a sleeping grain, in list order.
+    pub(super) boundary_list: *const u32,
+    pub(super) boundary_count: usize,
+    /// The grain pairs' records (kept for the sleeping grains' sums).
+    pub(super) pair_records: *mut ContactRecord,
     pub(super) tables: *const ContactTables,
     pub(super) basal: [BasalFriction; 2],
     pub(super) spin_basal: [Option<BasalFriction>; 2],
@@ -171,8 +208,11 @@ pub(super) struct PartOutput {
     /// Largest overlap x among the wall contacts and its grain.
     pub(super) walls_best: (f64, usize),
     /// The part's range of the stage's items: grains in the predict and
-    /// kick stages, the grain pair list in the contacts stage.
+    /// kick stages (on the lists: of the awake list), the grain pair list
+    /// in the contacts stage (on the lists: of the listed pairs).
     pub(super) range: (usize, usize),
+    /// Grains of the part that a half kick on the lists left sliding.
+    pub(super) sliding: usize,
     /// Seconds from the start of the stage until the part was done (in the
     /// contacts stage: until it was ready to add the records it kept; part
     /// 0, until it had added all).
@@ -217,6 +257,13 @@ pub(super) struct Crew {
     /// part's range more than in the other's.
     predict_cuts: Vec<AtomicUsize>,
     kick_cuts: Vec<AtomicUsize>,
+    /// As `pair_cuts`, `predict_cuts` and `kick_cuts` for the awake
+    /// grains' lists: grains for the listed pairs, positions in the awake
+    /// list for the others (given cuts, which name grains, cut the awake
+    /// list in the same shares).
+    listed_pair_cuts: Vec<AtomicUsize>,
+    listed_predict_cuts: Vec<AtomicUsize>,
+    listed_kick_cuts: Vec<AtomicUsize>,
     /// Whether the cuts were given, and stay.
     fixed_cuts: bool,
     /// The part that panics in its next stage (for a test of the barrier).
@@ -273,15 +320,6 @@ fn store_cuts(slots: &[AtomicUsize], inner: impl Iterator<Item = usize>, n: usiz
     slots[slots.len() - 1].store(n, Ordering::Relaxed);
 }
 
-/// Note overlap `x` of grain `i` as the one-thread pass does: the first
-/// largest wins, and a NaN always wins.
-#[inline(always)]
-pub(super) fn note(best: &mut (f64, usize), x: f64, i: usize) {
-    if x.is_nan() || x > best.0 {
-        *best = (x, i);
-    }
-}
-
 impl Crew {
     /// A crew of `parts` parts; with `cuts` (`parts` + 1 grains, from 0 to
     /// the grain count, not decreasing) the grains and the pair list are
@@ -312,6 +350,9 @@ impl Crew {
             pair_cuts: given(),
             predict_cuts: given(),
             kick_cuts: given(),
+            listed_pair_cuts: given(),
+            listed_predict_cuts: given(),
+            listed_kick_cuts: given(),
             #[cfg(test)]
             fail_part: None,
         }
@@ -380,7 +421,78 @@ impl Crew {
         match stage {
             GrainStage::Predict => &self.predict_cuts,
             GrainStage::Kick => &self.kick_cuts,
+            GrainStage::ListedPredict => &self.listed_predict_cuts,
+            GrainStage::ListedKick => &self.listed_kick_cuts,
         }
+    }
+
+    /// The range of the awake list (`len` grains awake of `n`) of part
+    /// `part` in `stage` (listed predict or kick): equal shares until
+    /// [`Crew::balance_grains`] timed one; always the whole list, as its
+    /// length changes from step to step.
+    fn list_range(&self, stage: GrainStage, len: usize, n: usize, part: usize) -> (usize, usize) {
+        let cuts = self.grain_cuts(stage);
+        let at = |k: usize| {
+            if k == 0 || k == self.parts {
+                return len * k / self.parts;
+            }
+            match cuts[k].load(Ordering::Relaxed) {
+                UNSET => len * k / self.parts,
+                // Given cuts name grains: the same shares of the list.
+                grain if self.fixed_cuts => len * grain.min(n) / n.max(1),
+                position => position.min(len),
+            }
+        };
+        (at(part), at(part + 1))
+    }
+
+    /// The first grain of part `part`'s range of the listed grain pairs
+    /// `pair_list` (into `pairs`, of `n` grains; part `parts`: the grain
+    /// count): equal shares of the list until
+    /// [`Crew::balance_listed_pairs`] timed one.
+    fn listed_first_grain(
+        &self,
+        (pairs, pair_list): (&[(u32, u32)], &[u32]),
+        n: usize,
+        part: usize,
+    ) -> usize {
+        if part == 0 {
+            return 0;
+        }
+        if part == self.parts {
+            return n;
+        }
+        match self.listed_pair_cuts[part].load(Ordering::Relaxed) {
+            UNSET => {
+                let cut = pair_list.len() * part / self.parts;
+                pair_list
+                    .get(cut)
+                    .map_or(n, |&p| pairs[p as usize].0 as usize)
+            }
+            grain => grain.min(n),
+        }
+    }
+
+    /// [`Crew::balance`] for a stage of the listed pairs `pair_list`
+    /// (into `pairs`, of `n` grains).
+    pub(super) fn balance_listed_pairs(
+        &self,
+        (pairs, pair_list): (&[(u32, u32)], &[u32]),
+        n: usize,
+        outs: &[PartOutput],
+    ) {
+        if self.fixed_cuts || pair_list.is_empty() {
+            return;
+        }
+        let Some(indices) = balanced_cuts(outs, pair_list.len()) else {
+            return;
+        };
+        let grain = |index: usize| {
+            pair_list
+                .get(index)
+                .map_or(n, |&p| pairs[p as usize].0 as usize)
+        };
+        store_cuts(&self.listed_pair_cuts, indices.map(grain), n);
     }
 
     /// After a contacts stage over `pairs` (of `n` grains) whose parts gave
@@ -472,8 +584,259 @@ unsafe fn run_stage(job: &Job, part: usize, crew: &Crew) -> PartOutput {
             let mut held = crew.held[part].lock().expect("held records");
             out = forces_in_order(job, part, crew, &mut held, dt);
         }
+        SplitStage::ListedPredict { h, dt } => {
+            let started = std::time::Instant::now();
+            let list = from_raw_parts(job.awake_list, job.awake_count);
+            let (a, b) = crew.list_range(GrainStage::ListedPredict, list.len(), n, part);
+            out.range = (a, b);
+            predict_listed(job, &list[a..b], (h, dt), &mut out);
+            out.ready_seconds = started.elapsed().as_secs_f64();
+        }
+        SplitStage::ListedPairs { dt } => {
+            let mut held = crew.held[part].lock().expect("held records");
+            out = listed_pairs_in_order(job, part, crew, &mut held, dt);
+        }
+        SplitStage::ListedKick { h } => {
+            let started = std::time::Instant::now();
+            let list = from_raw_parts(job.awake_list, job.awake_count);
+            let (a, b) = crew.list_range(GrainStage::ListedKick, list.len(), n, part);
+            out.range = (a, b);
+            for &i in &list[a..b] {
+                out.sliding += usize::from(!kick_one(job, i as usize, h).held);
+            }
+            out.ready_seconds = started.elapsed().as_secs_f64();
+        }
     }
     out
+}
+
+/// Half kick of length `h` [s] of grain `i` (as [`kick_grain`], without
+/// noting whether it is quiet); returns the kicked grain.
+///
+/// # Safety
+/// As [`run_stage`]; grain `i` is this worker's alone in the stage.
+#[inline(always)]
+unsafe fn kick_one(job: &Job, i: usize, h: f64) -> super::integrator::KickedGrain {
+    let s = *job.species.add(i) as usize;
+    let k = kick_grain(
+        &job.basal[s],
+        job.spin_basal[s].as_ref(),
+        (*job.vx.add(i), *job.vy.add(i), *job.omega.add(i)),
+        (*job.fx.add(i), *job.fy.add(i), *job.torque.add(i)),
+        (*job.inverse_mass.add(i), *job.inertia.add(i)),
+        h,
+        job.spin,
+    );
+    *job.vx.add(i) = k.vx;
+    *job.vy.add(i) = k.vy;
+    *job.omega.add(i) = k.omega;
+    *job.held.add(i) = k.held;
+    k
+}
+
+/// The first half kick (h [s]) and the drift (dt [s]) of the awake grains
+/// `list`, grain by grain as the one-thread lists do them, with the lowest
+/// grain that left the cell, the largest squared displacement since the
+/// cut of the short list, and how many slide, into `out`.
+///
+/// # Safety
+/// As [`run_stage`]; `list` is this worker's share of the awake list.
+unsafe fn predict_listed(job: &Job, list: &[u32], (h, dt): (f64, f64), out: &mut PartOutput) {
+    let mut max_move2: f64 = 0.0;
+    for &i in list {
+        let i = i as usize;
+        let k = kick_one(job, i, h);
+        out.sliding += usize::from(!k.held);
+        let (x1, y1) = (*job.x.add(i) + k.vx * dt, *job.y.add(i) + k.vy * dt);
+        *job.x.add(i) = x1;
+        *job.y.add(i) = y1;
+        // Written so that NaN fails the test too.
+        if !(x1.abs() < job.half && y1.abs() < job.half) {
+            out.escaped = Some(out.escaped.map_or(i, |e| e.min(i)));
+        }
+        let (dx, dy) = (x1 - *job.reference_x.add(i), y1 - *job.reference_y.add(i));
+        max_move2 = max_move2.max(dx * dx + dy * dy);
+    }
+    out.max_move2 = max_move2;
+}
+
+/// [`forces_in_order`] on the awake grains' lists, between sleep checks:
+/// the grain pairs of `pair_list` (sorted) cut by their first grain, each
+/// record added to its awake grains only, in list order, and kept for a
+/// sleeping grain's sum (an apart one cleared), as the one-thread pass of
+/// [`super::forces::evaluate_awake_in_order`] does. The leader zeroed the
+/// awake grains' forces before the stage, and adds the wall and intruder
+/// contacts after it. A part's listed pairs lie in one range of the
+/// contact list, apart from every other part's, so it takes that range of
+/// the records and histories as its own.
+///
+/// # Safety
+/// As [`run_stage`].
+unsafe fn listed_pairs_in_order(
+    job: &Job,
+    part: usize,
+    crew: &Crew,
+    held: &mut Vec<HeldRecord>,
+    dt: f64,
+) -> PartOutput {
+    use std::slice::{from_raw_parts, from_raw_parts_mut};
+    let n = job.n;
+    let view = GrainView {
+        x: from_raw_parts(job.x, n),
+        y: from_raw_parts(job.y, n),
+        vx: from_raw_parts(job.vx, n),
+        vy: from_raw_parts(job.vy, n),
+        omega: from_raw_parts(job.omega, n),
+        radius: from_raw_parts(job.radius, n),
+        species: from_raw_parts(job.species, n),
+    };
+    let tables = &*job.tables;
+    let awake = from_raw_parts(job.awake, n);
+    let all_pairs = from_raw_parts(job.pairs, job.pair_count);
+    let pair_list = from_raw_parts(job.pair_list, job.pair_list_count);
+    let started = std::time::Instant::now();
+    let lists = (all_pairs, pair_list);
+    let (first, end) = (
+        crew.listed_first_grain(lists, n, part),
+        crew.listed_first_grain(lists, n, part + 1),
+    );
+    let cut = |g: usize| pair_list.partition_point(|&p| (all_pairs[p as usize].0 as usize) < g);
+    let (a, b) = (cut(first), cut(end));
+    let listed = &pair_list[a..b];
+    let mut out = PartOutput {
+        range: (a, b),
+        ..PartOutput::default()
+    };
+    let (lo, hi) = match (listed.first(), listed.last()) {
+        (Some(&f), Some(&l)) => (f as usize, l as usize + 1),
+        _ => (0, 0),
+    };
+    let pairs = &all_pairs[lo..hi];
+    let history = from_raw_parts_mut(job.pair_history.add(lo), hi - lo);
+    let kept = from_raw_parts_mut(job.pair_records.add(lo), hi - lo);
+    let boundary = from_raw_parts(job.boundary_list, job.boundary_count);
+    let from = boundary.partition_point(|&p| (p as usize) < lo);
+    let mut boundary = boundary[from..].iter().map(|&p| p as usize - lo).peekable();
+    let mut best = (0.0, 0usize);
+    let mut local = [0u32; SCREEN_CHUNK];
+    let mut touching = [0u16; SCREEN_CHUNK];
+    let mut before = [0.0f64; SCREEN_CHUNK];
+    let mut records = [ContactRecord::default(); SCREEN_CHUNK];
+    held.clear();
+    for chunk in listed.chunks(SCREEN_CHUNK) {
+        let local = &mut local[..chunk.len()];
+        for (l, &p) in local.iter_mut().zip(chunk) {
+            *l = p - lo as u32;
+        }
+        let count = touching_listed(&view, (pairs, history), local, &mut touching, &mut before);
+        // Apart pairs leave a record of zeros; only those a sleeping grain
+        // sums are kept.
+        let last = local[local.len() - 1] as usize;
+        while let Some(p) = boundary.next_if(|&p| p <= last) {
+            kept[p] = ContactRecord::default();
+        }
+        let records = &mut records[..count];
+        let contact = |k: usize| local[touching[k] as usize] as usize;
+        touching_records(&view, tables, dt, (pairs, history), contact, records);
+        for (k, &record) in records.iter().enumerate() {
+            let p = contact(k);
+            let (i, j) = pairs[p];
+            let (awake_i, awake_j) = (awake[i as usize], awake[j as usize]);
+            if !(awake_i && awake_j) {
+                kept[p] = record;
+            }
+            note(&mut best, record.x, i as usize);
+            if record.x == 0.0 {
+                continue;
+            }
+            // A sleeping grain adds nothing (as in `forces_in_order`
+            // otherwise; part 0 adds at once to every grain).
+            let ours =
+                |b: u32| part == 0 || *job.first_pair_grain.add(b as usize) as usize >= first;
+            let now = (ours(i), ours(j));
+            add_or_hold(job, held, (i, j, record), (awake_i, awake_j), now);
+        }
+    }
+    out.ready_seconds = started.elapsed().as_secs_f64();
+    add_held_in_turn(job, crew, part, held);
+    out.pairs_best = best;
+    out
+}
+
+/// Add the shares of `record` (of pair (i, j)) that go to a grain at all
+/// (`to_i`, `to_j`): at once to those a lower part adds to nothing (`now`),
+/// and keep the others in `held` for the part's turn (see
+/// [`forces_in_order`]).
+///
+/// # Safety
+/// As [`run_stage`]; no other part adds to the grains added to now.
+#[inline(always)]
+unsafe fn add_or_hold(
+    job: &Job,
+    held: &mut Vec<HeldRecord>,
+    (i, j, record): (u32, u32, ContactRecord),
+    (to_i, to_j): (bool, bool),
+    (now_i, now_j): (bool, bool),
+) {
+    if to_i && now_i {
+        add_share_i(job, &record, i as usize);
+    }
+    if to_j && now_j {
+        add_share_j(job, &record, j as usize);
+    }
+    let (later_i, later_j) = (to_i && !now_i, to_j && !now_j);
+    if later_i || later_j {
+        held.push(HeldRecord {
+            i,
+            j,
+            record,
+            add_i: later_i,
+            add_j: later_j,
+        });
+    }
+}
+
+/// Wait until part `part` − 1 has added its grain pairs (part 0 need not),
+/// add the shares `held` for this turn, and let part `part` + 1 take its.
+///
+/// # Safety
+/// As [`run_stage`].
+unsafe fn add_held_in_turn(job: &Job, crew: &Crew, part: usize, held: &[HeldRecord]) {
+    if part > 0 {
+        crew.barrier
+            .spin_until(|| crew.pairs_summed[part - 1].load(Ordering::Acquire));
+        for h in held {
+            if h.add_i {
+                add_share_i(job, &h.record, h.i as usize);
+            }
+            if h.add_j {
+                add_share_j(job, &h.record, h.j as usize);
+            }
+        }
+    }
+    crew.pairs_summed[part].store(true, Ordering::Release);
+}
+
+/// Add the first grain's share of a pair's record to grain `i`'s sums.
+///
+/// # Safety
+/// As [`run_stage`]; this part may add to grain `i` now.
+#[inline(always)]
+unsafe fn add_share_i(job: &Job, r: &ContactRecord, i: usize) {
+    *job.fx.add(i) += r.fx;
+    *job.fy.add(i) += r.fy;
+    *job.torque.add(i) -= r.arm_i;
+}
+
+/// Add the second grain's share of a pair's record to grain `j`'s sums.
+///
+/// # Safety
+/// As [`add_share_i`].
+#[inline(always)]
+unsafe fn add_share_j(job: &Job, r: &ContactRecord, j: usize) {
+    *job.fx.add(j) -= r.fx;
+    *job.fy.add(j) -= r.fy;
+    *job.torque.add(j) -= r.arm_j;
 }
 
 /// The grain at which part `part` of `parts` starts (the first of
@@ -517,7 +880,6 @@ unsafe fn forces_in_order(
     dt: f64,
 ) -> PartOutput {
     use std::slice::{from_raw_parts, from_raw_parts_mut};
-    let pairs_summed = &crew.pairs_summed;
     let n = job.n;
     let view = GrainView {
         x: from_raw_parts(job.x, n),
@@ -551,20 +913,6 @@ unsafe fn forces_in_order(
     // lower part adds to (no higher part adds to them before this part's
     // flag), and to the others only after part t − 1 is done (the flags,
     // set in part order), so no two parts touch one element at once.
-    let add_i = |r: &ContactRecord, i: usize| {
-        *job.fx.add(i) += r.fx;
-        *job.fy.add(i) += r.fy;
-        *job.torque.add(i) -= r.arm_i;
-    };
-    let add_j = |r: &ContactRecord, j: usize| {
-        *job.fx.add(j) -= r.fx;
-        *job.fy.add(j) -= r.fy;
-        *job.torque.add(j) -= r.arm_j;
-    };
-    let add = |r: &ContactRecord, i: usize, j: usize| {
-        add_i(r, i);
-        add_j(r, j);
-    };
     if part == 0 {
         // As on one thread: screened, the touching pairs of a chunk
         // evaluated, then added in list order.
@@ -580,7 +928,8 @@ unsafe fn forces_in_order(
                 let (i, j) = (pairs[contact(k)].0 as usize, pairs[contact(k)].1 as usize);
                 note(&mut best, r.x, i);
                 if r.x != 0.0 {
-                    add(r, i, j);
+                    add_share_i(job, r, i);
+                    add_share_j(job, r, j);
                 }
             }
         }
@@ -605,37 +954,13 @@ unsafe fn forces_in_order(
                 // No lower part adds to a grain whose first pair is one of
                 // this part's (its first grain is in this part's range).
                 let ours = |b: u32| *job.first_pair_grain.add(b as usize) as usize >= first;
-                let (now_i, now_j) = (ours(i), ours(j));
-                if now_i {
-                    add_i(&record, i as usize);
-                }
-                if now_j {
-                    add_j(&record, j as usize);
-                }
-                if !(now_i && now_j) {
-                    held.push(HeldRecord {
-                        i,
-                        j,
-                        record,
-                        add_i: !now_i,
-                        add_j: !now_j,
-                    });
-                }
+                let now = (ours(i), ours(j));
+                add_or_hold(job, held, (i, j, record), (true, true), now);
             }
         }
         out.ready_seconds = started.elapsed().as_secs_f64();
-        crew.barrier
-            .spin_until(|| pairs_summed[part - 1].load(Ordering::Acquire));
-        for h in held.iter() {
-            if h.add_i {
-                add_i(&h.record, h.i as usize);
-            }
-            if h.add_j {
-                add_j(&h.record, h.j as usize);
-            }
-        }
     }
-    pairs_summed[part].store(true, Ordering::Release);
+    add_held_in_turn(job, crew, part, held);
     out.pairs_best = best;
     // The wall and intruder contacts of this part's grains.
     let walls = from_raw_parts(job.walls, job.wall_count);
@@ -738,6 +1063,14 @@ mod tests {
             intruder: NonNull::<u32>::dangling().as_ptr(),
             intruder_records: NonNull::<ContactRecord>::dangling().as_ptr(),
             intruder_count: 0,
+            awake: NonNull::<bool>::dangling().as_ptr(),
+            awake_list: NonNull::<u32>::dangling().as_ptr(),
+            awake_count: 0,
+            pair_list: NonNull::<u32>::dangling().as_ptr(),
+            pair_list_count: 0,
+            boundary_list: NonNull::<u32>::dangling().as_ptr(),
+            boundary_count: 0,
+            pair_records: NonNull::<ContactRecord>::dangling().as_ptr(),
             tables: NonNull::<ContactTables>::dangling().as_ptr(),
             basal: [plate; 2],
             spin_basal: [None; 2],
