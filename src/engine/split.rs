@@ -610,6 +610,24 @@ unsafe fn run_stage(job: &Job, part: usize, crew: &Crew) -> PartOutput {
     out
 }
 
+/// The grain state the contacts of a stage read.
+///
+/// # Safety
+/// As [`run_stage`]; no part writes these arrays during the stage.
+unsafe fn grain_view(job: &Job) -> GrainView<'_> {
+    use std::slice::from_raw_parts;
+    let n = job.n;
+    GrainView {
+        x: from_raw_parts(job.x, n),
+        y: from_raw_parts(job.y, n),
+        vx: from_raw_parts(job.vx, n),
+        vy: from_raw_parts(job.vy, n),
+        omega: from_raw_parts(job.omega, n),
+        radius: from_raw_parts(job.radius, n),
+        species: from_raw_parts(job.species, n),
+    }
+}
+
 /// Half kick of length `h` [s] of grain `i` (as [`kick_grain`], without
 /// noting whether it is quiet); returns the kicked grain.
 ///
@@ -681,15 +699,7 @@ unsafe fn listed_pairs_in_order(
 ) -> PartOutput {
     use std::slice::{from_raw_parts, from_raw_parts_mut};
     let n = job.n;
-    let view = GrainView {
-        x: from_raw_parts(job.x, n),
-        y: from_raw_parts(job.y, n),
-        vx: from_raw_parts(job.vx, n),
-        vy: from_raw_parts(job.vy, n),
-        omega: from_raw_parts(job.omega, n),
-        radius: from_raw_parts(job.radius, n),
-        species: from_raw_parts(job.species, n),
-    };
+    let view = grain_view(job);
     let tables = &*job.tables;
     let awake = from_raw_parts(job.awake, n);
     let all_pairs = from_raw_parts(job.pairs, job.pair_count);
@@ -881,15 +891,7 @@ unsafe fn forces_in_order(
 ) -> PartOutput {
     use std::slice::{from_raw_parts, from_raw_parts_mut};
     let n = job.n;
-    let view = GrainView {
-        x: from_raw_parts(job.x, n),
-        y: from_raw_parts(job.y, n),
-        vx: from_raw_parts(job.vx, n),
-        vy: from_raw_parts(job.vy, n),
-        omega: from_raw_parts(job.omega, n),
-        radius: from_raw_parts(job.radius, n),
-        species: from_raw_parts(job.species, n),
-    };
+    let view = grain_view(job);
     let tables = &*job.tables;
     let all_pairs = from_raw_parts(job.pairs, job.pair_count);
     let started = std::time::Instant::now();
