@@ -927,6 +927,13 @@ impl World {
         self.counters.integrated += n;
         let outs = crew.run(self.split_job(SplitStage::Predict { h: 0.5 * dt, dt }));
         crew.balance_grains(GrainStage::Predict, self.state.grains.len(), &outs);
+        self.end_predict_split(&outs)
+    }
+
+    /// The end of a split predict whose parts gave `outs`: the intruder
+    /// moved, and the lowest grain that escaped, or else the largest squared
+    /// displacement since the last cut of the short pair list [m²].
+    fn end_predict_split(&mut self, outs: &[split::PartOutput]) -> Result<f64, EngineError> {
         let escaped = outs.iter().filter_map(|o| o.escaped).min();
         let max_move2 = outs.iter().fold(0.0f64, |m, o| m.max(o.max_move2));
         self.move_intruder();
@@ -1011,13 +1018,7 @@ impl World {
         let outs = crew.run(self.split_job(SplitStage::ListedPredict { h: 0.5 * dt, dt }));
         crew.balance_grains(GrainStage::ListedPredict, awake, &outs);
         self.state.active.sliding = outs.iter().map(|o| o.sliding).sum();
-        let escaped = outs.iter().filter_map(|o| o.escaped).min();
-        let moved2 = outs.iter().fold(0.0f64, |m, o| m.max(o.max_move2));
-        self.move_intruder();
-        match escaped {
-            Some(i) => Err(self.escape(i)),
-            None => Ok(moved2),
-        }
+        self.end_predict_split(&outs)
     }
 
     /// [`World::update_neighbors`] on the lists from the displacement the
