@@ -1047,8 +1047,22 @@ pub(crate) fn drift_masked<const TRACK: bool>(
     dt: f64,
     half: f64,
 ) -> Option<usize> {
-    let n = g.len();
-    let (x, y, vx, vy) = (&mut g.x[..n], &mut g.y[..n], &g.vx[..n], &g.vy[..n]);
+    let (x, y, vx, vy) = (&mut g.x[..], &mut g.y[..], &g.vx[..], &g.vy[..]);
+    drift_masked_arrays::<TRACK>((x, y), (vx, vy), quiet, awake, dt, half)
+}
+
+/// [`drift_masked`] for a run of grains (`x`'s length; the other slices
+/// at least as long); the answer indexes the run.
+pub(crate) fn drift_masked_arrays<const TRACK: bool>(
+    (x, y): (&mut [f64], &mut [f64]),
+    (vx, vy): (&[f64], &[f64]),
+    quiet: &mut [bool],
+    awake: &[bool],
+    dt: f64,
+    half: f64,
+) -> Option<usize> {
+    let n = x.len();
+    let (y, vx, vy) = (&mut y[..n], &vx[..n], &vy[..n]);
     let (quiet, awake) = (&mut quiet[..n], &awake[..n]);
     let mut bad = usize::MAX;
     for i in 0..n {

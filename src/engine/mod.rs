@@ -943,9 +943,16 @@ impl World {
         }
     }
 
-    /// [`World::update_neighbors`] from the displacement the split predict found.
+    /// [`World::update_neighbors`] from the largest squared displacement
+    /// since the last cut that a split predict found [m²]. As on one
+    /// thread, the move is at least that of any grain that fell asleep
+    /// since the cut: on the plain path too, after a wake of everyone, so
+    /// that both paths cut and test the lists at the same steps.
     fn update_neighbors_split(&mut self, max_move2: f64) {
-        self.update_lists(max_move2.sqrt());
+        let moved = max_move2
+            .sqrt()
+            .max(self.workspace.inner.sleeping_displacement);
+        self.update_lists(moved);
     }
 
     /// [`World::compute_forces`] split: the intruder's contacts on this
@@ -999,9 +1006,7 @@ impl World {
     fn step_listed_split(&mut self, crew: &Crew) -> Result<(), EngineError> {
         self.begin_step();
         let moved2 = self.timed(Stage::Predict, |w| w.predict_listed_split(crew))?;
-        self.timed(Stage::Neighbors, |w| {
-            w.update_listed_neighbors_split(moved2)
-        });
+        self.timed(Stage::Neighbors, |w| w.update_neighbors_split(moved2));
         self.timed(Stage::Forces, |w| w.compute_forces_listed_split(crew))?;
         self.timed(Stage::Kick, |w| w.correct_listed_split(crew));
         self.timed(Stage::Observe, World::observe_and_guard)
@@ -1015,19 +1020,18 @@ impl World {
         let awake = self.state.active.awake_list.len();
         self.state.active.integrated += awake as u64;
         self.counters.integrated += awake as u64;
-        let outs = crew.run(self.split_job(SplitStage::ListedPredict { h: 0.5 * dt, dt }));
-        crew.balance_grains(GrainStage::ListedPredict, awake, &outs);
+        let h = 0.5 * dt;
+        let outs = if self.state.active.awake_masks_pay() {
+            let outs = crew.run(self.split_job(SplitStage::MaskedPredict { h, dt }));
+            crew.balance_grains(GrainStage::MaskedPredict, self.state.grains.len(), &outs);
+            outs
+        } else {
+            let outs = crew.run(self.split_job(SplitStage::ListedPredict { h, dt }));
+            crew.balance_grains(GrainStage::ListedPredict, awake, &outs);
+            outs
+        };
         self.state.active.sliding = outs.iter().map(|o| o.sliding).sum();
         self.end_predict_split(&outs)
-    }
-
-    /// [`World::update_neighbors`] on the lists from the displacement the
-    /// split predict found.
-    fn update_listed_neighbors_split(&mut self, moved2: f64) {
-        let moved = moved2
-            .sqrt()
-            .max(self.workspace.inner.sleeping_displacement);
-        self.update_lists(moved);
     }
 
     /// [`World::compute_forces`] on the lists, split: the awake grains'
@@ -1082,9 +1086,16 @@ impl World {
             return self.correct();
         }
         let h = 0.5 * self.settings.config.numerics.dt;
-        let outs = crew.run(self.split_job(SplitStage::ListedKick { h }));
-        let awake = self.state.active.awake_list.len();
-        crew.balance_grains(GrainStage::ListedKick, awake, &outs);
+        let outs = if self.state.active.awake_masks_pay() {
+            let outs = crew.run(self.split_job(SplitStage::MaskedKick { h }));
+            crew.balance_grains(GrainStage::MaskedKick, self.state.grains.len(), &outs);
+            outs
+        } else {
+            let outs = crew.run(self.split_job(SplitStage::ListedKick { h }));
+            let awake = self.state.active.awake_list.len();
+            crew.balance_grains(GrainStage::ListedKick, awake, &outs);
+            outs
+        };
         self.state.active.sliding = outs.iter().map(|o| o.sliding).sum();
     }
 

@@ -312,6 +312,17 @@ unsafe fn largest_squared_move_avx2(at: (&[f64], &[f64]), reference: (&[f64], &[
     largest_squared_move_where(at, reference, |_| true)
 }
 
+/// [`largest_squared_move`] among the grains whose flag is set (`flags`
+/// at least as long as `at`).
+pub fn largest_squared_move_flagged(
+    at: (&[f64], &[f64]),
+    reference: (&[f64], &[f64]),
+    flags: &[bool],
+) -> f64 {
+    let flags = &flags[..at.0.len()];
+    largest_squared_move_where(at, reference, |i| flags[i])
+}
+
 /// [`largest_squared_move`] among the grains `i` for which `counts(i)`.
 #[inline(always)]
 fn largest_squared_move_where(
@@ -447,8 +458,7 @@ impl BuildReference {
             }
             // The same largest: the others' zeros never exceed it.
             Moving::Flagged(flags) => {
-                let flags = &flags[..x.len()];
-                largest_squared_move_where((x, y), (&self.x, &self.y), |i| flags[i])
+                largest_squared_move_flagged((x, y), (&self.x, &self.y), flags)
             }
         }
     }

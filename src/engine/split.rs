@@ -18,9 +18,10 @@ use super::basal::BasalFriction;
 use super::contacts::ContactRecord;
 use super::forces::{note_overlap as note, touching_listed, touching_pairs, wall_record};
 use super::forces::{GrainView, SCREEN_CHUNK};
-use super::integrator::{drift_arrays, kick_arrays, kick_grain, KickArrays};
+use super::integrator::{drift_arrays, drift_masked_arrays, kick_arrays, kick_grain, kick_masked};
+use super::integrator::{KickArgs, KickArrays};
 use super::lanes::touching_records;
-use super::neighbors::largest_squared_move;
+use super::neighbors::{largest_squared_move, largest_squared_move_flagged};
 use super::tables::ContactTables;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::Mutex;
@@ -104,6 +105,8 @@ pub(super) enum GrainStage {
     Kick,
     ListedPredict,
     ListedKick,
+    MaskedPredict,
+    MaskedKick,
 }
 
 /// What a stage does.
@@ -129,6 +132,13 @@ pub(super) enum SplitStage {
     ListedPairs { dt: f64 },
     /// [`SplitStage::Kick`] for the part's share of the awake list.
     ListedKick { h: f64 },
+    /// [`SplitStage::ListedPredict`] by the masked loops over the part's
+    /// range of every grain, the sleeping ones left as they were (see
+    /// [`super::integrator::kick_masked`]): the same bits, for when many
+    /// awake grains slide.
+    MaskedPredict { h: f64, dt: f64 },
+    /// [`SplitStage::ListedKick`] by the masked loops, as `MaskedPredict`.
+    MaskedKick { h: f64 },
 }
 
 /// The state a stage works on, as raw parts: each worker writes only the
@@ -264,6 +274,9 @@ pub(super) struct Crew {
     listed_pair_cuts: Vec<AtomicUsize>,
     listed_predict_cuts: Vec<AtomicUsize>,
     listed_kick_cuts: Vec<AtomicUsize>,
+    /// As `predict_cuts` and `kick_cuts`, for the masked loops on the lists.
+    masked_predict_cuts: Vec<AtomicUsize>,
+    masked_kick_cuts: Vec<AtomicUsize>,
     /// Whether the cuts were given, and stay.
     fixed_cuts: bool,
     /// The part that panics in its next stage (for a test of the barrier).
@@ -353,6 +366,8 @@ impl Crew {
             listed_pair_cuts: given(),
             listed_predict_cuts: given(),
             listed_kick_cuts: given(),
+            masked_predict_cuts: given(),
+            masked_kick_cuts: given(),
             #[cfg(test)]
             fail_part: None,
         }
@@ -423,6 +438,8 @@ impl Crew {
             GrainStage::Kick => &self.kick_cuts,
             GrainStage::ListedPredict => &self.listed_predict_cuts,
             GrainStage::ListedKick => &self.listed_kick_cuts,
+            GrainStage::MaskedPredict => &self.masked_predict_cuts,
+            GrainStage::MaskedKick => &self.masked_kick_cuts,
         }
     }
 
@@ -551,21 +568,8 @@ unsafe fn run_stage(job: &Job, part: usize, crew: &Crew) -> PartOutput {
             let (a, b) = crew.grain_range(GrainStage::Predict, n, part);
             out.range = (a, b);
             kick_range(job, a, b, h, true);
+            drift_range(job, (a, b), dt, false, &mut out);
             let m = b - a;
-            let (x, y) = (
-                from_raw_parts_mut(job.x.add(a), m),
-                from_raw_parts_mut(job.y.add(a), m),
-            );
-            let (vx, vy) = (
-                from_raw_parts(job.vx.add(a), m),
-                from_raw_parts(job.vy.add(a), m),
-            );
-            out.escaped = drift_arrays(x, y, vx, vy, dt, job.half).map(|i| a + i);
-            let (rx, ry) = (
-                from_raw_parts(job.reference_x.add(a), m),
-                from_raw_parts(job.reference_y.add(a), m),
-            );
-            out.max_move2 = largest_squared_move((x, y), (rx, ry));
             // The half kick has read the forces: zero them for the sums of
             // the contacts stage, each part its own grains.
             from_raw_parts_mut(job.fx.add(a), m).fill(0.0);
@@ -604,6 +608,21 @@ unsafe fn run_stage(job: &Job, part: usize, crew: &Crew) -> PartOutput {
             for &i in &list[a..b] {
                 out.sliding += usize::from(!kick_one(job, i as usize, h).held);
             }
+            out.ready_seconds = started.elapsed().as_secs_f64();
+        }
+        SplitStage::MaskedPredict { h, dt } => {
+            let started = std::time::Instant::now();
+            let (a, b) = crew.grain_range(GrainStage::MaskedPredict, n, part);
+            out.range = (a, b);
+            out.sliding = kick_masked_range(job, a, b, h, true);
+            drift_range(job, (a, b), dt, true, &mut out);
+            out.ready_seconds = started.elapsed().as_secs_f64();
+        }
+        SplitStage::MaskedKick { h } => {
+            let started = std::time::Instant::now();
+            let (a, b) = crew.grain_range(GrainStage::MaskedKick, n, part);
+            out.range = (a, b);
+            out.sliding = kick_masked_range(job, a, b, h, false);
             out.ready_seconds = started.elapsed().as_secs_f64();
         }
     }
@@ -995,14 +1014,85 @@ unsafe fn forces_in_order(
     out
 }
 
+/// The drift by `dt` [s] of grains `a..b` (with `masked`, of the awake
+/// ones only), with the lowest grain that left the cell and the largest
+/// squared displacement since the cut of the short list among the
+/// grains drifted, into `out`.
+///
+/// # Safety
+/// As [`run_stage`]; `a..b` is this worker's range.
+unsafe fn drift_range(
+    job: &Job,
+    (a, b): (usize, usize),
+    dt: f64,
+    masked: bool,
+    out: &mut PartOutput,
+) {
+    use std::slice::{from_raw_parts, from_raw_parts_mut};
+    let m = b - a;
+    let (x, y) = (
+        from_raw_parts_mut(job.x.add(a), m),
+        from_raw_parts_mut(job.y.add(a), m),
+    );
+    let (vx, vy) = (
+        from_raw_parts(job.vx.add(a), m),
+        from_raw_parts(job.vy.add(a), m),
+    );
+    let (rx, ry) = (
+        from_raw_parts(job.reference_x.add(a), m),
+        from_raw_parts(job.reference_y.add(a), m),
+    );
+    let escaped = if masked {
+        let quiet = from_raw_parts_mut(job.quiet.add(a), m);
+        let awake = from_raw_parts(job.awake.add(a), m);
+        let escaped =
+            drift_masked_arrays::<false>((&mut *x, &mut *y), (vx, vy), quiet, awake, dt, job.half);
+        out.max_move2 = largest_squared_move_flagged((x, y), (rx, ry), awake);
+        escaped
+    } else {
+        let escaped = drift_arrays(&mut *x, &mut *y, vx, vy, dt, job.half);
+        out.max_move2 = largest_squared_move((x, y), (rx, ry));
+        escaped
+    };
+    out.escaped = escaped.map(|i| a + i);
+}
+
 /// Half kick of length `h` [s] of grains `a..b`, without noting who is quiet.
 ///
 /// # Safety
 /// As [`run_stage`]; `a..b` is this worker's range.
 unsafe fn kick_range(job: &Job, a: usize, b: usize, h: f64, first_half: bool) {
+    kick_arrays::<false>(range_arrays(job, a, b), kick_args(job, h, first_half));
+}
+
+/// The half kick of the awake grains of range `a..b` by the masked loops
+/// ([`kick_range`] otherwise); returns how many it left sliding.
+///
+/// # Safety
+/// As [`kick_range`].
+unsafe fn kick_masked_range(job: &Job, a: usize, b: usize, h: f64, first_half: bool) -> usize {
+    let awake = std::slice::from_raw_parts(job.awake.add(a), b - a);
+    kick_masked::<false>(
+        range_arrays(job, a, b),
+        awake,
+        kick_args(job, h, first_half),
+    )
+}
+
+/// What a half kick of length `h` [s] needs besides the grains' arrays.
+fn kick_args(job: &Job, h: f64, first_half: bool) -> KickArgs<'_> {
+    (&job.basal, &job.spin_basal, h, job.spin, first_half)
+}
+
+/// The kick's arrays of grains `a..b`.
+///
+/// # Safety
+/// As [`kick_range`]: `a..b` is this worker's range for as long as the
+/// arrays live.
+unsafe fn range_arrays(job: &Job, a: usize, b: usize) -> KickArrays<'_> {
     use std::slice::{from_raw_parts, from_raw_parts_mut};
     let m = b - a;
-    let arrays = KickArrays {
+    KickArrays {
         vx: from_raw_parts_mut(job.vx.add(a), m),
         vy: from_raw_parts_mut(job.vy.add(a), m),
         omega: from_raw_parts_mut(job.omega.add(a), m),
@@ -1014,11 +1104,7 @@ unsafe fn kick_range(job: &Job, a: usize, b: usize, h: f64, first_half: bool) {
         species: from_raw_parts(job.species.add(a), m),
         held: from_raw_parts_mut(job.held.add(a), m),
         quiet: from_raw_parts_mut(job.quiet.add(a), m),
-    };
-    kick_arrays::<false>(
-        arrays,
-        (&job.basal, &job.spin_basal, h, job.spin, first_half),
-    );
+    }
 }
 
 #[cfg(test)]
