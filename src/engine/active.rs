@@ -170,6 +170,11 @@ pub struct ActiveSet {
     /// The grains that sum their force.
     #[serde(skip)]
     pub summed_list: Vec<u32>,
+    /// The grains of `summed_list` that slept when they were listed, in
+    /// its order: the only ones whose sums are compared after the awake
+    /// grains' pass (`World::sum_sleeping`; one woken since is skipped).
+    #[serde(skip)]
+    pub sleeping_summed: Vec<u32>,
     #[serde(skip)]
     pair_listed: Vec<bool>,
     /// The grain pairs with an awake grain: the pairs evaluated.
@@ -331,6 +336,7 @@ impl ActiveSet {
         self.pair_listed.resize(contacts.pairs.len(), false);
         self.awake_list.clear();
         self.summed_list.clear();
+        self.sleeping_summed.clear();
         self.pair_list.clear();
         self.boundary_list.clear();
         self.wall_list.clear();
@@ -360,6 +366,9 @@ impl ActiveSet {
         self.pair_list.sort_unstable();
         self.boundary_list.sort_unstable();
         self.summed_list.sort_unstable();
+        let awake = &self.awake;
+        let sleeping = self.summed_list.iter().filter(|&&b| !awake[b as usize]);
+        self.sleeping_summed.extend(sleeping);
     }
 
     /// Add awake grain `b`'s work to the lists.
@@ -394,7 +403,12 @@ impl ActiveSet {
         debug_assert!(!self.awake[b] && !self.dirty);
         self.awake[b] = true;
         self.quiet[b] = false;
+        let summed = self.summed_list.len();
         self.list_awake(b, adjacency, contacts);
+        // The partners newly summed: not summed before, so asleep (an
+        // awake grain is always summed).
+        let (summed_list, sleeping) = (&self.summed_list, &mut self.sleeping_summed);
+        sleeping.extend_from_slice(&summed_list[summed..]);
         self.pairs_unsorted = true;
     }
 

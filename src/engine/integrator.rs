@@ -1007,7 +1007,9 @@ pub(crate) fn kick_masked<const TRACK: bool>(
     while start < n {
         let end = (start + CHUNK).min(n);
         let r = start..end;
-        if awake[r.clone()].iter().all(|&w| w) {
+        // A fold and a sum of small counts, not `all` and a `usize` sum:
+        // loops over bytes without an early exit, which vectorise.
+        if awake[r.clone()].iter().fold(true, |all, &w| all & w) {
             // Every grain of the chunk awake (common where the awake grains
             // lie together): nothing to put back.
             kick_arrays::<TRACK>(a.part(r), args);
@@ -1029,9 +1031,12 @@ pub(crate) fn kick_masked<const TRACK: bool>(
                 [a.held[i], a.quiet[i]] = b.1;
             }
         }
-        for (&w, &held) in awake[start..end].iter().zip(&a.held[start..end]) {
-            sliding += usize::from(w & !held);
-        }
+        let chunk_sliding: u32 = awake[start..end]
+            .iter()
+            .zip(&a.held[start..end])
+            .map(|(&w, &held)| u32::from(w & !held))
+            .sum();
+        sliding += chunk_sliding as usize;
         start = end;
     }
     sliding

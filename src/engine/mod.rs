@@ -1575,7 +1575,7 @@ impl World {
         let g = &mut self.state.grains;
         let (contacts, adjacency) = (&self.state.contacts, &self.workspace.adjacency);
         let active = &self.state.active;
-        for &b in &active.summed_list {
+        for &b in &active.sleeping_summed {
             let b = b as usize;
             if active.awake[b] {
                 continue;
@@ -1597,11 +1597,12 @@ impl World {
     }
 
     /// Wake the sleeping grains whose force changed this step (marked in
-    /// `woken`), in the order of the summed list.
+    /// `woken`), in the order of the summed list (the woken are among the
+    /// sleeping summed grains, which keep that order).
     fn wake_the_woken(&mut self) {
-        let summed = self.state.active.summed_list.len();
-        for k in 0..summed {
-            let b = self.state.active.summed_list[k] as usize;
+        let sleeping = self.state.active.sleeping_summed.len();
+        for k in 0..sleeping {
+            let b = self.state.active.sleeping_summed[k] as usize;
             if self.workspace.woken[b] {
                 self.workspace.woken[b] = false;
                 self.state
