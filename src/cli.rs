@@ -437,6 +437,16 @@ pub struct SimArgs {
     /// Wake a sleeping grain only when its force changed by more than this, in N (0: exact).
     #[arg(long, value_name = "N", default_value_t = 0.0)]
     pub wake_force: f64,
+    /// Wake every grain when more than this fraction is awake (a
+    /// campaign's limit by default; 1: never). With exact sleep thresholds
+    /// the result is the same either way: for timing where the rule pays.
+    #[arg(long, value_name = "FRACTION", default_value_t = crate::engine::active::WAKE_ALL_ABOVE, value_parser = grain_fraction)]
+    pub wake_all_above: f64,
+    /// Let grains sleep only when at most this fraction would stay awake
+    /// (a campaign's limit by default; 1: whenever they can); at most
+    /// --wake-all-above.
+    #[arg(long, value_name = "FRACTION", default_value_t = crate::engine::active::SLEEP_BELOW, value_parser = grain_fraction)]
+    pub sleep_below: f64,
     /// Scale the grains' Young's modulus by this factor (1: unscaled).
     #[arg(long, value_name = "FACTOR", default_value_t = 1.0)]
     pub stiffness_scale: f64,

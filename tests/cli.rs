@@ -6,30 +6,26 @@ fn grainsweep() -> Command {
     Command::cargo_bin("grainsweep").unwrap()
 }
 
+/// `grainsweep sim ARGS --json` with its packings cached in `cache`: the
+/// summary and what it printed on stderr (the test fails if `sim` did).
+fn sim_json(args: &[&str], cache: &std::path::Path) -> (serde_json::Value, String) {
+    let out = grainsweep()
+        .arg("sim")
+        .args(args)
+        .args(["--json", "--cache-dir"])
+        .arg(cache)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{stderr}");
+    (serde_json::from_slice(&out.stdout).unwrap(), stderr)
+}
+
 #[test]
 fn sim_json_has_the_summary_keys() {
     let cache = tempfile::tempdir().unwrap();
-    let out = grainsweep()
-        .args([
-            "sim",
-            "--scene",
-            "small",
-            "--v0-mm-s",
-            "20",
-            "--travel-mm",
-            "6",
-            "--json",
-            "--cache-dir",
-        ])
-        .arg(cache.path())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let args = ["--scene", "small", "--v0-mm-s", "20", "--travel-mm", "6"];
+    let (v, stderr) = sim_json(&args, cache.path());
     for key in [
         "drag_mean",
         "drag_std",
@@ -57,7 +53,6 @@ fn sim_json_has_the_summary_keys() {
     let pull = v["pull_mean"].as_f64().unwrap();
     let drag = v["drag_mean"].as_f64().unwrap();
     assert!(pull > drag);
-    let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(
         stderr.contains("dt/dt_crit"),
         "the critical step is printed: {stderr}"
@@ -65,29 +60,51 @@ fn sim_json_has_the_summary_keys() {
 }
 
 #[test]
+fn sim_crowding_limits_change_who_is_awake_and_no_result() {
+    let cache = tempfile::tempdir().unwrap();
+    let run = |limits: &[&str]| {
+        let mut args = vec!["--scene", "small", "--v0-mm-s", "20", "--travel-mm", "3"];
+        args.extend_from_slice(limits);
+        let (mut v, _) = sim_json(&args, cache.path());
+        let fraction = v["awake_fraction"].as_f64().unwrap();
+        let summary = v.as_object_mut().unwrap();
+        for timing_or_census in [
+            "wall_seconds",
+            "stage_seconds",
+            "particle_steps_per_second",
+            "integrated_particle_steps_per_second",
+            "awake_fraction",
+        ] {
+            assert!(
+                summary.remove(timing_or_census).is_some(),
+                "{timing_or_census}"
+            );
+        }
+        (fraction, v)
+    };
+    let (campaign_limits, summary) = run(&[]);
+    // Sleep whenever possible, never wake everyone.
+    let (sleepy, sleepy_summary) = run(&["--wake-all-above", "1", "--sleep-below", "1"]);
+    assert!(
+        sleepy < campaign_limits,
+        "awake {sleepy} against {campaign_limits}"
+    );
+    assert_eq!(sleepy_summary, summary);
+}
+
+#[test]
 fn sim_takes_model_variants_by_name() {
     let cache = tempfile::tempdir().unwrap();
-    let out = grainsweep()
-        .args([
-            "sim",
-            "--travel-mm",
-            "0.02",
-            "--set",
-            "model.static_friction=reset",
-            "--set",
-            "model.plate_torque=on",
-            "--json",
-            "--cache-dir",
-        ])
-        .arg(cache.path())
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let variants = ["model.static_friction=reset", "model.plate_torque=on"];
+    let args = [
+        "--travel-mm",
+        "0.02",
+        "--set",
+        variants[0],
+        "--set",
+        variants[1],
+    ];
+    let (v, _) = sim_json(&args, cache.path());
     assert!(v["steps"].as_u64().unwrap() > 0);
 }
 
@@ -118,6 +135,11 @@ fn bad_values_exit_with_code_2_and_name_the_flag() {
         (vec!["sim", "--threads", "0"], "--threads"),
         (vec!["sim", "--sleep-spin", "-1"], "--sleep-spin"),
         (vec!["sim", "--wake-force", "nan"], "--wake-force"),
+        (vec!["sim", "--sleep-below", "1.5"], "--sleep-below"),
+        (
+            vec!["sim", "--wake-all-above", "0.2", "--sleep-below", "0.5"],
+            "is above --wake-all-above",
+        ),
         (vec!["bench", "--segment-mm", "0"], "--segment-mm"),
         (
             vec!["bench", "--wake-all-above", "0"],

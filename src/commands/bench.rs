@@ -1,6 +1,6 @@
 //! `grainsweep bench`: the engine's throughput and cost per stage, on the paper scene.
 
-use super::common::{default_cache_dir, UsageError};
+use super::common::{check_crowding_limits, default_cache_dir, UsageError};
 use crate::bench;
 use crate::cli::{BenchArgs, MovingPath};
 use crate::engine::active::SleepThresholds;
@@ -10,13 +10,7 @@ use anyhow::{Context, Result};
 use std::path::PathBuf;
 
 pub(super) fn run(args: BenchArgs) -> Result<()> {
-    if args.sleep_below > args.wake_all_above {
-        return Err(UsageError(format!(
-            "--sleep-below {} is above --wake-all-above {}: grains that fall asleep would be woken again at once",
-            args.sleep_below, args.wake_all_above
-        ))
-        .into());
-    }
+    check_crowding_limits(args.wake_all_above, args.sleep_below)?;
     let cache = args.cache_dir.clone().unwrap_or_else(default_cache_dir);
     let mut figures = Vec::new();
     let mut active = None;

@@ -71,3 +71,17 @@ pub(super) fn known_campaign(store: &Store, db: &std::path::Path, name: &str) ->
         }
     }
 }
+
+/// The usage error of crowding limits (`--wake-all-above`, `--sleep-below`)
+/// under which grains that fall asleep would be woken again at once.
+pub(super) fn check_crowding_limits(
+    wake_all_above: f64,
+    sleep_below: f64,
+) -> Result<(), UsageError> {
+    if sleep_below > wake_all_above {
+        return Err(UsageError(format!(
+            "--sleep-below {sleep_below} is above --wake-all-above {wake_all_above}: grains that fall asleep would be woken again at once"
+        )));
+    }
+    Ok(())
+}

@@ -1,6 +1,6 @@
 //! `grainsweep sim`: one simulation from flags or a stored job, its summary as text or JSON.
 
-use super::common::{check_db_directory, default_cache_dir, UsageError};
+use super::common::{check_crowding_limits, check_db_directory, default_cache_dir, UsageError};
 use crate::campaign::runner::newest_usable_checkpoint;
 use crate::cli::{SceneName, SimArgs};
 use crate::engine::packing::Packing;
@@ -105,6 +105,7 @@ fn stored_job(id: &str, db: &std::path::Path) -> Result<(SimConfig, Option<Packi
 }
 
 pub(super) fn run(args: SimArgs) -> Result<()> {
+    check_crowding_limits(args.wake_all_above, args.sleep_below)?;
     let (config, stored_packing) = match &args.job {
         Some(id) => {
             let (config, packing) = stored_job(id, &args.db)?;
@@ -127,6 +128,7 @@ pub(super) fn run(args: SimArgs) -> Result<()> {
     };
     world.set_threads(args.threads.get())?;
     world.set_active_set(!args.integrate_all);
+    world.set_crowding_limits(args.wake_all_above, args.sleep_below);
     let crit = world.critical_step();
     let cfg = world.config();
     let network = world.network_step();
