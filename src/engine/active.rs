@@ -171,8 +171,9 @@ pub struct ActiveSet {
     #[serde(skip)]
     pub summed_list: Vec<u32>,
     /// The grains of `summed_list` that slept when they were listed, in
-    /// its order: the only ones whose sums are compared after the awake
-    /// grains' pass (`World::sum_sleeping`; one woken since is skipped).
+    /// its order, and any grain a wake listed (see [`ActiveSet::wake`]):
+    /// the only ones whose sums are compared after the awake grains' pass
+    /// (`World::sum_sleeping`, which skips those awake now).
     #[serde(skip)]
     pub sleeping_summed: Vec<u32>,
     #[serde(skip)]
@@ -199,9 +200,10 @@ pub struct ActiveSet {
     /// Set when grains woke since `pair_list` was last sorted.
     #[serde(skip)]
     pairs_unsorted: bool,
-    /// Awake grains that the last half kick on the lists on one thread left
-    /// sliding (not held by the plate); 0 until such a kick counted them.
-    /// Kicks on other paths leave it as it was (it only picks a path).
+    /// Awake grains that the last half kick on the lists (on one thread or
+    /// split) left sliding (not held by the plate); 0 until such a kick
+    /// counted them. Kicks on the plain path leave it as it was (it only
+    /// picks a path).
     #[serde(skip)]
     pub sliding: usize,
     /// Set when the work lists must be rebuilt from `awake`.
@@ -405,8 +407,9 @@ impl ActiveSet {
         self.quiet[b] = false;
         let summed = self.summed_list.len();
         self.list_awake(b, adjacency, contacts);
-        // The partners newly summed: not summed before, so asleep (an
-        // awake grain is always summed).
+        // What the wake newly summed: partners not summed before, so
+        // asleep (an awake grain is always summed), and `b` itself if it
+        // was not summed (awake now: skipped where the list is read).
         let (summed_list, sleeping) = (&self.summed_list, &mut self.sleeping_summed);
         sleeping.extend_from_slice(&summed_list[summed..]);
         self.pairs_unsorted = true;
@@ -506,6 +509,44 @@ mod tests {
         };
         assert_eq!(lists(true), lists(false));
         assert_eq!(lists(true).2 .1, vec![0, 1, 2, 3, 4]);
+    }
+
+    #[test]
+    fn the_sleeping_summed_grains_are_the_summed_list_s_sleepers_in_its_order() {
+        // A chain 0-1-2-3-4-5 and a pair 6-7: grains 2 and 6 awake.
+        let mut contacts = ContactList {
+            pairs: vec![(0, 1), (1, 2), (2, 3), (3, 4), (4, 5), (6, 7)],
+            pair_history: vec![0.0; 6],
+            ..ContactList::default()
+        };
+        contacts.reset_records();
+        let adjacency = Adjacency::build(8, &contacts);
+        let mut a = ActiveSet::new(8);
+        a.awake = vec![false, false, true, false, false, false, true, false];
+        a.dirty = true;
+        a.refresh(&adjacency, &contacts);
+        let sleepers = |a: &ActiveSet| -> Vec<u32> {
+            let summed = a.summed_list.iter().copied();
+            summed.filter(|&b| !a.awake[b as usize]).collect()
+        };
+        assert_eq!(a.summed_list, vec![1, 2, 3, 6, 7]);
+        assert_eq!(a.sleeping_summed, vec![1, 3, 7]);
+        // Waking grain 3 sums its partner 4; the summed list grows at its
+        // end, and so does the list of its sleepers.
+        a.wake(3, &adjacency, &contacts);
+        assert_eq!(a.summed_list, vec![1, 2, 3, 6, 7, 4]);
+        assert_eq!(a.sleeping_summed, vec![1, 3, 7, 4]);
+        let still_asleep: Vec<u32> = a
+            .sleeping_summed
+            .iter()
+            .copied()
+            .filter(|&b| !a.awake[b as usize])
+            .collect();
+        assert_eq!(still_asleep, sleepers(&a));
+        // Every grain awake: no sleepers.
+        a.wake_all(8);
+        a.refresh(&adjacency, &contacts);
+        assert!(a.sleeping_summed.is_empty());
     }
 
     #[test]
