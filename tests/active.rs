@@ -3,8 +3,9 @@
 //! that integrates every grain, whatever the thread count.
 
 use grainsweep::engine::active::{SLEEP_BELOW, WAKE_ALL_ABOVE};
+use grainsweep::engine::integrator::InstabilityKind;
 use grainsweep::engine::variants::PlateTorque;
-use grainsweep::engine::{packing, Scene, SimConfig, World};
+use grainsweep::engine::{packing, EngineError, Scene, SimConfig, World};
 
 pub(crate) fn small_world(config: &SimConfig, cache: &std::path::Path) -> World {
     let pk = packing::load_or_build(&config.scene, config.seed, cache).unwrap();
@@ -408,4 +409,86 @@ fn a_thread_count_changed_between_chunks_keeps_the_one_thread_bits() {
 fn driven_cylinder_world(cache: &std::path::Path) -> grainsweep::engine::World {
     grainsweep::bench::driven_world(grainsweep::engine::contact_law::ContactLaw::Cylinder, cache)
         .unwrap()
+}
+
+#[test]
+fn grains_escaping_in_a_split_step_of_the_lists_give_the_one_thread_error() {
+    // Two awake grains leave the cell in the same drift, one in the lower
+    // grains and one in the upper: every thread count and cut must stop on
+    // the lower of the two at the same step, as one thread does, both when
+    // the step kicks and drifts grain by grain down the awake list and
+    // when many slide and it runs the masked loops over every grain.
+    for masked in [false, true] {
+        escape_in_a_split_step(masked);
+    }
+}
+
+/// See the test above; `masked`: so many grains slide that the split step
+/// takes the masked stages.
+fn escape_in_a_split_step(masked: bool) {
+    let cache = tempfile::tempdir().unwrap();
+    let mut config = SimConfig::new(Scene::small(), 1e-7, 6);
+    config.travel = 1e-7 * 0.2;
+    let half = config.simulated_scene().box_side() / 2.0;
+    let mut start = small_world(&config, cache.path());
+    // Sleep whenever possible.
+    start.set_crowding_limits(1.0, 1.0);
+    start.advance(3000).unwrap();
+    let n = start.grains().len();
+    assert!(start.awake_count() < n / 2, "{} awake", start.awake_count());
+    // Wake some grains by hand, sliding at 5 cm/s: a third of all of them
+    // when the masks should pay, else a handful.
+    let every = if masked { 3 } else { 40 };
+    for i in (0..n).step_by(every) {
+        let a = i as f64;
+        start.set_grain_velocity(i, 0.05 * a.cos(), 0.05 * a.sin());
+    }
+    // One step so that the kick counts the sliding grains.
+    start.advance(1).unwrap();
+    assert_eq!(
+        start.state().active.awake_masks_pay(),
+        masked,
+        "masked {masked}"
+    );
+    assert!(start.awake_count() < n, "some grains sleep");
+    // Two of the woken grains put just inside the wall, leaving at 1 m/s.
+    let (low, high) = (every * 2, every * (n / every - 2));
+    for i in [low, high] {
+        start.grains_mut().x[i] = half - 1e-7;
+        start.set_grain_velocity(i, 1.0, 0.0);
+    }
+    let step = start.step_index() + 1;
+    let escape = |threads: usize, cuts: Option<Vec<usize>>| {
+        let mut w = start.clone();
+        w.set_threads(threads).unwrap();
+        w.set_thread_split(8);
+        w.set_split_cuts(cuts.clone()).unwrap();
+        match w.advance(10) {
+            Err(EngineError::Unstable(info)) => {
+                assert_eq!(info.kind, InstabilityKind::Escaped, "cuts {cuts:?}");
+                (info.step, info.grain, info.position)
+            }
+            other => panic!("cuts {cuts:?}: expected an escape, got {other:?}"),
+        }
+    };
+    let reference = escape(1, None);
+    assert_eq!(reference.0, step, "masked {masked}");
+    assert_eq!(reference.1, Some(low), "masked {masked}");
+    let mid = (low + high) / 2;
+    for c in [
+        vec![0, low, n],
+        vec![0, low + 1, n],
+        vec![0, mid, n],
+        vec![0, high, n],
+        vec![0, high + 1, n],
+        vec![0, low + 1, high, n],
+        vec![0, 0, high + 1, n],
+    ] {
+        let threads = c.len() - 1;
+        let got = escape(threads, Some(c.clone()));
+        assert!(
+            got == reference,
+            "masked {masked}, cuts {c:?}: {got:?} against {reference:?}"
+        );
+    }
 }

@@ -396,8 +396,11 @@ fn sim_resume_takes_an_interrupted_job_on_from_its_checkpoint_and_only_reads() {
         .unwrap();
     assert!((12000..31250).contains(&step), "checkpoint at step {step}");
     let before = std::fs::read(&db).unwrap();
-    let summary = |args: &[&str]| -> serde_json::Value {
-        let out = grainsweep(args);
+    // `sim --resume --json` of the interrupted job with the options `extra`.
+    let summary = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec!["sim", "--job", &id, "--db", s(&db), "--resume", "--json"];
+        args.extend_from_slice(extra);
+        let out = grainsweep(&args);
         assert!(out.status.success(), "{}", text(&out.stderr));
         assert!(
             text(&out.stderr).contains(&format!("from its checkpoint at step {step}")),
@@ -408,21 +411,27 @@ fn sim_resume_takes_an_interrupted_job_on_from_its_checkpoint_and_only_reads() {
     };
 
     // To the end: the results of the run that was never interrupted.
-    let resumed = summary(&["sim", "--job", &id, "--db", s(&db), "--resume", "--json"]);
+    let resumed = summary(&[]);
     assert_same_results(&resumed, &stored);
     // --steps: that many steps on from the checkpoint, then the summary.
-    let part = summary(&[
-        "sim",
-        "--job",
-        &id,
-        "--db",
-        s(&db),
-        "--resume",
-        "--steps",
-        "100",
-        "--json",
-    ]);
+    let part = summary(&["--steps", "100"]);
     assert_eq!(part["steps"], step + 100);
+    // Other crowding limits (sleep whenever possible, never wake everyone)
+    // change who is awake on the way, and no result.
+    let sleepy = summary(&["--wake-all-above", "1", "--sleep-below", "1"]);
+    let awake = |v: &serde_json::Value| v["awake_fraction"].as_f64().unwrap();
+    assert!(
+        awake(&sleepy) < awake(&resumed),
+        "awake {} against {}",
+        awake(&sleepy),
+        awake(&resumed)
+    );
+    let without_awake = |v: &serde_json::Value| {
+        let mut v = v.clone();
+        v.as_object_mut().unwrap().remove("awake_fraction").unwrap();
+        v
+    };
+    assert_same_results(&without_awake(&sleepy), &without_awake(&stored));
     assert_eq!(
         std::fs::read(&db).unwrap(),
         before,
