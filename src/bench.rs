@@ -39,13 +39,14 @@ pub struct BenchFigure {
 /// Cost of each stage [ns per particle-step].
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct StageCost {
-    /// Half kick and drift.
+    /// Half kick and drift (and, where it was merged with them, the last
+    /// step's second half kick: see `World::merged_kick_count`).
     pub predict: f64,
     /// Neighbor lists.
     pub neighbors: f64,
     /// Contact forces.
     pub forces: f64,
-    /// Plate friction and half kick.
+    /// Plate friction and the second half kick, where not merged.
     pub kick: f64,
     /// Statistics, samples and guards.
     pub observe: f64,

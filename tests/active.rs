@@ -264,6 +264,66 @@ fn every_grain_moving_the_split_step_gives_the_one_thread_bits() {
 }
 
 #[test]
+fn a_second_half_kick_merged_with_the_next_predict_gives_the_bits_of_step_by_step() {
+    // `advance` runs a step's second half kick in one pass with the next
+    // step's first where nothing reads the grains between them; stepping
+    // one step at a time never does. On the small scene from rest, grains
+    // falling asleep at the sleep checks, samples every 0.02 mm, and on the
+    // driven scene, every grain moving through rebuilds; on one thread and
+    // split.
+    let cache = tempfile::tempdir().unwrap();
+    let mut config = SimConfig::new(Scene::small(), 0.015, 3);
+    config.travel = 0.3e-3;
+    config.numerics.sample_interval = 0.02e-3;
+    let small = small_world(&config, cache.path());
+    let driven = driven_cylinder_world(cache.path());
+    // Grains sleep whenever they can: the sleep checks on the plain path
+    // put some to sleep.
+    let mut slow = config.clone();
+    slow.v0 = 1e-3;
+    slow.travel = 0.01e-3;
+    let mut sleepy = small_world(&slow, cache.path());
+    sleepy.set_crowding_limits(1.0, 1.0);
+    let cases = [
+        ("small", &small, [true, false]),
+        ("driven", &driven, [true, false]),
+        ("sleepy", &sleepy, [true, true]),
+    ];
+    for (scene, start, active_sets) in cases {
+        let steps = start.total_steps().min(3000);
+        for active_set in active_sets {
+            let mut one_by_one = start.clone();
+            one_by_one.set_active_set(active_set);
+            for _ in 0..steps {
+                one_by_one.step().unwrap();
+            }
+            assert_eq!(one_by_one.merged_kick_count(), 0);
+            let reference = one_by_one.snapshot();
+            for threads in [1, 2, 3] {
+                let mut w = start.clone();
+                w.set_active_set(active_set);
+                w.set_threads(threads).unwrap();
+                w.set_thread_split(8);
+                w.advance(steps).unwrap();
+                let merged = w.merged_kick_count();
+                let least = if scene == "sleepy" { 20 } else { steps / 4 };
+                assert!(
+                    merged > least && merged < steps,
+                    "{scene}: {merged} merged half kicks of {steps} steps"
+                );
+                if scene == "sleepy" {
+                    assert!(w.awake_count() < w.grains().len(), "some grains asleep");
+                }
+                assert!(
+                    w.snapshot() == reference,
+                    "{scene}: {threads} threads, active set {active_set}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
 fn any_cut_of_the_grains_and_the_pair_list_between_threads_gives_the_one_thread_bits() {
     // The split step cuts the grains and the pair list where the parts'
     // times say, which changes from run to run; any cut must give the same

@@ -271,6 +271,17 @@ fn drift_arrays_any(
     dt: f64,
     half: f64,
 ) -> Option<usize> {
+    if drift_block(x, y, vx, vy, dt, half) {
+        return None;
+    }
+    first_outside(x, y, half)
+}
+
+/// Drift the grains of (x, y) by Δt [s] in a loop without branches;
+/// whether every one stayed inside the cell of half side `half` [m] (and
+/// is a number).
+#[inline(always)]
+fn drift_block(x: &mut [f64], y: &mut [f64], vx: &[f64], vy: &[f64], dt: f64, half: f64) -> bool {
     let n = x.len();
     let (x, y, vx, vy) = (&mut x[..n], &mut y[..n], &vx[..n], &vy[..n]);
     let mut inside = true;
@@ -281,10 +292,13 @@ fn drift_arrays_any(
         // Written so that NaN fails the test too.
         inside &= (x1.abs() < half) & (y1.abs() < half);
     }
-    if inside {
-        return None;
-    }
-    (0..n).find(|&i| !(x[i].abs() < half && y[i].abs() < half))
+    inside
+}
+
+/// The lowest grain of (x, y) outside the cell of half side `half` [m]
+/// (or whose position is not a number).
+fn first_outside(x: &[f64], y: &[f64], half: f64) -> Option<usize> {
+    (0..x.len()).find(|&i| !(x[i].abs() < half && y[i].abs() < half))
 }
 
 /// What a half kick reads and writes for a run of grains: every slice
@@ -329,7 +343,19 @@ impl<'a> KickArrays<'a> {
         held: &'a mut [bool],
         quiet: &'a mut [bool],
     ) -> KickArrays<'a> {
-        KickArrays {
+        KickArrays::and_positions(g, held, quiet).0
+    }
+
+    /// [`KickArrays::of`], and the positions (x, y) of the grains [m] (for
+    /// a drift after the kick).
+    #[inline(always)]
+    #[allow(clippy::type_complexity)]
+    pub(crate) fn and_positions(
+        g: &'a mut Particles,
+        held: &'a mut [bool],
+        quiet: &'a mut [bool],
+    ) -> (KickArrays<'a>, (&'a mut [f64], &'a mut [f64])) {
+        let arrays = KickArrays {
             vx: &mut g.vx,
             vy: &mut g.vy,
             omega: &mut g.omega,
@@ -341,7 +367,8 @@ impl<'a> KickArrays<'a> {
             species: &g.species,
             held,
             quiet,
-        }
+        };
+        (arrays, (&mut g.x, &mut g.y))
     }
 }
 
@@ -377,29 +404,43 @@ pub(crate) fn kick_every_grain<const TRACK: bool>(
 /// loop without branches (see [`plate_block`]); the static rule and whether
 /// the plate brakes spin are chosen here, once, instead of per grain.
 #[inline(always)]
-pub(crate) fn kick_arrays<const TRACK: bool>(
-    a: KickArrays,
-    (basal, spin_basal, h, spin, first_half): KickArgs,
-) {
-    let rule = basal[0].rule;
-    // The model gives both species one static rule, and plate torque to
-    // both or neither; any other mix takes the grain-by-grain kick.
-    let rotation = match spin_basal {
-        [None, None] => Some(None),
-        [Some(s0), Some(s1)] if s0.rule == rule && s1.rule == rule => Some(Some([*s0, *s1])),
-        _ => None,
+pub(crate) fn kick_arrays<const TRACK: bool>(a: KickArrays, args: KickArgs) {
+    match KickLanes::of(args) {
+        Some((lanes, reset)) => kernels::kick::<TRACK>(a, &lanes, reset),
+        None => kick_arrays_scalar::<TRACK>(a, args),
+    }
+}
+
+/// The second half kick (h [s]) of one step, then the first half kick and
+/// the drift (dt [s]) of the next, of every grain of `a` and (x, y). No
+/// contact is evaluated between the two half kicks, so both read the same
+/// forces, and the three passes over every grain of [`kick_arrays`],
+/// [`kick_arrays`] and [`drift_arrays`] become one, block by block, each
+/// block's arrays read from memory once: the same operations in the same
+/// order for each grain, so the same bits. Notes no grain quiet, so
+/// neither step may end with a sleep check. Returns the lowest grain
+/// outside the cell of half side `half` [m] (or not a number), if any.
+pub(crate) fn close_and_predict(
+    mut a: KickArrays,
+    (x, y): (&mut [f64], &mut [f64]),
+    (basal, spin_basal, h, spin): (&[BasalFriction; 2], &[Option<BasalFriction>; 2], f64, f64),
+    dt: f64,
+    half: f64,
+) -> Option<usize> {
+    let n = a.vx.len();
+    let (x, y) = (&mut x[..n], &mut y[..n]);
+    let closing = (basal, spin_basal, h, spin, false);
+    let Some((lanes, reset)) = KickLanes::of(closing) else {
+        // A mix of rules: the grain-by-grain kick, pass by pass.
+        kick_arrays_scalar::<false>(a.part(0..n), closing);
+        kick_arrays_scalar::<false>(a.part(0..n), (basal, spin_basal, h, spin, true));
+        return drift_arrays(x, y, &a.vx[..n], &a.vy[..n], dt, half);
     };
-    let Some(rotation) = rotation.filter(|_| basal[1].rule == rule) else {
-        return kick_arrays_scalar::<TRACK>(a, (basal, spin_basal, h, spin, first_half));
-    };
-    let lanes = KickLanes {
-        translation: [PlateLane::new(&basal[0], h), PlateLane::new(&basal[1], h)],
-        rotation: rotation.map(|[s0, s1]| [PlateLane::new(&s0, h), PlateLane::new(&s1, h)]),
-        h,
-        spin,
-        first_half,
-    };
-    kernels::kick::<TRACK>(a, &lanes, rule == StaticFriction::Reset);
+    if kernels::close_and_predict(a, (&mut *x, &mut *y), &lanes, reset, (dt, half)) {
+        None
+    } else {
+        first_outside(x, y, half)
+    }
 }
 
 /// [`kick_arrays`] grain by grain through [`kick_grain`] (the reference the
@@ -495,6 +536,28 @@ struct KickLanes {
 }
 
 impl KickLanes {
+    /// The constants of a half kick, and whether its static rule is
+    /// `reset`; `None` for a mix the branch-free kick does not take: the
+    /// model gives both species one static rule, and plate torque to both
+    /// or neither, any other mix takes the grain-by-grain kick.
+    fn of((basal, spin_basal, h, spin, first_half): KickArgs) -> Option<(KickLanes, bool)> {
+        let rule = basal[0].rule;
+        let rotation = match spin_basal {
+            [None, None] => Some(None),
+            [Some(s0), Some(s1)] if s0.rule == rule && s1.rule == rule => Some(Some([*s0, *s1])),
+            _ => None,
+        };
+        let rotation = rotation.filter(|_| basal[1].rule == rule)?;
+        let lanes = KickLanes {
+            translation: [PlateLane::new(&basal[0], h), PlateLane::new(&basal[1], h)],
+            rotation: rotation.map(|[s0, s1]| [PlateLane::new(&s0, h), PlateLane::new(&s1, h)]),
+            h,
+            spin,
+            first_half,
+        };
+        Some((lanes, rule == StaticFriction::Reset))
+    }
+
     /// Whether the plate brakes no spin above ω′ (`static`: μ_d g h is 0
     /// for both species).
     fn rotation_static_only(&self) -> bool {
@@ -854,7 +917,7 @@ fn kick_block<const TRACK: bool, const RESET: bool, const SPIN: bool, const UNIF
 /// Rust never fuses a multiply and an add, so every version gives the same
 /// bits.
 mod kernels {
-    use super::{kick_block, BlockScratch, KickArrays, KickLanes, BLOCK};
+    use super::{drift_block, kick_block, BlockScratch, KickArrays, KickLanes, BLOCK};
 
     /// Half kick of the grains of `a` (see [`super::kick_arrays`]).
     pub(super) fn kick<const TRACK: bool>(a: KickArrays, k: &KickLanes, reset: bool) {
@@ -927,6 +990,104 @@ mod kernels {
             (true, true, false) => kick_loop::<TRACK, true, true, false>(a, k),
             (true, true, true) => kick_loop::<TRACK, true, true, true>(a, k),
         }
+    }
+
+    /// The second half kick of a step, the first of the next and its
+    /// drift by dt [s] (see [`super::close_and_predict`]), with `k` for
+    /// both half kicks (they differ only in `first_half`, which only a
+    /// kick that notes quiet grains reads); whether every grain stayed
+    /// inside the cell of half side `half` [m].
+    pub(super) fn close_and_predict(
+        a: KickArrays,
+        xy: (&mut [f64], &mut [f64]),
+        k: &KickLanes,
+        reset: bool,
+        dt_half: (f64, f64),
+    ) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if crate::engine::cpu::has_avx512() {
+                // Safety: the CPU has the features the version is built for.
+                return unsafe { close_and_predict_avx512(a, xy, k, reset, dt_half) };
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // Safety: as above.
+                return unsafe { close_and_predict_avx2(a, xy, k, reset, dt_half) };
+            }
+        }
+        close_and_predict_any(a, xy, k, reset, dt_half)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f,avx512dq,avx512vl,avx512bw")]
+    unsafe fn close_and_predict_avx512(
+        a: KickArrays,
+        xy: (&mut [f64], &mut [f64]),
+        k: &KickLanes,
+        reset: bool,
+        dt_half: (f64, f64),
+    ) -> bool {
+        close_and_predict_any(a, xy, k, reset, dt_half)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn close_and_predict_avx2(
+        a: KickArrays,
+        xy: (&mut [f64], &mut [f64]),
+        k: &KickLanes,
+        reset: bool,
+        dt_half: (f64, f64),
+    ) -> bool {
+        close_and_predict_any(a, xy, k, reset, dt_half)
+    }
+
+    /// [`close_and_predict`]'s loop for the rule and plate torque of `k`
+    /// (see [`kick_any`]).
+    #[inline(always)]
+    fn close_and_predict_any(
+        a: KickArrays,
+        xy: (&mut [f64], &mut [f64]),
+        k: &KickLanes,
+        reset: bool,
+        dt_half: (f64, f64),
+    ) -> bool {
+        let uniform = k.translation[0].same_bits(&k.translation[1]);
+        match (reset, k.rotation.is_some(), uniform) {
+            (false, false, false) => {
+                close_and_predict_loop::<false, false, false>(a, xy, k, dt_half)
+            }
+            (false, false, true) => close_and_predict_loop::<false, false, true>(a, xy, k, dt_half),
+            (false, true, false) => close_and_predict_loop::<false, true, false>(a, xy, k, dt_half),
+            (false, true, true) => close_and_predict_loop::<false, true, true>(a, xy, k, dt_half),
+            (true, false, false) => close_and_predict_loop::<true, false, false>(a, xy, k, dt_half),
+            (true, false, true) => close_and_predict_loop::<true, false, true>(a, xy, k, dt_half),
+            (true, true, false) => close_and_predict_loop::<true, true, false>(a, xy, k, dt_half),
+            (true, true, true) => close_and_predict_loop::<true, true, true>(a, xy, k, dt_half),
+        }
+    }
+
+    #[inline(always)]
+    fn close_and_predict_loop<const RESET: bool, const SPIN: bool, const UNIFORM: bool>(
+        mut a: KickArrays,
+        (x, y): (&mut [f64], &mut [f64]),
+        k: &KickLanes,
+        (dt, half): (f64, f64),
+    ) -> bool {
+        let n = a.vx.len();
+        let (x, y) = (&mut x[..n], &mut y[..n]);
+        let mut scratch = BlockScratch::default();
+        let mut inside = true;
+        let mut start = 0;
+        while start < n {
+            let end = (start + BLOCK).min(n);
+            kick_block::<false, RESET, SPIN, UNIFORM>(k, a.part(start..end), &mut scratch);
+            kick_block::<false, RESET, SPIN, UNIFORM>(k, a.part(start..end), &mut scratch);
+            let (vx, vy) = (&a.vx[start..end], &a.vy[start..end]);
+            inside &= drift_block(&mut x[start..end], &mut y[start..end], vx, vy, dt, half);
+            start = end;
+        }
+        inside
     }
 
     #[inline(always)]
@@ -1520,6 +1681,84 @@ mod tests {
             }
         }
         assert_eq!(cases, 54);
+    }
+
+    #[test]
+    fn the_closing_and_opening_half_kicks_and_the_drift_in_one_pass_give_the_bits_of_three() {
+        let (h, dt, half) = (1.6e-6, 3.2e-6, 0.1);
+        let hold = BasalFriction {
+            dynamic_decel: 0.4 * 9.81,
+            static_decel: 0.7 * 9.81,
+            v_threshold: 5e-4,
+            rule: variants::StaticFriction::Hold,
+        };
+        let spin_of = |rule| BasalFriction {
+            dynamic_decel: 4.0 / 3.0 * 0.4 * 9.81 / 2e-3,
+            static_decel: 4.0 / 3.0 * 0.7 * 9.81 / 2e-3,
+            v_threshold: 5e-4 / 2e-3,
+            rule,
+        };
+        let mut cases = 0;
+        for rule in [
+            variants::StaticFriction::Hold,
+            variants::StaticFriction::Reset,
+        ] {
+            let b = BasalFriction { rule, ..hold };
+            let other = BasalFriction {
+                dynamic_decel: 0.3 * 9.81,
+                static_decel: 0.5 * 9.81,
+                v_threshold: 2e-4,
+                rule,
+            };
+            let spin = spin_of(rule);
+            // A mix of rules takes the grain-by-grain kick, pass by pass.
+            let mixed_rules = [
+                Some(spin_of(variants::StaticFriction::Hold)),
+                Some(spin_of(variants::StaticFriction::Reset)),
+            ];
+            for translation in [[b, b], [b, other]] {
+                for rotation in [[None, None], [Some(spin), Some(spin)], mixed_rules] {
+                    let g = with_held_blocks(&grid(&translation[0], &spin, h), &translation[0], h);
+                    let n = g.vx.len();
+                    // Positions across the cell, one grain put just inside
+                    // its edge and one that a drift takes out (and the
+                    // grid's last grain, whose velocity is NaN).
+                    let mut x0: Vec<f64> = (0..n)
+                        .map(|i| -half + 2.0 * half * (i as f64 + 0.5) / n as f64)
+                        .collect();
+                    let mut y0: Vec<f64> = (0..n)
+                        .map(|i| 0.3 * half * ((i % 7) as f64 - 3.0) / 3.0)
+                        .collect();
+                    x0[5] = half.next_down();
+                    y0[n / 2] = -half.next_down();
+                    let closing = (&translation, &rotation, h, 0.0, false);
+                    let opening = (&translation, &rotation, h, 0.0, true);
+                    let (mut x, mut y) = (x0.clone(), y0.clone());
+                    let mut escaped = None;
+                    let reference = kicked(&g, |mut a| {
+                        kick_arrays_scalar::<false>(a.part(0..n), closing);
+                        kick_arrays_scalar::<false>(a.part(0..n), opening);
+                        escaped = drift_arrays(&mut x, &mut y, a.vx, a.vy, dt, half);
+                    });
+                    let (mut x1, mut y1) = (x0.clone(), y0.clone());
+                    let mut escaped1 = Some(usize::MAX);
+                    let merged = kicked(&g, |a| {
+                        let args = (&translation, &rotation, h, 0.0);
+                        escaped1 = close_and_predict(a, (&mut x1, &mut y1), args, dt, half);
+                    });
+                    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                    assert!(
+                        reference == merged,
+                        "rule {rule:?}, {translation:?}, {rotation:?}"
+                    );
+                    assert_eq!((bits(&x), bits(&y)), (bits(&x1), bits(&y1)));
+                    assert!(escaped.is_some() && escaped < Some(n - 1), "{escaped:?}");
+                    assert_eq!(escaped, escaped1);
+                    cases += 1;
+                }
+            }
+        }
+        assert_eq!(cases, 12);
     }
 
     #[test]

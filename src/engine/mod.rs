@@ -130,6 +130,13 @@ struct Workspace {
     /// Whether the step under way ends with a sleep check (see
     /// [`World::ends_with_sleep_check`]).
     sleep_check: bool,
+    /// Whether `advance` runs another step on this thread after the one
+    /// under way (see [`World::closing_kick_can_wait`]).
+    another_step_follows: bool,
+    /// Whether the last step's second half kick is still to do: the next
+    /// step's predict does it (see [`World::close_and_predict`]). Set only
+    /// within `advance`, which does it before it returns.
+    closing_kick_due: bool,
 }
 
 /// What this process measured while stepping: wall-clock time per stage
@@ -148,6 +155,8 @@ struct Counters {
     /// run counts from its restore), for the speed figures.
     steps: u64,
     integrated: u64,
+    /// Steps whose second half kick ran with the next step's predict.
+    merged_kicks: u64,
     /// When the stage under way started.
     lap: Option<Instant>,
 }
@@ -275,6 +284,10 @@ impl World {
     /// steps depend on, so that [`World::restore`] continues bit for bit,
     /// with what they do not read cleared ([`ContactList::clear_unread`]).
     pub fn snapshot(&self) -> Vec<u8> {
+        assert!(
+            !self.workspace.closing_kick_due,
+            "a snapshot with a half kick still to do"
+        );
         let mut state = self.state_with_candidates();
         state.contacts.clear_unread(&state.active.awake);
         snapshot::encode(&state, run_key(&self.settings.config))
@@ -559,6 +572,12 @@ impl World {
         self.counters.crowded_sleep_checks
     }
 
+    /// Steps (taken by this process) whose second half kick ran in one
+    /// pass with the next step's first (see [`World::closing_kick_can_wait`]).
+    pub fn merged_kick_count(&self) -> u64 {
+        self.counters.merged_kicks
+    }
+
     /// Grain-steps integrated so far.
     pub fn integrated_grain_steps(&self) -> u64 {
         self.state.active.integrated
@@ -658,8 +677,13 @@ impl World {
         let awake = self.state.active.awake_list.len() as u64;
         self.state.active.integrated += awake;
         self.counters.integrated += awake;
-        self.kick(0.5 * dt, true);
-        let escaped = self.drift(dt);
+        let escaped = if self.workspace.closing_kick_due && self.plain_path() {
+            self.close_and_predict(dt)
+        } else {
+            self.close_due_kick();
+            self.kick(0.5 * dt, true);
+            self.drift(dt)
+        };
         self.move_intruder();
         match escaped {
             Some(i) => Err(self.escape(i)),
@@ -744,10 +768,80 @@ impl World {
     /// Correct: plate friction and the second half kick, then, at a sleep
     /// check, quiet grains fall asleep.
     fn correct(&mut self) {
+        if self.closing_kick_can_wait() {
+            self.defer_closing_kick();
+            return;
+        }
         self.kick(0.5 * self.settings.config.numerics.dt, false);
         if self.workspace.sleep_check {
             self.sleep_quiet_grains();
         }
+    }
+
+    /// Whether the second half kick of the step under way can wait for the
+    /// next step's predict: on the plain path, when nothing reads the
+    /// grains' velocities or plate holds before it: neither step ends with
+    /// a sleep check, and this one stores no sample and checks no energy
+    /// (observe reads otherwise only the drag and the contacts, which the
+    /// kick leaves). Only a sleep check puts grains to sleep, so the next
+    /// step is on the plain path too, split or on this thread.
+    fn closing_kick_can_wait(&self) -> bool {
+        self.workspace.another_step_follows
+            && self.plain_path()
+            && !self.workspace.sleep_check
+            && !self.ends_with_sleep_check(self.state.step + 1)
+            && !self.energy_check_due()
+            && !self.sample_due()
+    }
+
+    /// Leave the second half kick of the step under way to the next
+    /// step's predict.
+    fn defer_closing_kick(&mut self) {
+        self.workspace.closing_kick_due = true;
+        self.counters.merged_kicks += 1;
+    }
+
+    /// The second half kick of the last step, if it is still to do: of
+    /// every grain, as that step was on the plain path.
+    fn close_due_kick(&mut self) {
+        if std::mem::take(&mut self.workspace.closing_kick_due) {
+            let s = &self.settings;
+            let h = 0.5 * s.config.numerics.dt;
+            let args = (
+                &s.basal,
+                &s.spin_basal,
+                h,
+                s.config.numerics.sleep.spin,
+                false,
+            );
+            let (g, held, quiet) = (
+                &mut self.state.grains,
+                &mut self.state.held,
+                &mut self.state.active.quiet,
+            );
+            kick_every_grain::<false>(g, held, quiet, args);
+        }
+    }
+
+    /// The second half kick of the last step and the first half kick and
+    /// drift of this one in one pass over every grain (see
+    /// [`integrator::close_and_predict`]); returns the lowest grain that
+    /// left the cell, if any.
+    fn close_and_predict(&mut self, dt: f64) -> Option<usize> {
+        self.workspace.closing_kick_due = false;
+        let (arrays, xy) = KickArrays::and_positions(
+            &mut self.state.grains,
+            &mut self.state.held,
+            &mut self.state.active.quiet,
+        );
+        let s = &self.settings;
+        let args = (
+            &s.basal,
+            &s.spin_basal,
+            0.5 * dt,
+            s.config.numerics.sleep.spin,
+        );
+        integrator::close_and_predict(arrays, xy, args, dt, s.half)
     }
 
     /// Observe: the intruder's work, drag statistics and samples, and the
@@ -766,14 +860,20 @@ impl World {
             .settings
             .total_steps
             .min(self.state.step.saturating_add(max_steps));
-        while self.state.step < end {
-            if self.threads.count() > 1 && self.split_way().is_some() {
-                self.advance_split(end)?;
-            } else {
-                self.step()?;
+        let result = (|| {
+            while self.state.step < end {
+                if self.threads.count() > 1 && self.split_way().is_some() {
+                    self.advance_split(end)?;
+                } else {
+                    self.workspace.another_step_follows = self.state.step + 1 < end;
+                    self.step()?;
+                }
             }
-        }
-        Ok(())
+            Ok(())
+        })();
+        self.workspace.another_step_follows = false;
+        self.close_due_kick();
+        result
     }
 
     /// Steps up to `end` on this job's threads, with workers that live for
@@ -792,6 +892,7 @@ impl World {
             let _break = crew.break_on_unwind();
             let result = (|| {
                 while self.state.step < end {
+                    self.workspace.another_step_follows = self.state.step + 1 < end;
                     match self.split_way() {
                         Some(SplitWay::Plain) => self.step_split(&crew)?,
                         Some(SplitWay::Listed) => self.step_listed_split(&crew)?,
@@ -925,7 +1026,16 @@ impl World {
         let n = self.state.grains.len() as u64;
         self.state.active.integrated += n;
         self.counters.integrated += n;
-        let outs = crew.run(self.split_job(SplitStage::Predict { h: 0.5 * dt, dt }));
+        let (h, closing) = (
+            0.5 * dt,
+            std::mem::take(&mut self.workspace.closing_kick_due),
+        );
+        let stage = if closing {
+            SplitStage::ClosePredict { h, dt }
+        } else {
+            SplitStage::Predict { h, dt }
+        };
+        let outs = crew.run(self.split_job(stage));
         crew.balance_grains(GrainStage::Predict, self.state.grains.len(), &outs);
         self.end_predict_split(&outs)
     }
@@ -992,6 +1102,10 @@ impl World {
 
     /// [`World::correct`] split (a split step never ends with a sleep check).
     fn correct_split(&mut self, crew: &Crew) {
+        if self.closing_kick_can_wait() {
+            self.defer_closing_kick();
+            return;
+        }
         let h = 0.5 * self.settings.config.numerics.dt;
         let outs = crew.run(self.split_job(SplitStage::Kick { h }));
         crew.balance_grains(GrainStage::Kick, self.state.grains.len(), &outs);
@@ -1016,6 +1130,7 @@ impl World {
     /// displacement of an awake grain since the last cut of the short pair
     /// list [m²].
     fn predict_listed_split(&mut self, crew: &Crew) -> Result<f64, EngineError> {
+        self.close_due_kick();
         let dt = self.settings.config.numerics.dt;
         let awake = self.state.active.awake_list.len();
         self.state.active.integrated += awake as u64;
@@ -1629,11 +1744,7 @@ impl World {
     /// Energy balance: the grains can never hold more kinetic energy than
     /// they had at the start plus all the work the intruder did on them.
     fn check_energy(&mut self) -> Result<(), EngineError> {
-        if !self
-            .state
-            .step
-            .is_multiple_of(self.settings.config.numerics.energy_check_steps)
-        {
+        if !self.energy_check_due() {
             return Ok(());
         }
         let kinetic = self.state.grains.kinetic_energy();
@@ -1653,6 +1764,13 @@ impl World {
             );
         }
         Ok(())
+    }
+
+    /// Whether the step under way ends with the energy balance.
+    fn energy_check_due(&self) -> bool {
+        self.state
+            .step
+            .is_multiple_of(self.settings.config.numerics.energy_check_steps)
     }
 
     /// Keep the report of a force evaluation; an error if it shows the run unstable.
@@ -1729,10 +1847,8 @@ impl World {
                 .lift
                 .push(self.state.last_force.lift);
         }
-        let interval = self.settings.config.numerics.sample_interval;
-        if self.travel() + 1e-12 * interval >= self.state.next_sample as f64 * interval
-            || self.is_finished()
-        {
+        if self.sample_due() {
+            let interval = self.settings.config.numerics.sample_interval;
             let sample = self.sample();
             if in_roi {
                 self.state.observations.push_roi_sample(&sample);
@@ -1746,6 +1862,14 @@ impl World {
                 self.state.next_sample += 1;
             }
         }
+    }
+
+    /// Whether the step under way stores a sample: at every sampling
+    /// interval of travel, and at the end.
+    fn sample_due(&self) -> bool {
+        let interval = self.settings.config.numerics.sample_interval;
+        self.travel() + 1e-12 * interval >= self.state.next_sample as f64 * interval
+            || self.is_finished()
     }
 
     /// The grain–grain contacts (δ_n > 0) at the current positions, as

@@ -229,13 +229,15 @@ pub fn network(g: &Particles, contacts: &ContactList, roi: f64) -> (NetworkStats
 /// Wall time spent in each stage of [`World::step`] [s].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 pub struct StageTimings {
-    /// First half kick and drift of the grains, move of the intruder.
+    /// First half kick and drift of the grains, move of the intruder (and
+    /// the last step's second half kick where it waited for them).
     pub predict: f64,
     /// Checking and rebuilding the neighbor lists.
     pub neighbors: f64,
     /// Contact forces.
     pub forces: f64,
-    /// Plate friction and the second half kick.
+    /// Plate friction and the second half kick, where it did not wait for
+    /// the next step's predict.
     pub kick: f64,
     /// Drag statistics, samples and guards.
     pub observe: f64,

@@ -18,7 +18,8 @@ use super::basal::BasalFriction;
 use super::contacts::ContactRecord;
 use super::forces::{note_overlap as note, touching_listed, touching_pairs, wall_record};
 use super::forces::{GrainView, SCREEN_CHUNK};
-use super::integrator::{drift_arrays, drift_masked_arrays, kick_arrays, kick_grain, kick_masked};
+use super::integrator::{close_and_predict, drift_arrays, drift_masked_arrays, kick_arrays};
+use super::integrator::{kick_grain, kick_masked};
 use super::integrator::{KickArgs, KickArrays};
 use super::lanes::touching_records;
 use super::neighbors::{largest_squared_move, largest_squared_move_flagged};
@@ -118,6 +119,9 @@ pub(super) enum SplitStage {
     /// in this stage the forces are zero, where one thread leaves the last
     /// step's: the state after an instability is not part of any result).
     Predict { h: f64, dt: f64 },
+    /// The last step's second half kick of length h [s], then
+    /// [`SplitStage::Predict`] (see [`super::integrator::close_and_predict`]).
+    ClosePredict { h: f64, dt: f64 },
     /// The contacts' records and the grains' force sums, in list order
     /// (see [`forces_in_order`]), time step dt [s].
     ContactsInOrder { dt: f64 },
@@ -572,6 +576,17 @@ unsafe fn run_stage(job: &Job, part: usize, crew: &Crew) -> PartOutput {
             let m = b - a;
             // The half kick has read the forces: zero them for the sums of
             // the contacts stage, each part its own grains.
+            from_raw_parts_mut(job.fx.add(a), m).fill(0.0);
+            from_raw_parts_mut(job.fy.add(a), m).fill(0.0);
+            from_raw_parts_mut(job.torque.add(a), m).fill(0.0);
+            out.ready_seconds = started.elapsed().as_secs_f64();
+        }
+        SplitStage::ClosePredict { h, dt } => {
+            let started = std::time::Instant::now();
+            let (a, b) = crew.grain_range(GrainStage::Predict, n, part);
+            out.range = (a, b);
+            close_and_predict_range(job, (a, b), (h, dt), &mut out);
+            let m = b - a;
             from_raw_parts_mut(job.fx.add(a), m).fill(0.0);
             from_raw_parts_mut(job.fy.add(a), m).fill(0.0);
             from_raw_parts_mut(job.torque.add(a), m).fill(0.0);
@@ -1054,6 +1069,42 @@ unsafe fn drift_range(
         out.max_move2 = largest_squared_move((x, y), (rx, ry));
         escaped
     };
+    out.escaped = escaped.map(|i| a + i);
+}
+
+/// The second half kick (h [s]) of the last step and the first of this
+/// one, and the drift (dt [s]), of grains `a..b` (see
+/// [`super::integrator::close_and_predict`]), with the lowest grain that
+/// left the cell and the largest squared displacement since the cut of the
+/// short list into `out`.
+///
+/// # Safety
+/// As [`run_stage`]; `a..b` is this worker's range.
+unsafe fn close_and_predict_range(
+    job: &Job,
+    (a, b): (usize, usize),
+    (h, dt): (f64, f64),
+    out: &mut PartOutput,
+) {
+    use std::slice::{from_raw_parts, from_raw_parts_mut};
+    let m = b - a;
+    let (x, y) = (
+        from_raw_parts_mut(job.x.add(a), m),
+        from_raw_parts_mut(job.y.add(a), m),
+    );
+    let args = (&job.basal, &job.spin_basal, h, job.spin);
+    let escaped = close_and_predict(
+        range_arrays(job, a, b),
+        (&mut *x, &mut *y),
+        args,
+        dt,
+        job.half,
+    );
+    let (rx, ry) = (
+        from_raw_parts(job.reference_x.add(a), m),
+        from_raw_parts(job.reference_y.add(a), m),
+    );
+    out.max_move2 = largest_squared_move((x, y), (rx, ry));
     out.escaped = escaped.map(|i| a + i);
 }
 
