@@ -517,3 +517,121 @@ pub fn peer(
             .collect(),
     })
 }
+
+/// How far apart two threads' cores are now, as the split step feels it:
+/// a split step hands the grains' arrays from core to core between its
+/// stages, and the hosts this runs on place their virtual cores anywhere
+/// from one shared cache to two dies, hour by hour.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct CoreDistance {
+    /// Round trip of one cache line between two threads [ns] (median of 5
+    /// runs of 20 000 round trips).
+    pub round_trip_ns: f64,
+    /// One pass of a read and a write of each cache line of 400 kB (about
+    /// half a paper scene's grain arrays) that the other thread wrote last
+    /// [µs] (median of 150 passes each).
+    pub handoff_us: f64,
+    /// The same pass over data this thread wrote last [µs].
+    pub own_us: f64,
+}
+
+/// A buffer two threads take turns at, the turn handed over by an atomic
+/// (its release and acquire order each pass before the next).
+struct TakeTurns {
+    data: std::cell::UnsafeCell<Vec<f64>>,
+    turn: std::sync::atomic::AtomicU64,
+}
+
+// Safety: a thread touches `data` only in its own turn (see `pass`).
+unsafe impl Sync for TakeTurns {}
+
+impl TakeTurns {
+    /// Wait for turn `mine` (every other, from 0 or 1), make a pass over
+    /// the data, hand the turn on; returns the pass's seconds.
+    fn pass(&self, mine: u64) -> f64 {
+        use std::sync::atomic::Ordering;
+        while self.turn.load(Ordering::Acquire) != mine {
+            std::hint::spin_loop();
+        }
+        let started = Instant::now();
+        // Safety: the other thread waits for its turn, which only this
+        // store below gives it.
+        let data = unsafe { &mut *self.data.get() };
+        // One word of each cache line: the time is the lines' travel.
+        for v in data.iter_mut().step_by(8) {
+            *v += 1.0;
+        }
+        let seconds = started.elapsed().as_secs_f64();
+        std::hint::black_box(&data[..]);
+        self.turn.store(mine + 1, Ordering::Release);
+        seconds
+    }
+}
+
+/// Measure [`CoreDistance`] between this thread and one more (not pinned:
+/// both spin, so on two free cores they end up on both; the first 20 ms of
+/// round trips are not counted, for the scheduler to spread them).
+pub fn core_distance() -> CoreDistance {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    const ROUND_TRIPS: u64 = 20_000;
+    const STOP: u64 = u64::MAX;
+    let flag = AtomicU64::new(0);
+    let mut trips = std::thread::scope(|s| {
+        // The other thread answers each odd value with the next even one.
+        s.spawn(|| loop {
+            let v = flag.load(Ordering::Acquire);
+            if v == STOP {
+                return;
+            }
+            if v % 2 == 1 {
+                flag.store(v + 1, Ordering::Release);
+            }
+            std::hint::spin_loop();
+        });
+        let mut next = 1;
+        let mut round_trips = |count: u64| {
+            let started = Instant::now();
+            for _ in 0..count {
+                flag.store(next, Ordering::Release);
+                while flag.load(Ordering::Acquire) != next + 1 {
+                    std::hint::spin_loop();
+                }
+                next += 2;
+            }
+            started.elapsed().as_secs_f64()
+        };
+        let warm = Instant::now();
+        while warm.elapsed().as_secs_f64() < 0.02 {
+            round_trips(1000);
+        }
+        let trips: Vec<f64> = (0..5)
+            .map(|_| round_trips(ROUND_TRIPS) * 1e9 / ROUND_TRIPS as f64)
+            .collect();
+        flag.store(STOP, Ordering::Release);
+        trips
+    });
+    const PASSES: u64 = 200;
+    let buffer = TakeTurns {
+        data: std::cell::UnsafeCell::new(vec![1.0; 400 * 1024 / 8]),
+        turn: AtomicU64::new(0),
+    };
+    let (mut handoff, mut other) = std::thread::scope(|s| {
+        let other = s.spawn(|| {
+            (0..PASSES)
+                .map(|k| buffer.pass(2 * k + 1))
+                .collect::<Vec<_>>()
+        });
+        let mine: Vec<f64> = (0..PASSES).map(|k| buffer.pass(2 * k)).collect();
+        (mine, other.join().expect("the other thread's passes"))
+    });
+    // The first passes, while the scheduler spreads the threads, are not counted.
+    handoff.drain(..PASSES as usize / 4);
+    other.drain(..PASSES as usize / 4);
+    handoff.append(&mut other);
+    let mut own: Vec<f64> = (0..PASSES).map(|k| buffer.pass(2 * PASSES + k)).collect();
+    CoreDistance {
+        round_trip_ns: median(&mut trips),
+        handoff_us: median(&mut handoff) * 1e6,
+        own_us: median(&mut own) * 1e6,
+    }
+}

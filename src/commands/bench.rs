@@ -14,10 +14,13 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
     let cache = args.cache_dir.clone().unwrap_or_else(default_cache_dir);
     let mut figures = Vec::new();
     let mut active = None;
+    let cores_before = args.only.is_none().then(bench::core_distance);
     if let Some(only) = args.only {
         let moving =
             bench::paper_driven_world(ContactLaw::Cylinder, &cache).context("paper scene")?;
+        let cores = bench::core_distance();
         let f = measure_moving(&moving, &[only], &args)?.remove(0);
+        println!("{}", cores_line("before", &cores));
         let c = &f.stage_ns_per_particle_step;
         println!(
             "paper scene, every grain moving, {}: {:.3e} p-steps/s (median of {}, {} steps), {} rebuilds; ns per particle-step: predict {:.2} / neighbors {:.2} / forces {:.2} / kick {:.2} / observe {:.2}",
@@ -135,8 +138,15 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
         }
         None => None,
     };
+    let cores_after = bench::core_distance();
+    let cores = serde_json::json!({"before": cores_before, "after": cores_after});
     if args.json {
-        let all = serde_json::json!({"throughput": figures, "active_set": active, "peer": peer});
+        let all = serde_json::json!({
+            "throughput": figures,
+            "active_set": active,
+            "peer": peer,
+            "cores": cores,
+        });
         println!("{}", serde_json::to_string_pretty(&all)?);
         return Ok(());
     }
@@ -215,6 +225,11 @@ pub(super) fn run(args: BenchArgs) -> Result<()> {
         );
     }
     println!("(medians of {} repeats)", args.repeats);
+    for (when, c) in [("before", cores_before), ("after", Some(cores_after))] {
+        if let Some(c) = c {
+            println!("  {}", cores_line(when, &c));
+        }
+    }
     let paper = |name: &str, threads: usize| {
         figures
             .iter()
@@ -355,4 +370,12 @@ fn print_segments(segments: &[bench::TravelSegment]) {
 /// Where `bench` leaves its last throughput figure for `check`.
 pub(super) fn throughput_file(cache: &std::path::Path) -> PathBuf {
     cache.join("throughput.json")
+}
+
+/// One line on how far apart the cores were `when` (before or after the figures).
+fn cores_line(when: &str, c: &bench::CoreDistance) -> String {
+    format!(
+        "cores {when}: a cache line's round trip {:.0} ns; each line of 400 kB last written by the other core read and written in {:.1} us, by this one {:.1} us (two threads' figures depend on it)",
+        c.round_trip_ns, c.handoff_us, c.own_us
+    )
 }
