@@ -416,6 +416,18 @@ fn sim_resume_takes_an_interrupted_job_on_from_its_checkpoint_and_only_reads() {
     // --steps: that many steps on from the checkpoint, then the summary.
     let part = summary(&["--steps", "100"]);
     assert_eq!(part["steps"], step + 100);
+    // The share awake over the run's own steps, against the shares from
+    // the first step: what steps 2 to 100 integrated, two ways.
+    let first = summary(&["--steps", "1"]);
+    let share = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap();
+    let own = share(&part, "awake_fraction_timed") * 100.0 - share(&first, "awake_fraction_timed");
+    let from_start = share(&part, "awake_fraction") * (step + 100) as f64
+        - share(&first, "awake_fraction") * (step + 1) as f64;
+    assert!(
+        (own - from_start).abs() < 1e-6 * from_start.abs().max(1.0),
+        "{own} against {from_start}"
+    );
+    assert!(share(&part, "awake_fraction_timed") != share(&part, "awake_fraction"));
     // Other crowding limits (sleep whenever possible, never wake everyone)
     // change who is awake on the way, and no result.
     let sleepy = summary(&["--wake-all-above", "1", "--sleep-below", "1"]);
@@ -624,7 +636,13 @@ fn version_names_the_model_and_the_commit() {
 /// Every field of a stored job summary (more than 20) is the same in `got`,
 /// except those that time the run.
 fn assert_same_results(got: &serde_json::Value, stored: &serde_json::Value) {
-    let clock = |k: &str| k == "wall_seconds" || k.ends_with("_per_second") || k == "stage_seconds";
+    // What this process took and timed, not results.
+    let clock = |k: &str| {
+        k == "wall_seconds"
+            || k.ends_with("_per_second")
+            || k == "stage_seconds"
+            || k == "awake_fraction_timed"
+    };
     let keys: Vec<&String> = stored.as_object().unwrap().keys().collect();
     assert!(keys.len() > 20);
     for k in keys {

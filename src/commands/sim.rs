@@ -299,8 +299,9 @@ pub fn summary_text(s: &Summary) -> String {
     line(
         "active set",
         format!(
-            "{:.1} % of grain-steps integrated = {:.3e} integrated particle-steps/s",
+            "{:.1} % of grain-steps integrated from the first step, {:.1} % of this run's = {:.3e} integrated particle-steps/s",
             100.0 * s.awake_fraction,
+            100.0 * s.awake_fraction_timed,
             s.integrated_particle_steps_per_second
         ),
     );

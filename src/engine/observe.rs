@@ -359,9 +359,14 @@ pub struct Summary {
     pub wall_seconds: f64,
     /// grains × steps / wall time [1/s].
     pub particle_steps_per_second: f64,
-    /// Fraction of the grain-steps that were integrated (the rest slept).
+    /// Fraction of the grain-steps that were integrated (the rest slept),
+    /// from the run's first step.
     #[serde(default)]
     pub awake_fraction: f64,
+    /// The same over the steps this process took (those `wall_seconds`
+    /// timed): a resumed run's own share.
+    #[serde(default)]
+    pub awake_fraction_timed: f64,
     /// Integrated grains × steps / wall time [1/s].
     #[serde(default)]
     pub integrated_particle_steps_per_second: f64,
@@ -451,6 +456,11 @@ impl Summary {
             particle_steps_per_second: per_second(r.grains as f64 * r.timed_steps as f64),
             awake_fraction: if r.steps > 0 {
                 r.integrated as f64 / (r.grains as f64 * r.steps as f64)
+            } else {
+                f64::NAN
+            },
+            awake_fraction_timed: if r.timed_steps > 0 {
+                r.timed_integrated as f64 / (r.grains as f64 * r.timed_steps as f64)
             } else {
                 f64::NAN
             },
