@@ -285,13 +285,13 @@ fn a_second_half_kick_merged_with_the_next_predict_gives_the_bits_of_step_by_ste
     let mut sleepy = small_world(&slow, cache.path());
     sleepy.set_crowding_limits(1.0, 1.0);
     let cases = [
-        ("small", &small, [true, false]),
-        ("driven", &driven, [true, false]),
-        ("sleepy", &sleepy, [true, true]),
+        ("small", &small, &[true, false][..]),
+        ("driven", &driven, &[true, false][..]),
+        ("sleepy", &sleepy, &[true][..]),
     ];
     for (scene, start, active_sets) in cases {
         let steps = start.total_steps().min(3000);
-        for active_set in active_sets {
+        for &active_set in active_sets {
             let mut one_by_one = start.clone();
             one_by_one.set_active_set(active_set);
             for _ in 0..steps {

@@ -1754,6 +1754,28 @@ mod tests {
                     assert_eq!((bits(&x), bits(&y)), (bits(&x1), bits(&y1)));
                     assert!(escaped.is_some() && escaped < Some(n - 1), "{escaped:?}");
                     assert_eq!(escaped, escaped1);
+                    // Every grain inside (the grid without its NaN grain,
+                    // none at the edge): none escapes, either way.
+                    let m = n - 1;
+                    let inside = picked(&g, &(0..m).collect::<Vec<_>>());
+                    let (mut x, mut y) = (x0[..m].to_vec(), y0[..m].to_vec());
+                    x[5] = 0.0;
+                    y[n / 2] = 0.0;
+                    let (mut x1, mut y1) = (x.clone(), y.clone());
+                    let mut escaped = Some(0);
+                    let reference = kicked(&inside, |mut a| {
+                        kick_arrays_scalar::<false>(a.part(0..m), closing);
+                        kick_arrays_scalar::<false>(a.part(0..m), opening);
+                        escaped = drift_arrays(&mut x, &mut y, a.vx, a.vy, dt, half);
+                    });
+                    let mut escaped1 = Some(0);
+                    let merged = kicked(&inside, |a| {
+                        let args = (&translation, &rotation, h, 0.0);
+                        escaped1 = close_and_predict(a, (&mut x1, &mut y1), args, dt, half);
+                    });
+                    assert!(reference == merged);
+                    assert_eq!((bits(&x), bits(&y)), (bits(&x1), bits(&y1)));
+                    assert_eq!((escaped, escaped1), (None, None));
                     cases += 1;
                 }
             }

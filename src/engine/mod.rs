@@ -155,7 +155,7 @@ struct Counters {
     /// run counts from its restore), for the speed figures.
     steps: u64,
     integrated: u64,
-    /// Steps whose second half kick ran with the next step's predict.
+    /// Steps whose second half kick waited for the next step's predict.
     merged_kicks: u64,
     /// When the stage under way started.
     lap: Option<Instant>,
@@ -572,8 +572,10 @@ impl World {
         self.counters.crowded_sleep_checks
     }
 
-    /// Steps (taken by this process) whose second half kick ran in one
-    /// pass with the next step's first (see [`World::closing_kick_can_wait`]).
+    /// Steps (taken by this process) whose second half kick waited to run
+    /// in one pass with the next step's first (see
+    /// [`World::closing_kick_can_wait`]; after the last step of an
+    /// `advance` that stops on an error, on its own).
     pub fn merged_kick_count(&self) -> u64 {
         self.counters.merged_kicks
     }
@@ -614,8 +616,19 @@ impl World {
         Ok(())
     }
 
-    /// Advance by one time step: the stages of DESIGN.md, each timed.
+    /// Advance by one time step: the stages of DESIGN.md, each timed; its
+    /// second half kick is done before it returns.
     pub fn step(&mut self) -> Result<(), EngineError> {
+        // Only `advance` leaves a kick to the next step; one that a panic
+        // in it left due is done first.
+        self.workspace.another_step_follows = false;
+        self.close_due_kick();
+        self.step_of_advance()
+    }
+
+    /// [`World::step`], whose second half kick may wait for the next
+    /// step's predict if `advance` said another step follows.
+    fn step_of_advance(&mut self) -> Result<(), EngineError> {
         if !self.state.forces_ready {
             self.prepare()?;
         }
@@ -866,7 +879,7 @@ impl World {
                     self.advance_split(end)?;
                 } else {
                     self.workspace.another_step_follows = self.state.step + 1 < end;
-                    self.step()?;
+                    self.step_of_advance()?;
                 }
             }
             Ok(())
@@ -897,7 +910,7 @@ impl World {
                         Some(SplitWay::Plain) => self.step_split(&crew)?,
                         Some(SplitWay::Listed) => self.step_listed_split(&crew)?,
                         // A step that ends with a sleep check.
-                        None if self.worth_splitting_now() => self.step()?,
+                        None if self.worth_splitting_now() => self.step_of_advance()?,
                         None => break,
                     }
                 }
