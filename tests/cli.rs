@@ -74,6 +74,7 @@ fn sim_crowding_limits_change_who_is_awake_and_no_result() {
             "particle_steps_per_second",
             "integrated_particle_steps_per_second",
             "awake_fraction",
+            "awake_fraction_timed",
         ] {
             assert!(
                 summary.remove(timing_or_census).is_some(),
