@@ -130,9 +130,6 @@ struct Workspace {
     /// Whether the step under way ends with a sleep check (see
     /// [`World::ends_with_sleep_check`]).
     sleep_check: bool,
-    /// Whether `advance` runs another step on this thread after the one
-    /// under way (see [`World::closing_kick_can_wait`]).
-    another_step_follows: bool,
     /// Whether the last step's second half kick is still to do: the next
     /// step's predict does it (see [`World::close_and_predict`]). Set only
     /// within `advance`, which does it before it returns.
@@ -621,14 +618,13 @@ impl World {
     pub fn step(&mut self) -> Result<(), EngineError> {
         // Only `advance` leaves a kick to the next step; one that a panic
         // in it left due is done first.
-        self.workspace.another_step_follows = false;
         self.close_due_kick();
-        self.step_of_advance()
+        self.step_of_advance(false)
     }
 
     /// [`World::step`], whose second half kick may wait for the next
-    /// step's predict if `advance` said another step follows.
-    fn step_of_advance(&mut self) -> Result<(), EngineError> {
+    /// step's predict if `another_follows` (`advance` steps on).
+    fn step_of_advance(&mut self, another_follows: bool) -> Result<(), EngineError> {
         if !self.state.forces_ready {
             self.prepare()?;
         }
@@ -636,7 +632,7 @@ impl World {
         self.timed(Stage::Predict, World::predict)?;
         self.timed(Stage::Neighbors, World::update_neighbors);
         self.timed(Stage::Forces, World::compute_forces)?;
-        self.timed(Stage::Kick, World::correct);
+        self.timed(Stage::Kick, |w| w.correct(another_follows));
         self.timed(Stage::Observe, World::observe_and_guard)
     }
 
@@ -780,8 +776,8 @@ impl World {
 
     /// Correct: plate friction and the second half kick, then, at a sleep
     /// check, quiet grains fall asleep.
-    fn correct(&mut self) {
-        if self.closing_kick_can_wait() {
+    fn correct(&mut self, another_follows: bool) {
+        if self.closing_kick_can_wait(another_follows) {
             self.defer_closing_kick();
             return;
         }
@@ -792,14 +788,15 @@ impl World {
     }
 
     /// Whether the second half kick of the step under way can wait for the
-    /// next step's predict: on the plain path, when nothing reads the
+    /// next step's predict: when `another_follows` in this `advance`, on
+    /// the plain path, when nothing reads the
     /// grains' velocities or plate holds before it: neither step ends with
     /// a sleep check, and this one stores no sample and checks no energy
     /// (observe reads otherwise only the drag and the contacts, which the
     /// kick leaves). Only a sleep check puts grains to sleep, so the next
     /// step is on the plain path too, split or on this thread.
-    fn closing_kick_can_wait(&self) -> bool {
-        self.workspace.another_step_follows
+    fn closing_kick_can_wait(&self, another_follows: bool) -> bool {
+        another_follows
             && self.plain_path()
             && !self.workspace.sleep_check
             && !self.ends_with_sleep_check(self.state.step + 1)
@@ -878,13 +875,11 @@ impl World {
                 if self.threads.count() > 1 && self.split_way().is_some() {
                     self.advance_split(end)?;
                 } else {
-                    self.workspace.another_step_follows = self.state.step + 1 < end;
-                    self.step_of_advance()?;
+                    self.step_of_advance(self.state.step + 1 < end)?;
                 }
             }
             Ok(())
         })();
-        self.workspace.another_step_follows = false;
         self.close_due_kick();
         result
     }
@@ -905,12 +900,12 @@ impl World {
             let _break = crew.break_on_unwind();
             let result = (|| {
                 while self.state.step < end {
-                    self.workspace.another_step_follows = self.state.step + 1 < end;
+                    let follows = self.state.step + 1 < end;
                     match self.split_way() {
-                        Some(SplitWay::Plain) => self.step_split(&crew)?,
-                        Some(SplitWay::Listed) => self.step_listed_split(&crew)?,
+                        Some(SplitWay::Plain) => self.step_split(&crew, follows)?,
+                        Some(SplitWay::Listed) => self.step_listed_split(&crew, follows)?,
                         // A step that ends with a sleep check.
-                        None if self.worth_splitting_now() => self.step_of_advance()?,
+                        None if self.worth_splitting_now() => self.step_of_advance(follows)?,
                         None => break,
                     }
                 }
@@ -1023,12 +1018,12 @@ impl World {
 
     /// One step split over the crew: the stages of [`World::step`] on the
     /// plain path, in the same order, with the same results.
-    fn step_split(&mut self, crew: &Crew) -> Result<(), EngineError> {
+    fn step_split(&mut self, crew: &Crew, another_follows: bool) -> Result<(), EngineError> {
         self.begin_step();
         let max_move2 = self.timed(Stage::Predict, |w| w.predict_split(crew))?;
         self.timed(Stage::Neighbors, |w| w.update_neighbors_split(max_move2));
         self.timed(Stage::Forces, |w| w.compute_forces_split(crew))?;
-        self.timed(Stage::Kick, |w| w.correct_split(crew));
+        self.timed(Stage::Kick, |w| w.correct_split(crew, another_follows));
         self.timed(Stage::Observe, World::observe_and_guard)
     }
 
@@ -1114,8 +1109,8 @@ impl World {
     }
 
     /// [`World::correct`] split (a split step never ends with a sleep check).
-    fn correct_split(&mut self, crew: &Crew) {
-        if self.closing_kick_can_wait() {
+    fn correct_split(&mut self, crew: &Crew, another_follows: bool) {
+        if self.closing_kick_can_wait(another_follows) {
             self.defer_closing_kick();
             return;
         }
@@ -1130,12 +1125,14 @@ impl World {
     /// the neighbor lists' update, the wall and intruder contacts, the
     /// sleeping grains' sums and wakes. A stage that finds every grain
     /// awake, or too few, after a build in the step runs on this thread.
-    fn step_listed_split(&mut self, crew: &Crew) -> Result<(), EngineError> {
+    fn step_listed_split(&mut self, crew: &Crew, another_follows: bool) -> Result<(), EngineError> {
         self.begin_step();
         let moved2 = self.timed(Stage::Predict, |w| w.predict_listed_split(crew))?;
         self.timed(Stage::Neighbors, |w| w.update_neighbors_split(moved2));
         self.timed(Stage::Forces, |w| w.compute_forces_listed_split(crew))?;
-        self.timed(Stage::Kick, |w| w.correct_listed_split(crew));
+        self.timed(Stage::Kick, |w| {
+            w.correct_listed_split(crew, another_follows)
+        });
         self.timed(Stage::Observe, World::observe_and_guard)
     }
 
@@ -1209,9 +1206,9 @@ impl World {
 
     /// [`World::correct`] on the lists, split (a split step never ends
     /// with a sleep check).
-    fn correct_listed_split(&mut self, crew: &Crew) {
+    fn correct_listed_split(&mut self, crew: &Crew, another_follows: bool) {
         if !self.worth_splitting_now() || self.plain_path() {
-            return self.correct();
+            return self.correct(another_follows);
         }
         let h = 0.5 * self.settings.config.numerics.dt;
         let outs = if self.state.active.awake_masks_pay() {
