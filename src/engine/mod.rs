@@ -789,12 +789,12 @@ impl World {
 
     /// Whether the second half kick of the step under way can wait for the
     /// next step's predict: when `another_follows` in this `advance`, on
-    /// the plain path, when nothing reads the
-    /// grains' velocities or plate holds before it: neither step ends with
-    /// a sleep check, and this one stores no sample and checks no energy
-    /// (observe reads otherwise only the drag and the contacts, which the
-    /// kick leaves). Only a sleep check puts grains to sleep, so the next
-    /// step is on the plain path too, split or on this thread.
+    /// the plain path, and when nothing reads the grains' velocities or
+    /// plate holds before it: neither step ends with a sleep check, and
+    /// this one stores no sample and checks no energy (observe reads
+    /// otherwise only the drag and the contacts, which the kick leaves).
+    /// Only a sleep check puts grains to sleep, so the next step is on the
+    /// plain path too, split or on this thread.
     fn closing_kick_can_wait(&self, another_follows: bool) -> bool {
         another_follows
             && self.plain_path()
