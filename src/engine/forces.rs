@@ -373,36 +373,49 @@ pub(crate) fn evaluate_all_in_order(
             fy[j] -= r.fy;
             torque[j] -= r.arm_j;
         };
-        if keep_records {
-            for (p, (&(i, j), h)) in pairs.iter().zip(history.iter_mut()).enumerate() {
-                let (i, j) = (i as usize, j as usize);
-                let before = *h;
-                let r = pair_record(&view, tables, i, j, h, dt);
-                contacts.pair_moved[p] = h.to_bits() != before.to_bits();
-                contacts.pair_records[p] = r;
-                add(&r, i, j);
+        // Most candidate pairs are apart, and which are is no pattern a
+        // branch predictor learns: a pass without branches over a chunk
+        // finds the touching pairs (and zeroes the δ_t of the others, as
+        // `pair_record` does), then only those are evaluated and summed,
+        // still in list order. Apart pairs add nothing, so the sums are the
+        // same additions in the same order. With `keep_records`, an apart
+        // pair keeps the zeros `pair_record` gives it, and a pair moved if
+        // its δ_t changed.
+        let (kept, moved) = (&mut contacts.pair_records, &mut contacts.pair_moved);
+        let mut touching = [0u16; SCREEN_CHUNK];
+        let mut records = [ContactRecord::default(); SCREEN_CHUNK];
+        let mut before = [0.0f64; SCREEN_CHUNK];
+        for (chunk, (pairs, history)) in pairs
+            .chunks(SCREEN_CHUNK)
+            .zip(history.chunks_mut(SCREEN_CHUNK))
+            .enumerate()
+        {
+            let before = &mut before[..pairs.len()];
+            if keep_records {
+                before.copy_from_slice(history);
             }
-        } else {
-            // Most candidate pairs are apart, and which are is no pattern a
-            // branch predictor learns: a pass without branches over a chunk
-            // finds the touching pairs (and zeroes the δ_t of the others, as
-            // `pair_record` does), then only those are evaluated and summed,
-            // still in list order. Apart pairs add nothing, so the sums are
-            // the same additions in the same order.
-            let mut touching = [0u16; SCREEN_CHUNK];
-            let mut records = [ContactRecord::default(); SCREEN_CHUNK];
-            for (pairs, history) in pairs
-                .chunks(SCREEN_CHUNK)
-                .zip(history.chunks_mut(SCREEN_CHUNK))
-            {
-                let count = screen::touching_pairs(&view, pairs, history, &mut touching);
-                let records = &mut records[..count];
-                let contact = |k: usize| touching[k] as usize;
-                lanes::touching_records(&view, tables, dt, (pairs, history), contact, records);
+            let count = screen::touching_pairs(&view, pairs, history, &mut touching);
+            let records = &mut records[..count];
+            let contact = |k: usize| touching[k] as usize;
+            lanes::touching_records(&view, tables, dt, (pairs, history), contact, records);
+            if keep_records {
+                let first = chunk * SCREEN_CHUNK;
+                let kept = &mut kept[first..first + pairs.len()];
+                kept.fill(ContactRecord::default());
                 for (k, r) in records.iter().enumerate() {
-                    let c = contact(k);
-                    add(r, pairs[c].0 as usize, pairs[c].1 as usize);
+                    kept[contact(k)] = *r;
                 }
+                for ((m, h), b) in moved[first..first + pairs.len()]
+                    .iter_mut()
+                    .zip(history.iter())
+                    .zip(before.iter())
+                {
+                    *m = h.to_bits() != b.to_bits();
+                }
+            }
+            for (k, r) in records.iter().enumerate() {
+                let c = contact(k);
+                add(r, pairs[c].0 as usize, pairs[c].1 as usize);
             }
         }
     }
@@ -1126,40 +1139,97 @@ mod tests {
 
     #[test]
     fn screening_the_pairs_gives_the_bits_of_evaluating_each() {
-        let (g0, c0, tables, intruder, half) = crowd();
+        let (g0, mut c0, tables, intruder, half) = crowd();
+        // Some δ_t +0.0 and some −0.0, so that apart pairs both keep their
+        // δ_t's bits (not moved) and change them (−0.0 becomes +0.0: moved).
+        for (p, h) in c0.pair_history.iter_mut().enumerate() {
+            match p % 5 {
+                0 => *h = 0.0,
+                1 => *h = -0.0,
+                _ => {}
+            }
+        }
+        // Stale records and flags, so that one left unwritten shows.
+        let stale = ContactRecord {
+            fx: 1.0,
+            fy: 2.0,
+            arm_i: 3.0,
+            arm_j: 4.0,
+            x: 5.0,
+        };
+        c0.pair_records.fill(stale);
+        c0.wall_records.fill(stale);
+        for (k, m) in c0.pair_moved.iter_mut().enumerate() {
+            *m = k % 2 == 0;
+        }
         assert!(
             c0.pairs.len() > 4 * SCREEN_CHUNK,
             "{} pairs",
             c0.pairs.len()
         );
         let dt = 3.2e-6;
-        // With records kept, every pair is evaluated as it comes (the
-        // grain-by-grain reference); without, the pairs are screened.
-        let run = |keep_records: bool| {
-            let (mut g, mut c) = (g0.clone(), c0.clone());
-            let out =
-                evaluate_all_in_order(&mut g, &mut c, &tables, &intruder, (half, dt), keep_records);
-            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-            let touching = c.pair_records.iter().filter(|r| r.x > 0.0).count();
-            (
-                (bits(&g.fx), bits(&g.fy), bits(&g.torque)),
-                bits(&c.pair_history),
-                bits(&c.wall_history),
-                format!("{out:?}"),
-                touching,
-            )
-        };
-        let (reference, screened) = (run(true), run(false));
-        // A real mix: some pairs touch, most are apart.
-        let touching = reference.4;
+        // The reference: each contact evaluated into its record, one at a
+        // time, then each grain summing its records in list order.
+        let mut r = c0.clone();
+        let every = |n: usize| (0..n as u32).collect::<Vec<_>>();
+        evaluate_pairs(&g0, &mut r, &tables, &every(c0.pairs.len()), dt);
+        evaluate_walls(&g0, &mut r, &tables, half, &every(c0.walls.len()), dt);
+        let drag_lift = evaluate_intruder(&g0, &mut r, &tables, &intruder, dt);
+        let adjacency = Adjacency::build(g0.len(), &r);
+        let sums: Vec<GrainForce> = (0..g0.len())
+            .map(|i| sum_grain(&r, &adjacency, i))
+            .collect();
+        // A real mix: some pairs touch, most are apart; some moved, some not.
+        let touching = r.pair_records.iter().filter(|p| p.x > 0.0).count();
         assert!(
             touching > 100 && touching < c0.pairs.len() / 2,
             "{touching} touching"
         );
-        assert!(reference.0 == screened.0, "force sums");
-        assert!(reference.1 == screened.1, "pair histories");
-        assert!(reference.2 == screened.2, "wall histories");
-        assert_eq!(reference.3, screened.3);
+        assert!(r.pair_moved.iter().any(|&m| m) && r.pair_moved.iter().any(|&m| !m));
+        // The same bits, but any NaN for any NaN (grain 777's products).
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || a.is_nan() && b.is_nan();
+        let record = |x: &ContactRecord| [x.fx, x.fy, x.arm_i, x.arm_j, x.x];
+        for keep_records in [true, false] {
+            let (mut g, mut c) = (g0.clone(), c0.clone());
+            let out =
+                evaluate_all_in_order(&mut g, &mut c, &tables, &intruder, (half, dt), keep_records);
+            assert_eq!(format!("{:?}", out.0), format!("{drag_lift:?}"));
+            let all_pairs = every(c0.pairs.len());
+            let all_walls = every(c0.walls.len());
+            assert_eq!(
+                format!("{:?}", out.1),
+                format!("{:?}", largest_overlap(&r, &all_pairs, &all_walls))
+            );
+            for (i, f) in sums.iter().enumerate() {
+                let at = format!("grain {i}, keep_records {keep_records}");
+                assert!(same(g.fx[i], f.fx), "x force of {at}");
+                assert!(same(g.fy[i], f.fy), "y force of {at}");
+                assert!(same(g.torque[i], f.torque), "torque of {at}");
+            }
+            for p in 0..c0.pairs.len() {
+                let at = format!("pair {p}, keep_records {keep_records}");
+                assert!(same(c.pair_history[p], r.pair_history[p]), "δ_t of {at}");
+                if keep_records {
+                    let (a, b) = (record(&c.pair_records[p]), record(&r.pair_records[p]));
+                    assert!(
+                        a.iter().zip(&b).all(|(&x, &y)| same(x, y)),
+                        "record of {at}"
+                    );
+                    assert_eq!(c.pair_moved[p], r.pair_moved[p], "moved flag of {at}");
+                }
+            }
+            for k in 0..c0.walls.len() {
+                assert!(same(c.wall_history[k], r.wall_history[k]), "wall δ_t {k}");
+                if keep_records {
+                    let (a, b) = (record(&c.wall_records[k]), record(&r.wall_records[k]));
+                    assert!(
+                        a.iter().zip(&b).all(|(&x, &y)| same(x, y)),
+                        "wall record {k}"
+                    );
+                    assert_eq!(c.wall_moved[k], r.wall_moved[k], "wall moved flag {k}");
+                }
+            }
+        }
     }
 
     #[test]
