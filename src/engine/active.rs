@@ -440,6 +440,16 @@ impl ActiveSet {
         thresholds: &SleepThresholds,
         sleep_below: f64,
     ) -> Option<Vec<usize>> {
+        // Only quiet grains may sleep: if too many of the others would stay
+        // awake whatever their contacts, the walk below would find so too.
+        let quiet = self
+            .awake_list
+            .iter()
+            .filter(|&&b| self.quiet[b as usize])
+            .count();
+        if (self.awake_list.len() - quiet) as f64 > sleep_below * self.awake.len() as f64 {
+            return None;
+        }
         let may_sleep = |b: usize| {
             self.quiet[b]
                 && adjacency.intruder_contact_of(b).is_none()
@@ -509,6 +519,47 @@ mod tests {
         };
         assert_eq!(lists(true), lists(false));
         assert_eq!(lists(true).2 .1, vec![0, 1, 2, 3, 4]);
+    }
+
+    #[test]
+    fn quiet_grains_sleep_only_when_few_enough_would_stay_awake() {
+        // Ten grains, all awake; a chain 0-1-2 whose pair 1-2 moved, so
+        // that grains 1 and 2 are quiet and yet may not sleep.
+        let mut contacts = ContactList {
+            pairs: vec![(0, 1), (1, 2)],
+            pair_history: vec![0.0; 2],
+            ..ContactList::default()
+        };
+        contacts.reset_records();
+        contacts.pair_moved = vec![false, true];
+        let adjacency = Adjacency::build(10, &contacts);
+        let exact = super::SleepThresholds {
+            spin: 0.0,
+            wake_force: 0.0,
+        };
+        let check = |quiet: &[usize]| {
+            let mut a = ActiveSet::new(10);
+            a.refresh(&adjacency, &contacts);
+            for &b in quiet {
+                a.quiet[b] = true;
+            }
+            a.sleep_quiet_grains(&adjacency, &contacts, &exact, 0.3)
+        };
+        // Seven quiet grains that may sleep leave three awake: at the limit.
+        assert_eq!(
+            check(&[0, 3, 4, 5, 6, 7, 8]),
+            Some(vec![0, 3, 4, 5, 6, 7, 8])
+        );
+        // Six leave four: none sleeps.
+        assert_eq!(check(&[0, 3, 4, 5, 6, 7]), None);
+        // Eight quiet, but 1 and 2 touch through a moved pair: six may
+        // sleep, four would stay, none sleeps.
+        assert_eq!(check(&[1, 2, 3, 4, 5, 6, 7, 8]), None);
+        // Nine quiet, 1 and 2 among them: seven sleep.
+        assert_eq!(
+            check(&[0, 1, 2, 3, 4, 5, 6, 7, 8]),
+            Some(vec![0, 3, 4, 5, 6, 7, 8])
+        );
     }
 
     #[test]
