@@ -1162,8 +1162,9 @@ mod tests {
         for (k, m) in c0.pair_moved.iter_mut().enumerate() {
             *m = k % 2 == 0;
         }
+        // Several chunks, the last of them short.
         assert!(
-            c0.pairs.len() > 4 * SCREEN_CHUNK,
+            c0.pairs.len() > 4 * SCREEN_CHUNK && c0.pairs.len() % SCREEN_CHUNK != 0,
             "{} pairs",
             c0.pairs.len()
         );
