@@ -814,9 +814,27 @@ fn static_spin_block(
     }
 }
 
+/// The accelerations of a block of grains into `scratch`, from its forces:
+/// what [`kick_block`] reads. A step's second half kick and the next
+/// step's first, merged, read the same forces: one call serves both.
+#[inline(always)]
+fn block_accelerations(a: &KickArrays, scratch: &mut BlockScratch) {
+    let m = a.vx.len().min(BLOCK);
+    let (fx, fy, torque) = (&a.fx[..m], &a.fy[..m], &a.torque[..m]);
+    let (inverse_mass, inertia) = (&a.inverse_mass[..m], &a.inertia[..m]);
+    let (ax, ay, alpha) = (&mut scratch.ax, &mut scratch.ay, &mut scratch.alpha);
+    for l in 0..m {
+        let inv_m = inverse_mass[l];
+        ax[l] = fx[l] * inv_m;
+        ay[l] = fy[l] * inv_m;
+        alpha[l] = torque[l] / inertia[l];
+    }
+}
+
 /// A block of grains of the branch-free kick: [`kick_grain`] on each, with
 /// the rule `RESET` and plate torque `SPIN` fixed, and with `UNIFORM` one
-/// plate on translation for both species.
+/// plate on translation for both species; `scratch` holds the block's
+/// accelerations ([`block_accelerations`]).
 #[inline(always)]
 fn kick_block<const TRACK: bool, const RESET: bool, const SPIN: bool, const UNIFORM: bool>(
     k: &KickLanes,
@@ -838,15 +856,8 @@ fn kick_block<const TRACK: bool, const RESET: bool, const SPIN: bool, const UNIF
     } = scratch;
     let m = a.vx.len().min(BLOCK);
     let (vx, vy, omega) = (&mut a.vx[..m], &mut a.vy[..m], &mut a.omega[..m]);
-    let (fx, fy, torque) = (&a.fx[..m], &a.fy[..m], &a.torque[..m]);
-    let (inverse_mass, inertia, species) = (&a.inverse_mass[..m], &a.inertia[..m], &a.species[..m]);
+    let species = &a.species[..m];
     let (held, quiet) = (&mut a.held[..m], &mut a.quiet[..m]);
-    for l in 0..m {
-        let inv_m = inverse_mass[l];
-        ax[l] = fx[l] * inv_m;
-        ay[l] = fy[l] * inv_m;
-        alpha[l] = torque[l] / inertia[l];
-    }
     // The species' constants by a select rather than an index, so that
     // the loops stay free of branches and gathers.
     let translation = |l: usize| {
@@ -917,7 +928,9 @@ fn kick_block<const TRACK: bool, const RESET: bool, const SPIN: bool, const UNIF
 /// Rust never fuses a multiply and an add, so every version gives the same
 /// bits.
 mod kernels {
-    use super::{drift_block, kick_block, BlockScratch, KickArrays, KickLanes, BLOCK};
+    use super::{
+        block_accelerations, drift_block, kick_block, BlockScratch, KickArrays, KickLanes, BLOCK,
+    };
 
     /// Half kick of the grains of `a` (see [`super::kick_arrays`]).
     pub(super) fn kick<const TRACK: bool>(a: KickArrays, k: &KickLanes, reset: bool) {
@@ -1081,6 +1094,7 @@ mod kernels {
         let mut start = 0;
         while start < n {
             let end = (start + BLOCK).min(n);
+            block_accelerations(&a.part(start..end), &mut scratch);
             kick_block::<false, RESET, SPIN, UNIFORM>(k, a.part(start..end), &mut scratch);
             kick_block::<false, RESET, SPIN, UNIFORM>(k, a.part(start..end), &mut scratch);
             let (vx, vy) = (&a.vx[start..end], &a.vy[start..end]);
@@ -1101,6 +1115,7 @@ mod kernels {
         while start < n {
             let end = (start + BLOCK).min(n);
             let block = a.part(start..end);
+            block_accelerations(&block, &mut scratch);
             kick_block::<TRACK, RESET, SPIN, UNIFORM>(k, block, &mut scratch);
             start = end;
         }
