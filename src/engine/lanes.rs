@@ -130,8 +130,12 @@ mod vector {
         /// `!(self <= b)` (true if either is NaN).
         unsafe fn not_le(self, b: Self) -> Self::Mask;
         unsafe fn is_nan(self) -> Self::Mask;
-        /// The lanes whose `flags` byte is not 0.
-        unsafe fn nonzero(flags: [u8; LANES]) -> Self::Mask;
+        /// Which entry of a [`BySpecies`] table each lane takes: entry
+        /// 2 s_i + s_j for the species (0 or 1) of the lane's two grains.
+        type Pick: Copy;
+        unsafe fn species_pick(si: [u8; LANES], sj: [u8; LANES]) -> Self::Pick;
+        /// Each lane's entry of `table`.
+        unsafe fn pick(table: &BySpecies, at: Self::Pick) -> Self;
         /// `if mask { yes } else { no }` lane by lane.
         unsafe fn select(mask: Self::Mask, yes: Self, no: Self) -> Self;
         unsafe fn any(mask: Self::Mask) -> bool;
@@ -204,12 +208,20 @@ mod vector {
         unsafe fn is_nan(self) -> __m256d {
             unsafe { _mm256_cmp_pd::<_CMP_UNORD_Q>(self.0, self.0) }
         }
+        /// The two 32-bit halves of each lane's entry, for
+        /// `_mm256_permutevar8x32_epi32`.
+        type Pick = __m256i;
         #[inline(always)]
-        unsafe fn nonzero(flags: [u8; LANES]) -> __m256d {
+        unsafe fn species_pick(si: [u8; LANES], sj: [u8; LANES]) -> __m256i {
+            let k = |l: usize| 2 * (2 * i32::from(si[l]) + i32::from(sj[l]));
+            let (a, b, c, d) = (k(0), k(1), k(2), k(3));
+            unsafe { _mm256_setr_epi32(a, a + 1, b, b + 1, c, c + 1, d, d + 1) }
+        }
+        #[inline(always)]
+        unsafe fn pick(table: &BySpecies, at: __m256i) -> Self {
             unsafe {
-                let bytes = _mm_cvtsi32_si128(i32::from_le_bytes(flags));
-                let zero = _mm256_cmpeq_epi64(_mm256_cvtepu8_epi64(bytes), _mm256_setzero_si256());
-                _mm256_castsi256_pd(_mm256_xor_si256(zero, _mm256_set1_epi64x(-1)))
+                let t = _mm256_loadu_si256(table.as_ptr().cast());
+                Avx2(_mm256_castsi256_pd(_mm256_permutevar8x32_epi32(t, at)))
             }
         }
         #[inline(always)]
@@ -222,37 +234,33 @@ mod vector {
         }
     }
 
-    /// A constant of the law for each species pair, as lanes: entry
-    /// 2 s_i + s_j holds that constant of `tables.grain_grain[s_i][s_j]`
-    /// in every lane.
-    type BySpecies<V> = [V; 4];
+    /// A constant of the law for each species pair: entry 2 s_i + s_j
+    /// holds that constant of `tables.grain_grain[s_i][s_j]`.
+    type BySpecies = [f64; 4];
 
     /// The constants of the law a group needs, by species pair, so that a
-    /// group picks its pairs' by blends instead of four loads per constant
-    /// (every f64 constant of [`PairParams`]: one added there belongs here
-    /// too, and in the test of the lanes, which sets each pair's apart).
-    struct LawLanes<V> {
-        x_per_overlap: BySpecies<V>,
-        cylinder_prefactor: BySpecies<V>,
-        hooke_stiffness: BySpecies<V>,
-        hertz_prefactor: BySpecies<V>,
-        normal_damping: BySpecies<V>,
-        tangential_ratio: BySpecies<V>,
-        friction: BySpecies<V>,
-        tangential_damping: BySpecies<V>,
+    /// group picks its pairs' by one permutation of a table each, instead
+    /// of four loads per constant (every f64 constant of [`PairParams`]:
+    /// one added there belongs here too, and in the test of the lanes,
+    /// which sets each pair's apart).
+    struct LawConstants {
+        x_per_overlap: BySpecies,
+        cylinder_prefactor: BySpecies,
+        hooke_stiffness: BySpecies,
+        hertz_prefactor: BySpecies,
+        normal_damping: BySpecies,
+        tangential_ratio: BySpecies,
+        friction: BySpecies,
+        tangential_damping: BySpecies,
     }
 
-    impl<V: Lanes> LawLanes<V> {
-        /// # Safety
-        /// The CPU has V's features.
+    impl LawConstants {
         #[inline(always)]
-        unsafe fn of(tables: &ContactTables) -> LawLanes<V> {
+        fn of(tables: &ContactTables) -> LawConstants {
             let t = &tables.grain_grain;
-            // Safety: this function's contract.
-            let lanes = |f: fn(&PairParams) -> f64| unsafe {
-                [t[0][0], t[0][1], t[1][0], t[1][1]].map(|p| V::splat(f(&p)))
-            };
-            LawLanes {
+            let lanes =
+                |f: fn(&PairParams) -> f64| [t[0][0], t[0][1], t[1][0], t[1][1]].map(|p| f(&p));
+            LawConstants {
                 x_per_overlap: lanes(|p| p.x_per_overlap),
                 cylinder_prefactor: lanes(|p| p.cylinder_prefactor),
                 hooke_stiffness: lanes(|p| p.hooke_stiffness),
@@ -292,8 +300,7 @@ mod vector {
                 .all(|p| p.law == law && p.coulomb == coulomb),
             "grain pairs under more than one law"
         );
-        // Safety: the CPU has V's features (this function's contract).
-        let constants = unsafe { LawLanes::<V>::of(tables) };
+        let constants = LawConstants::of(tables);
         for (group, out) in records.chunks_exact_mut(LANES).enumerate() {
             let mut c = [0usize; LANES];
             let (mut i, mut j) = ([0usize; LANES], [0usize; LANES]);
@@ -315,7 +322,7 @@ mod vector {
             assert!(every < 2, "a species beyond the tables' two");
             // Safety: the CPU has V's features (this function's contract).
             unsafe {
-                let species = (V::nonzero(si), V::nonzero(sj));
+                let species = V::species_pick(si, sj);
                 group_of::<V>(
                     g,
                     &constants,
@@ -335,26 +342,23 @@ mod vector {
 
     /// One group's records into `out` and their δ_t advanced in `history`:
     /// `pair_record` and `contact_force`, each branch a blend. `species`
-    /// gives the lanes whose first and whose second grain is of species 1.
+    /// gives each lane's entry of the tables of constants.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     unsafe fn group_of<V: Lanes>(
         g: &GrainView,
-        constants: &LawLanes<V>,
-        species: (V::Mask, V::Mask),
+        constants: &LawConstants,
+        species: V::Pick,
         (law, coulomb): (ContactLaw, CoulombTest),
         (i, j): (&[usize; LANES], &[usize; LANES]),
         history: &mut [f64; LANES],
         dt: f64,
         out: &mut [ContactRecord],
     ) {
-        let (si, sj) = species;
         // Safety, for the whole body: the CPU has V's features.
         unsafe {
             // tables.grain_grain[s_i][s_j] of each lane's pair.
-            let field = |f: &BySpecies<V>| {
-                V::select(si, V::select(sj, f[3], f[2]), V::select(sj, f[1], f[0]))
-            };
+            let field = |f: &BySpecies| V::pick(f, species);
             let at = |v: &[f64], at: &[usize; LANES]| V::at(v, at);
             let splat = |v: f64| V::splat(v);
 
