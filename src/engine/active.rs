@@ -17,7 +17,12 @@ use serde::{Deserialize, Serialize};
 
 /// Steps between two searches for grains that may sleep. Sleeping later
 /// than possible is always exact; searching less often keeps the lists of
-/// awake work from being rebuilt at every step.
+/// awake work from being rebuilt at every step. A search every 200 steps
+/// made a two-thread paper step about 1.5 % cheaper (a search's step runs
+/// on one thread), but on a small box at 20 mm/s no grain slept in 12 000
+/// steps, where one every 50 steps saved about 1 % of the grain-steps: a
+/// sparser search misses the moments when enough grains are quiet
+/// (`reports/throughput/README.md`).
 pub const SLEEP_CHECK_STEPS: u64 = 50;
 
 /// On a paper job the awake grains' lists cost about 2.5 times what the
