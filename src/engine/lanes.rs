@@ -102,7 +102,10 @@ mod vector {
 
     /// Pairs side by side: four f64 fill an AVX2 register. (Eight lanes of
     /// AVX-512 measured no faster on Zen 5: filling the lanes from the
-    /// grains' fields, one load at a time, costs as much as the chain.)
+    /// grains' fields, one load at a time, costs as much as the chain. On
+    /// Zen 4, eight lanes as one AVX-512 register or as two AVX2 ones were
+    /// slower still, by 7 to 30 % on the contacts of a packed paper state:
+    /// the loop is bound by its instructions, not by the chain's latency.)
     const LANES: usize = 4;
 
     /// The operations the law needs, on a vector of f64 lanes. Every
