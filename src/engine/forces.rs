@@ -1207,29 +1207,31 @@ mod tests {
                 assert!(same(g.fy[i], f.fy), "y force of {at}");
                 assert!(same(g.torque[i], f.torque), "torque of {at}");
             }
-            for p in 0..c0.pairs.len() {
-                let at = format!("pair {p}, keep_records {keep_records}");
-                assert!(same(c.pair_history[p], r.pair_history[p]), "δ_t of {at}");
-                if keep_records {
-                    let (a, b) = (record(&c.pair_records[p]), record(&r.pair_records[p]));
-                    assert!(
-                        a.iter().zip(&b).all(|(&x, &y)| same(x, y)),
-                        "record of {at}"
-                    );
-                    assert_eq!(c.pair_moved[p], r.pair_moved[p], "moved flag of {at}");
+            // Each slot of one kind of contact: its δ_t, and with records
+            // kept its record and moved flag, against the reference's.
+            type Slots<'a> = (&'a [f64], &'a [ContactRecord], &'a [bool]);
+            let compare = |kind: &str, ours: Slots, theirs: Slots| {
+                for k in 0..theirs.0.len() {
+                    let at = format!("{kind} {k}, keep_records {keep_records}");
+                    assert!(same(ours.0[k], theirs.0[k]), "δ_t of {at}");
+                    if keep_records {
+                        let (a, b) = (record(&ours.1[k]), record(&theirs.1[k]));
+                        assert!(
+                            a.iter().zip(&b).all(|(&x, &y)| same(x, y)),
+                            "record of {at}"
+                        );
+                        assert_eq!(ours.2[k], theirs.2[k], "moved flag of {at}");
+                    }
                 }
+            };
+            fn pairs(l: &ContactList) -> Slots<'_> {
+                (&l.pair_history, &l.pair_records, &l.pair_moved)
             }
-            for k in 0..c0.walls.len() {
-                assert!(same(c.wall_history[k], r.wall_history[k]), "wall δ_t {k}");
-                if keep_records {
-                    let (a, b) = (record(&c.wall_records[k]), record(&r.wall_records[k]));
-                    assert!(
-                        a.iter().zip(&b).all(|(&x, &y)| same(x, y)),
-                        "wall record {k}"
-                    );
-                    assert_eq!(c.wall_moved[k], r.wall_moved[k], "wall moved flag {k}");
-                }
+            fn walls(l: &ContactList) -> Slots<'_> {
+                (&l.wall_history, &l.wall_records, &l.wall_moved)
             }
+            compare("pair", pairs(&c), pairs(&r));
+            compare("wall", walls(&c), walls(&r));
         }
     }
 
