@@ -182,12 +182,34 @@ impl Separation {
         }
     }
 
+    /// d² of [`Separation::in_arrays`] alone, for a test against a pair's
+    /// reach² from [`pair_reach2`] (the same bits and the same answer as
+    /// [`Separation::apart`]).
+    #[inline(always)]
+    pub(crate) fn distance2((x, y): (&[f64], &[f64]), i: usize, j: usize) -> f64 {
+        let dx = x[i] - x[j];
+        let dy = y[i] - y[j];
+        dx * dx + dy * dy
+    }
+
     /// The test of every path (the screens' too, so that all find the same
     /// pairs touching): apart when d² ≥ reach²; a NaN distance is not apart.
     #[inline(always)]
     pub(crate) fn apart(&self) -> bool {
         self.d2 >= self.reach * self.reach
     }
+}
+
+/// (r_i + r_j)² of each grain pair of `pairs` [m²], into `out`: the reach²
+/// of [`Separation::apart`], the same product, so that a screen compares a
+/// pair's d² with it and loads no radius. Radii change only by hand before
+/// the first step, which builds the lists again, so it is made with them.
+pub(crate) fn pair_reach2(pairs: &[(u32, u32)], radius: &[f64], out: &mut Vec<f64>) {
+    out.clear();
+    out.extend(pairs.iter().map(|&(i, j)| {
+        let reach = radius[i as usize] + radius[j as usize];
+        reach * reach
+    }));
 }
 
 #[inline(always)]
@@ -341,7 +363,7 @@ pub(crate) fn evaluate_intruder(
 /// read only when grains fall asleep, after this evaluation).
 pub(crate) fn evaluate_all_in_order(
     g: &mut Particles,
-    contacts: &mut ContactList,
+    (contacts, pair_reach2): (&mut ContactList, &[f64]),
     tables: &ContactTables,
     intruder: &Intruder,
     (half, dt): (f64, f64),
@@ -360,6 +382,7 @@ pub(crate) fn evaluate_all_in_order(
         let (view, (fx, fy, torque)) = GrainView::with_forces(g);
         let pairs = &contacts.pairs;
         let history = &mut contacts.pair_history[..pairs.len()];
+        assert_eq!(pair_reach2.len(), pairs.len(), "reach² of other pairs");
         let mut add = |r: &ContactRecord, i: usize, j: usize| {
             if r.x == 0.0 {
                 // Apart: the record is all zeros, and adding zeros changes nothing.
@@ -385,8 +408,9 @@ pub(crate) fn evaluate_all_in_order(
         let mut touching = [0u16; SCREEN_CHUNK];
         let mut records = [ContactRecord::default(); SCREEN_CHUNK];
         let mut before = [0.0f64; SCREEN_CHUNK];
-        for (chunk, (pairs, history)) in pairs
+        for (chunk, ((pairs, reach2), history)) in pairs
             .chunks(SCREEN_CHUNK)
+            .zip(pair_reach2.chunks(SCREEN_CHUNK))
             .zip(history.chunks_mut(SCREEN_CHUNK))
             .enumerate()
         {
@@ -394,7 +418,7 @@ pub(crate) fn evaluate_all_in_order(
             if keep_records {
                 before.copy_from_slice(history);
             }
-            let count = screen::touching_pairs(&view, pairs, history, &mut touching);
+            let count = screen::touching_pairs(&view, (pairs, reach2), history, &mut touching);
             let records = &mut records[..count];
             let contact = |k: usize| touching[k] as usize;
             lanes::touching_records(&view, tables, dt, (pairs, history), contact, records);
@@ -461,10 +485,11 @@ mod screen {
 
     /// Fill `touching` with the indices into `pairs` (at most
     /// [`super::SCREEN_CHUNK`]) of the pairs that touch, in order, and set
-    /// the δ_t of the others to 0; returns how many touch.
+    /// the δ_t of the others to 0; returns how many touch. `reach2` holds
+    /// each pair's (r_i + r_j)² (see [`super::pair_reach2`]).
     pub(crate) fn touching_pairs(
         g: &GrainView,
-        pairs: &[(u32, u32)],
+        (pairs, reach2): (&[(u32, u32)], &[f64]),
         history: &mut [f64],
         touching: &mut [u16; super::SCREEN_CHUNK],
     ) -> usize {
@@ -477,11 +502,11 @@ mod screen {
             // `apart_avx2`).
             if std::arch::is_x86_feature_detected!("avx2") {
                 // Safety: the CPU has the features the version is built for.
-                unsafe { apart_avx2(g, pairs, history, &mut apart) };
+                unsafe { apart_avx2(g, (pairs, reach2), history, &mut apart) };
                 return compact(&apart[..pairs.len()], touching);
             }
         }
-        apart_pairs(g, pairs, history, &mut apart);
+        apart_pairs(g, (pairs, reach2), history, &mut apart);
         compact(&apart[..pairs.len()], touching)
     }
 
@@ -495,7 +520,7 @@ mod screen {
     /// screened one by one, with the same test.
     pub(crate) fn touching_listed(
         g: &GrainView,
-        (pairs, history): (&[(u32, u32)], &mut [f64]),
+        (pairs, reach2, history): (&[(u32, u32)], &[f64], &mut [f64]),
         chunk: &[u32],
         touching: &mut [u16; super::SCREEN_CHUNK],
         before: &mut [f64; super::SCREEN_CHUNK],
@@ -513,10 +538,11 @@ mod screen {
             }
             let len = end - start;
             if len >= RUN {
-                let (run_pairs, run_history) =
-                    (&pairs[first..first + len], &mut history[first..first + len]);
+                let run = first..first + len;
+                let (run_pairs, run_history) = (&pairs[run.clone()], &mut history[run.clone()]);
                 before[start..end].copy_from_slice(run_history);
-                let found = touching_pairs(g, run_pairs, run_history, &mut run_touching);
+                let listed = (run_pairs, &reach2[run]);
+                let found = touching_pairs(g, listed, run_history, &mut run_touching);
                 for &k in &run_touching[..found] {
                     touching[count] = (start + k as usize) as u16;
                     count += 1;
@@ -525,7 +551,7 @@ mod screen {
                 for k in start..end {
                     let p = chunk[k] as usize;
                     let (i, j) = (pairs[p].0 as usize, pairs[p].1 as usize);
-                    let apart = super::Separation::of(g, i, j).apart();
+                    let apart = super::Separation::distance2((g.x, g.y), i, j) >= reach2[p];
                     let h = history[p];
                     history[p] = if apart { 0.0 } else { h };
                     before[k] = h;
@@ -562,7 +588,7 @@ mod screen {
     #[target_feature(enable = "avx2")]
     unsafe fn apart_avx2(
         g: &GrainView,
-        pairs: &[(u32, u32)],
+        (pairs, reach2): (&[(u32, u32)], &[f64]),
         history: &mut [f64],
         apart: &mut [bool; super::SCREEN_CHUNK],
     ) {
@@ -574,14 +600,16 @@ mod screen {
         let m = pairs.len().min(super::SCREEN_CHUNK);
         let whole = m - m % 4;
         if n == 0 || whole == 0 {
-            return apart_pairs(g, pairs, history, apart);
+            return apart_pairs(g, (pairs, reach2), history, apart);
         }
-        let (x, y, radius) = (&g.x[..n], &g.y[..n], &g.radius[..n]);
+        let (x, y) = (&g.x[..n], &g.y[..n]);
         let (quads, history_quads) = (&pairs[..whole], &mut history[..whole]);
+        let reach2_quads = &reach2[..whole];
         let mut in_range = true;
-        for (k, (four, h)) in quads
+        for (k, ((four, h), r2)) in quads
             .chunks_exact(4)
             .zip(history_quads.chunks_exact_mut(4))
+            .zip(reach2_quads.chunks_exact(4))
             .enumerate()
         {
             let mut i = [0usize; 4];
@@ -596,10 +624,11 @@ mod screen {
                 |v: &[f64], at: [usize; 4]| _mm256_set_pd(v[at[3]], v[at[2]], v[at[1]], v[at[0]]);
             let dx = _mm256_sub_pd(lanes(x, i), lanes(x, j));
             let dy = _mm256_sub_pd(lanes(y, i), lanes(y, j));
-            let reach = _mm256_add_pd(lanes(radius, i), lanes(radius, j));
             let d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+            // Safety: `r2` holds four f64.
+            let reach2 = unsafe { _mm256_loadu_pd(r2.as_ptr()) };
             // Ordered: a NaN distance is not apart, as `d2 >= reach * reach`.
-            let is_apart = _mm256_cmp_pd::<_CMP_GE_OQ>(d2, _mm256_mul_pd(reach, reach));
+            let is_apart = _mm256_cmp_pd::<_CMP_GE_OQ>(d2, reach2);
             // Safety: `h` holds four f64.
             unsafe {
                 let before = _mm256_loadu_pd(h.as_ptr());
@@ -612,7 +641,8 @@ mod screen {
         }
         assert!(in_range, "a grain pair out of {n} grains");
         let mut rest = [false; super::SCREEN_CHUNK];
-        apart_pairs(g, &pairs[whole..m], &mut history[whole..m], &mut rest);
+        let rest_pairs = (&pairs[whole..m], &reach2[whole..m]);
+        apart_pairs(g, rest_pairs, &mut history[whole..m], &mut rest);
         apart[whole..m].copy_from_slice(&rest[..m - whole]);
     }
 
@@ -623,16 +653,16 @@ mod screen {
     pub(super) fn apart_version(
         version: &str,
         g: &GrainView,
-        pairs: &[(u32, u32)],
+        listed: (&[(u32, u32)], &[f64]),
         history: &mut [f64],
         apart: &mut [bool; super::SCREEN_CHUNK],
     ) -> bool {
         match version {
-            "baseline" => apart_pairs(g, pairs, history, apart),
+            "baseline" => apart_pairs(g, listed, history, apart),
             #[cfg(target_arch = "x86_64")]
             "avx2" if std::arch::is_x86_feature_detected!("avx2") => {
                 // Safety: the CPU has AVX2.
-                unsafe { apart_avx2(g, pairs, history, apart) }
+                unsafe { apart_avx2(g, listed, history, apart) }
             }
             _ => return false,
         }
@@ -642,7 +672,7 @@ mod screen {
     #[inline(always)]
     fn apart_pairs(
         g: &GrainView,
-        pairs: &[(u32, u32)],
+        (pairs, reach2): (&[(u32, u32)], &[f64]),
         history: &mut [f64],
         apart: &mut [bool; super::SCREEN_CHUNK],
     ) {
@@ -653,7 +683,7 @@ mod screen {
         }
         let m = pairs.len().min(super::SCREEN_CHUNK);
         let (pairs, history, apart) = (&pairs[..m], &mut history[..m], &mut apart[..m]);
-        let (x, y, radius) = (&g.x[..n], &g.y[..n], &g.radius[..n]);
+        let (x, y, reach2) = (&g.x[..n], &g.y[..n], &reach2[..m]);
         let mut in_range = true;
         for k in 0..m {
             let (i, j) = (pairs[k].0 as usize, pairs[k].1 as usize);
@@ -661,7 +691,7 @@ mod screen {
             // Clamped so that the loads need no check (and no branch); a
             // pair out of range fails the assert below.
             let (i, j) = (i.min(n - 1), j.min(n - 1));
-            let a = super::Separation::in_arrays((x, y, radius), i, j).apart();
+            let a = super::Separation::distance2((x, y), i, j) >= reach2[k];
             apart[k] = a;
             let h = history[k];
             history[k] = if a { 0.0 } else { h };
@@ -690,7 +720,7 @@ mod screen {
 /// [`largest_overlap`] finds it.
 pub(crate) fn evaluate_awake_in_order(
     g: &mut Particles,
-    contacts: &mut ContactList,
+    (contacts, pair_reach2): (&mut ContactList, &[f64]),
     tables: &ContactTables,
     intruder: &Intruder,
     (awake, awake_list): (&[bool], &[u32]),
@@ -715,6 +745,7 @@ pub(crate) fn evaluate_awake_in_order(
         // at a time, then summed in list order.
         let pairs = &contacts.pairs[..];
         let history = &mut contacts.pair_history[..pairs.len()];
+        assert_eq!(pair_reach2.len(), pairs.len(), "reach² of other pairs");
         let moved = &mut contacts.pair_moved[..pairs.len()];
         let kept = &mut contacts.pair_records[..pairs.len()];
         let mut touching = [0u16; SCREEN_CHUNK];
@@ -722,8 +753,8 @@ pub(crate) fn evaluate_awake_in_order(
         let mut records = [ContactRecord::default(); SCREEN_CHUNK];
         let mut boundary = boundary_list.iter().map(|&p| p as usize).peekable();
         for chunk in pair_list.chunks(SCREEN_CHUNK) {
-            let count =
-                screen::touching_listed(&view, (pairs, history), chunk, &mut touching, &mut before);
+            let listed = (pairs, pair_reach2, &mut history[..]);
+            let count = screen::touching_listed(&view, listed, chunk, &mut touching, &mut before);
             // Apart pairs leave a record of zeros. Between sleep checks only
             // the records a sleeping grain sums are kept (see `keep_all`).
             if keep_all {
@@ -1084,6 +1115,47 @@ mod tests {
     }
 
     #[test]
+    fn every_screen_answers_as_the_contact_test_at_contact() {
+        // Pairs at their reach, a few ulps either side and a little more:
+        // a reach² rounded otherwise than `Separation::apart` rounds it
+        // would answer otherwise here. dx = −d and dy = 0 exactly.
+        let radii: [f64; 2] = [1.5e-3, 2.0e-3];
+        let (mut x, mut y, mut species, mut pairs) = (vec![], vec![], vec![], vec![]);
+        for (row, (si, sj)) in [(0u8, 0u8), (0, 1), (1, 1)].into_iter().enumerate() {
+            let reach = radii[si as usize] + radii[sj as usize];
+            let near = [reach.next_down().next_down(), reach.next_down(), reach];
+            let beyond = [reach.next_up(), reach.next_up().next_up()];
+            let off = [reach * (1.0 - 1e-9), reach * (1.0 + 1e-9)];
+            for d in near.into_iter().chain(beyond).chain(off) {
+                let i = x.len() as u32;
+                x.extend([0.0, d]);
+                y.extend([0.1 * row as f64; 2]);
+                species.extend([si, sj]);
+                pairs.push((i, i + 1));
+            }
+        }
+        let g = Particles::at_rest(&x, &y, &species, radii, 1e-3, 2500.0);
+        let view = GrainView::of(&g);
+        let mut reach2 = Vec::new();
+        pair_reach2(&pairs, &g.radius, &mut reach2);
+        let expected: Vec<bool> = pairs
+            .iter()
+            .map(|&(i, j)| Separation::of(&view, i as usize, j as usize).apart())
+            .collect();
+        assert!(expected.iter().any(|&a| a) && expected.iter().any(|&a| !a));
+        let mut compared = 0;
+        for version in ["baseline", "avx2"] {
+            let mut h = vec![1.0; pairs.len()];
+            let mut apart = [false; SCREEN_CHUNK];
+            if screen::apart_version(version, &view, (&pairs, &reach2), &mut h, &mut apart) {
+                assert_eq!(&apart[..pairs.len()], &expected[..], "{version}");
+                compared += 1;
+            }
+        }
+        assert!(compared >= 1);
+    }
+
+    #[test]
     fn every_version_of_the_screen_gives_the_same_bits() {
         let (g, c0, ..) = crowd();
         let view = GrainView::of(&g);
@@ -1105,11 +1177,14 @@ mod tests {
         let nan_pair = c0.pairs.iter().position(|&(i, j)| i == 777 || j == 777);
         let start = nan_pair.expect("the NaN grain has pairs").saturating_sub(2);
         assert!(start + SCREEN_CHUNK <= c0.pairs.len());
+        let mut reach2 = Vec::new();
+        pair_reach2(&c0.pairs, &g.radius, &mut reach2);
         let run = |version: &str, len: usize| {
             let window = start..start + len;
-            let (pairs, mut h) = (&c0.pairs[window.clone()], history[window].to_vec());
+            let (pairs, mut h) = (&c0.pairs[window.clone()], history[window.clone()].to_vec());
+            let listed = (pairs, &reach2[window]);
             let mut apart = [false; SCREEN_CHUNK];
-            let ran = screen::apart_version(version, &view, pairs, &mut h, &mut apart);
+            let ran = screen::apart_version(version, &view, listed, &mut h, &mut apart);
             let bits: Vec<u64> = h.iter().map(|x| x.to_bits()).collect();
             ran.then_some((apart, bits))
         };
@@ -1190,10 +1265,13 @@ mod tests {
         // The same bits, but any NaN for any NaN (grain 777's products).
         let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || a.is_nan() && b.is_nan();
         let record = |x: &ContactRecord| [x.fx, x.fy, x.arm_i, x.arm_j, x.x];
+        let mut reach2 = Vec::new();
+        pair_reach2(&c0.pairs, &g0.radius, &mut reach2);
         for keep_records in [true, false] {
             let (mut g, mut c) = (g0.clone(), c0.clone());
+            let listed = (&mut c, &reach2[..]);
             let out =
-                evaluate_all_in_order(&mut g, &mut c, &tables, &intruder, (half, dt), keep_records);
+                evaluate_all_in_order(&mut g, listed, &tables, &intruder, (half, dt), keep_records);
             assert_eq!(format!("{:?}", out.0), format!("{drag_lift:?}"));
             let all_pairs = every(c0.pairs.len());
             let all_walls = every(c0.walls.len());
@@ -1446,9 +1524,11 @@ mod tests {
         for i in (0..n).filter(|&i| !awake[i]) {
             (g.fx[i], g.fy[i], g.torque[i]) = (7.0, 8.0, 9.0);
         }
+        let mut reach2 = Vec::new();
+        pair_reach2(&c.pairs, &g.radius, &mut reach2);
         let out = evaluate_awake_in_order(
             &mut g,
-            &mut c,
+            (&mut c, &reach2),
             &tables,
             &intruder,
             (awake, &awake_list[..]),

@@ -123,6 +123,9 @@ struct Workspace {
     inner: InnerList,
     /// Each grain's contacts, from the contact lists.
     adjacency: Adjacency,
+    /// (r_i + r_j)² of each listed grain pair [m²], from the contact lists
+    /// (see [`forces::pair_reach2`]).
+    pair_reach2: Vec<f64>,
     woken: Vec<bool>,
     /// fx, fy and torque before a force evaluation.
     previous_force: [Vec<f64>; 3],
@@ -962,8 +965,10 @@ impl World {
         let c = &mut self.state.contacts;
         let active = &mut self.state.active;
         assert!(
-            active.awake.len() == n && c.pair_records.len() == c.pairs.len(),
-            "active set or records of another length"
+            active.awake.len() == n
+                && c.pair_records.len() == c.pairs.len()
+                && self.workspace.pair_reach2.len() == c.pairs.len(),
+            "active set, records or reach² of another length"
         );
         let first_pair_grain = self.workspace.adjacency.first_pair_grains();
         assert_eq!(
@@ -993,6 +998,7 @@ impl World {
             pairs: c.pairs.as_ptr(),
             first_pair_grain: first_pair_grain.as_ptr(),
             pair_history: c.pair_history.as_mut_ptr(),
+            pair_reach2: self.workspace.pair_reach2.as_ptr(),
             pair_count: c.pairs.len(),
             walls: c.walls.as_ptr(),
             wall_history: c.wall_history.as_mut_ptr(),
@@ -1253,6 +1259,11 @@ impl World {
             .record((&g.x, &g.y), self.state.step, 0.0);
         self.state.rebuilds += 1;
         self.workspace.adjacency = Adjacency::build(g.len(), &self.state.contacts);
+        forces::pair_reach2(
+            &self.state.contacts.pairs,
+            &g.radius,
+            &mut self.workspace.pair_reach2,
+        );
         if self.settings.active_set && self.state.active.awake_count() < g.len() {
             self.keep_sleepers_asleep();
         } else {
@@ -1278,6 +1289,11 @@ impl World {
         self.state.stability.chatter.carry_pairs(short, &matched);
         let n = g.len();
         self.workspace.adjacency = Adjacency::build(n, &self.state.contacts);
+        forces::pair_reach2(
+            &self.state.contacts.pairs,
+            &g.radius,
+            &mut self.workspace.pair_reach2,
+        );
         self.state.active.mark_lists_stale();
         self.state
             .active
@@ -1611,7 +1627,7 @@ impl World {
         if !before_sleep_check {
             return forces::evaluate_all_in_order(
                 g,
-                &mut self.state.contacts,
+                (&mut self.state.contacts, &self.workspace.pair_reach2),
                 &self.settings.tables,
                 &self.state.intruder,
                 (self.settings.half, self.settings.config.numerics.dt),
@@ -1625,7 +1641,7 @@ impl World {
         }
         let out = forces::evaluate_all_in_order(
             g,
-            &mut self.state.contacts,
+            (&mut self.state.contacts, &self.workspace.pair_reach2),
             &self.settings.tables,
             &self.state.intruder,
             (self.settings.half, self.settings.config.numerics.dt),
@@ -1667,7 +1683,7 @@ impl World {
         let active = &self.state.active;
         let out = forces::evaluate_awake_in_order(
             &mut self.state.grains,
-            &mut self.state.contacts,
+            (&mut self.state.contacts, &self.workspace.pair_reach2),
             &self.settings.tables,
             &self.state.intruder,
             (&active.awake, &active.awake_list),

@@ -177,6 +177,8 @@ pub(super) struct Job {
     /// [`super::contacts::Adjacency::first_pair_grains`]).
     pub(super) first_pair_grain: *const u32,
     pub(super) pair_history: *mut f64,
+    /// (r_i + r_j)² of each grain pair (see [`super::forces::pair_reach2`]).
+    pub(super) pair_reach2: *const f64,
     pub(super) pair_count: usize,
     pub(super) walls: *const (u32, u8),
     pub(super) wall_history: *mut f64,
@@ -757,6 +759,7 @@ unsafe fn listed_pairs_in_order(
     };
     let pairs = &all_pairs[lo..hi];
     let history = from_raw_parts_mut(job.pair_history.add(lo), hi - lo);
+    let reach2 = from_raw_parts(job.pair_reach2.add(lo), hi - lo);
     let kept = from_raw_parts_mut(job.pair_records.add(lo), hi - lo);
     let boundary = from_raw_parts(job.boundary_list, job.boundary_count);
     let from = boundary.partition_point(|&p| (p as usize) < lo);
@@ -772,7 +775,8 @@ unsafe fn listed_pairs_in_order(
         for (l, &p) in local.iter_mut().zip(chunk) {
             *l = p - lo as u32;
         }
-        let count = touching_listed(&view, (pairs, history), local, &mut touching, &mut before);
+        let listed = (pairs, reach2, &mut history[..]);
+        let count = touching_listed(&view, listed, local, &mut touching, &mut before);
         // Apart pairs leave a record of zeros; only those a sleeping grain
         // sums are kept.
         let last = local[local.len() - 1] as usize;
@@ -941,6 +945,7 @@ unsafe fn forces_in_order(
         ..PartOutput::default()
     };
     let history = from_raw_parts_mut(job.pair_history.add(a), b - a);
+    let reach2 = from_raw_parts(job.pair_reach2.add(a), b - a);
     let mut best = (0.0, 0usize);
     let mut touching = [0u16; SCREEN_CHUNK];
     let mut records = [ContactRecord::default(); SCREEN_CHUNK];
@@ -952,11 +957,12 @@ unsafe fn forces_in_order(
     if part == 0 {
         // As on one thread: screened, the touching pairs of a chunk
         // evaluated, then added in list order.
-        for (pairs, history) in pairs
+        for ((pairs, reach2), history) in pairs
             .chunks(SCREEN_CHUNK)
+            .zip(reach2.chunks(SCREEN_CHUNK))
             .zip(history.chunks_mut(SCREEN_CHUNK))
         {
-            let count = touching_pairs(&view, pairs, history, &mut touching);
+            let count = touching_pairs(&view, (pairs, reach2), history, &mut touching);
             let records = &mut records[..count];
             let contact = |k: usize| touching[k] as usize;
             touching_records(&view, tables, dt, (pairs, history), contact, records);
@@ -973,11 +979,12 @@ unsafe fn forces_in_order(
     } else {
         held.clear();
         held.reserve(b - a);
-        for (pairs, history) in pairs
+        for ((pairs, reach2), history) in pairs
             .chunks(SCREEN_CHUNK)
+            .zip(reach2.chunks(SCREEN_CHUNK))
             .zip(history.chunks_mut(SCREEN_CHUNK))
         {
-            let count = touching_pairs(&view, pairs, history, &mut touching);
+            let count = touching_pairs(&view, (pairs, reach2), history, &mut touching);
             let records = &mut records[..count];
             let contact = |k: usize| touching[k] as usize;
             touching_records(&view, tables, dt, (pairs, history), contact, records);
@@ -1195,6 +1202,7 @@ mod tests {
             pairs: NonNull::<(u32, u32)>::dangling().as_ptr(),
             first_pair_grain: NonNull::<u32>::dangling().as_ptr(),
             pair_history: f,
+            pair_reach2: f,
             pair_count: 0,
             walls: NonNull::<(u32, u8)>::dangling().as_ptr(),
             wall_history: f,
