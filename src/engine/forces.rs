@@ -182,9 +182,9 @@ impl Separation {
         }
     }
 
-    /// d² of [`Separation::in_arrays`] alone, for a test against a pair's
-    /// reach² from [`pair_reach2`] (the same bits and the same answer as
-    /// [`Separation::apart`]).
+    /// d² [m²] of [`Separation::in_arrays`] alone, for the screens' test
+    /// against a pair's reach² from [`pair_reach2`] (the same bits and the
+    /// same answer as [`Separation::apart`]).
     #[inline(always)]
     pub(crate) fn distance2((x, y): (&[f64], &[f64]), i: usize, j: usize) -> f64 {
         let dx = x[i] - x[j];
@@ -192,8 +192,9 @@ impl Separation {
         dx * dx + dy * dy
     }
 
-    /// The test of every path (the screens' too, so that all find the same
-    /// pairs touching): apart when d² ≥ reach²; a NaN distance is not apart.
+    /// The test of every path (the screens make it with a reach² from
+    /// [`pair_reach2`], the same product, so that all find the same pairs
+    /// touching): apart when d² ≥ reach²; a NaN distance is not apart.
     #[inline(always)]
     pub(crate) fn apart(&self) -> bool {
         self.d2 >= self.reach * self.reach
@@ -363,7 +364,7 @@ pub(crate) fn evaluate_intruder(
 /// read only when grains fall asleep, after this evaluation).
 pub(crate) fn evaluate_all_in_order(
     g: &mut Particles,
-    (contacts, pair_reach2): (&mut ContactList, &[f64]),
+    (contacts, reach2): (&mut ContactList, &[f64]),
     tables: &ContactTables,
     intruder: &Intruder,
     (half, dt): (f64, f64),
@@ -382,7 +383,7 @@ pub(crate) fn evaluate_all_in_order(
         let (view, (fx, fy, torque)) = GrainView::with_forces(g);
         let pairs = &contacts.pairs;
         let history = &mut contacts.pair_history[..pairs.len()];
-        assert_eq!(pair_reach2.len(), pairs.len(), "reach² of other pairs");
+        assert_eq!(reach2.len(), pairs.len(), "reach² of other pairs");
         let mut add = |r: &ContactRecord, i: usize, j: usize| {
             if r.x == 0.0 {
                 // Apart: the record is all zeros, and adding zeros changes nothing.
@@ -410,7 +411,7 @@ pub(crate) fn evaluate_all_in_order(
         let mut before = [0.0f64; SCREEN_CHUNK];
         for (chunk, ((pairs, reach2), history)) in pairs
             .chunks(SCREEN_CHUNK)
-            .zip(pair_reach2.chunks(SCREEN_CHUNK))
+            .zip(reach2.chunks(SCREEN_CHUNK))
             .zip(history.chunks_mut(SCREEN_CHUNK))
             .enumerate()
         {
@@ -478,8 +479,8 @@ pub(crate) const SCREEN_CHUNK: usize = 512;
 /// Which candidate pairs touch, without a branch per pair: a loop the
 /// compiler may vectorise, and for AVX2 the same loop written out with
 /// intrinsics, chosen at run time where the CPU has AVX2. The test is
-/// `pair_record`'s own (the same operations, so the same bits and the same
-/// answer, NaN included).
+/// `pair_record`'s own, with each pair's reach² from [`pair_reach2`] (the
+/// same operations, so the same bits and the same answer, NaN included).
 mod screen {
     use super::GrainView;
 
@@ -720,7 +721,7 @@ mod screen {
 /// [`largest_overlap`] finds it.
 pub(crate) fn evaluate_awake_in_order(
     g: &mut Particles,
-    (contacts, pair_reach2): (&mut ContactList, &[f64]),
+    (contacts, reach2): (&mut ContactList, &[f64]),
     tables: &ContactTables,
     intruder: &Intruder,
     (awake, awake_list): (&[bool], &[u32]),
@@ -745,7 +746,7 @@ pub(crate) fn evaluate_awake_in_order(
         // at a time, then summed in list order.
         let pairs = &contacts.pairs[..];
         let history = &mut contacts.pair_history[..pairs.len()];
-        assert_eq!(pair_reach2.len(), pairs.len(), "reach² of other pairs");
+        assert_eq!(reach2.len(), pairs.len(), "reach² of other pairs");
         let moved = &mut contacts.pair_moved[..pairs.len()];
         let kept = &mut contacts.pair_records[..pairs.len()];
         let mut touching = [0u16; SCREEN_CHUNK];
@@ -753,7 +754,7 @@ pub(crate) fn evaluate_awake_in_order(
         let mut records = [ContactRecord::default(); SCREEN_CHUNK];
         let mut boundary = boundary_list.iter().map(|&p| p as usize).peekable();
         for chunk in pair_list.chunks(SCREEN_CHUNK) {
-            let listed = (pairs, pair_reach2, &mut history[..]);
+            let listed = (pairs, reach2, &mut history[..]);
             let count = screen::touching_listed(&view, listed, chunk, &mut touching, &mut before);
             // Apart pairs leave a record of zeros. Between sleep checks only
             // the records a sleeping grain sums are kept (see `keep_all`).
@@ -1143,16 +1144,40 @@ mod tests {
             .map(|&(i, j)| Separation::of(&view, i as usize, j as usize).apart())
             .collect();
         assert!(expected.iter().any(|&a| a) && expected.iter().any(|&a| !a));
-        let mut compared = 0;
+        // δ_t 0 for the apart pairs, kept for the others.
+        let kept: Vec<f64> = expected
+            .iter()
+            .map(|&a| if a { 0.0 } else { 1.0 })
+            .collect();
         for version in ["baseline", "avx2"] {
             let mut h = vec![1.0; pairs.len()];
             let mut apart = [false; SCREEN_CHUNK];
             if screen::apart_version(version, &view, (&pairs, &reach2), &mut h, &mut apart) {
                 assert_eq!(&apart[..pairs.len()], &expected[..], "{version}");
-                compared += 1;
+                assert_eq!(h, kept, "{version}");
             }
         }
-        assert!(compared >= 1);
+        // The listed screen: a run too short for the vector screen (pair
+        // by pair) and a long one, pair 3 left out between them.
+        let chunk: Vec<u32> = (0..pairs.len() as u32).filter(|&p| p != 3).collect();
+        let mut h = vec![1.0; pairs.len()];
+        let (mut touching, mut before) = ([0u16; SCREEN_CHUNK], [0.0; SCREEN_CHUNK]);
+        let listed = (&pairs[..], &reach2[..], &mut h[..]);
+        let count = screen::touching_listed(&view, listed, &chunk, &mut touching, &mut before);
+        let found: Vec<u32> = touching[..count]
+            .iter()
+            .map(|&k| chunk[k as usize])
+            .collect();
+        let touching_expected: Vec<u32> = chunk
+            .iter()
+            .copied()
+            .filter(|&p| !expected[p as usize])
+            .collect();
+        assert_eq!(found, touching_expected);
+        for &p in &chunk {
+            assert_eq!(h[p as usize], kept[p as usize], "pair {p}");
+        }
+        assert_eq!(h[3], 1.0, "a pair not listed is not screened");
     }
 
     #[test]

@@ -111,8 +111,9 @@ struct Settings {
 }
 
 /// What a step works with besides the state: scratch buffers, written
-/// before they are read, and the adjacency, derived from the contact lists
-/// (rebuilt with them, and on restore).
+/// before they are read, and the adjacency and the pairs' reach², derived
+/// from the contact lists (made with them, and on restore, see
+/// [`World::derive_from_lists`]).
 #[derive(Debug, Clone, Default)]
 struct Workspace {
     grid: NeighborGrid,
@@ -410,8 +411,9 @@ impl World {
     }
 
     /// The grains, to edit by hand before the first step (for tests and
-    /// special scenes): forces, the first sample and 1/m are evaluated at
-    /// the first step, so a mass edited later is not taken.
+    /// special scenes): forces, the first sample, 1/m and the neighbor
+    /// lists (with each listed pair's reach²) are made at the first step,
+    /// so a mass or radius edited later is not taken.
     pub fn grains_mut(&mut self) -> &mut Particles {
         &mut self.state.grains
     }
@@ -1258,22 +1260,27 @@ impl World {
             .inner
             .record((&g.x, &g.y), self.state.step, 0.0);
         self.state.rebuilds += 1;
-        self.workspace.adjacency = Adjacency::build(g.len(), &self.state.contacts);
-        forces::pair_reach2(
-            &self.state.contacts.pairs,
-            &g.radius,
-            &mut self.workspace.pair_reach2,
-        );
-        if self.settings.active_set && self.state.active.awake_count() < g.len() {
+        self.derive_from_lists();
+        let n = self.state.grains.len();
+        if self.settings.active_set && self.state.active.awake_count() < n {
             self.keep_sleepers_asleep();
         } else {
-            self.state.active.wake_all(g.len());
+            self.state.active.wake_all(n);
         }
         self.state
             .active
             .refresh(&self.workspace.adjacency, &self.state.contacts);
         self.state.sleeping_displacement = 0.0;
         self.refresh_stability();
+    }
+
+    /// What the workspace derives from the contact lists, made again each
+    /// time they change (at a build and at a cut): each grain's contacts
+    /// and each listed pair's reach².
+    fn derive_from_lists(&mut self) {
+        let (g, contacts) = (&self.state.grains, &self.state.contacts);
+        self.workspace.adjacency = Adjacency::build(g.len(), contacts);
+        forces::pair_reach2(&contacts.pairs, &g.radius, &mut self.workspace.pair_reach2);
     }
 
     /// Cut the short pair list again from the candidates, at the grains'
@@ -1288,12 +1295,7 @@ impl World {
         let matched = self.state.contacts.carry_pairs(pairs);
         self.state.stability.chatter.carry_pairs(short, &matched);
         let n = g.len();
-        self.workspace.adjacency = Adjacency::build(n, &self.state.contacts);
-        forces::pair_reach2(
-            &self.state.contacts.pairs,
-            &g.radius,
-            &mut self.workspace.pair_reach2,
-        );
+        self.derive_from_lists();
         self.state.active.mark_lists_stale();
         self.state
             .active

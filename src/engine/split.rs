@@ -177,7 +177,7 @@ pub(super) struct Job {
     /// [`super::contacts::Adjacency::first_pair_grains`]).
     pub(super) first_pair_grain: *const u32,
     pub(super) pair_history: *mut f64,
-    /// (r_i + r_j)² of each grain pair (see [`super::forces::pair_reach2`]).
+    /// (r_i + r_j)² of each grain pair [m²] (see [`super::forces::pair_reach2`]).
     pub(super) pair_reach2: *const f64,
     pub(super) pair_count: usize,
     pub(super) walls: *const (u32, u8),
